@@ -1,0 +1,64 @@
+"""Classical machine: constant voltage :math:`E'` behind :math:`x'_d` (thesis A.5, eq. A.28-A.31).
+
+States: :math:`\\Delta\\omega` (pu), :math:`\\delta` (rad).  The internal voltage lies on
+the q axis, :math:`E'\\angle\\delta = V + j x'_d I` (A.30); :math:`r_a` is neglected.
+
+.. math::
+    2H\\,\\dot{\\Delta\\omega} = T_m - T_e - K_D\\Delta\\omega,\\qquad
+    \\dot\\delta = \\omega_0\\Delta\\omega,\\qquad T_e = E' i_q
+
+with :math:`i_d = (E' - v_q)/x'_d`, :math:`i_q = v_d/x'_d` (machine base).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from modelgen.device import DeviceModel, Parameter, Variable
+from modelgen.frames import machine_to_network, network_to_machine
+
+__all__ = ["ClassicalMachine"]
+
+
+class ClassicalMachine(DeviceModel):
+    name = "classical"
+    prefix = "G"
+    injects = True
+    states = (
+        Variable("omega", "pu", "rotor speed deviation from synchronous"),
+        Variable("delta", "rad", "rotor angle of the internal voltage"),
+    )
+    inputs = (
+        Variable("Vre", "pu", "terminal voltage, D component"),
+        Variable("Vim", "pu", "terminal voltage, Q component"),
+        Variable("Tm", "pu", "mechanical torque"),
+    )
+    parameters = (
+        Parameter("xd1", "pu", "machine", "x'_d", "transient reactance", lo=1e-9),
+        Parameter("H", "s", "machine", "H", "inertia constant", lo=1e-9),
+        Parameter("D", "pu", "machine", "K_D", "damping coefficient", lo=0),
+        Parameter("E", "pu", "machine", "E'", "internal voltage magnitude (from initialization)", lo=0),
+        Parameter("s_ratio", "-", "-", "S_m/S_b", "machine MVA base over system MVA base", lo=0),
+        Parameter("omega0", "rad/s", "-", "omega_0", "synchronous speed", lo=0),
+    )
+
+    @classmethod
+    def mass(cls, p):
+        return {"omega": 2 * p["H"], "delta": 1}
+
+    @classmethod
+    def equations(cls, x, y, w, p, flags):
+        vd, vq = network_to_machine(w["Vre"], w["Vim"], x["delta"])
+        id_ = (p["E"] - vq) / p["xd1"]
+        iq = vd / p["xd1"]
+        Te = p["E"] * iq                                                                  # (A.31)
+        rhs = {"omega": w["Tm"] - Te - p["D"] * x["omega"], "delta": p["omega0"] * x["omega"]}
+        i_re, i_im = machine_to_network(id_, iq, x["delta"])
+        return rhs, {}, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
+
+    @classmethod
+    def initialize(cls, v: np.ndarray, s_gen: np.ndarray, p) -> dict[str, np.ndarray]:
+        """Internal voltage (A.30), angle and mechanical torque from the power flow."""
+        i_m = np.conj(s_gen / v) / p["s_ratio"]
+        e = v + 1j * p["xd1"] * i_m
+        return {"omega": np.zeros(len(v)), "delta": np.angle(e), "E": np.abs(e),
+                "Tm": (e * np.conj(i_m)).real}

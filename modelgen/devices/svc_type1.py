@@ -1,0 +1,93 @@
+"""Static VAR compensator, TSAT type-1 structure (thesis A.6, eq. A.32-A.36, Figure 2.1).
+
+.. math::
+    B_L = \\frac{K(1+sT_1)(1+sT_2)}{(1+sT_3)(1+sT_4)(1+sT_5)}\\,(V_{ref} + V_{sup} - V_{SVC}),
+    \\qquad I = jB_{SVC}\\,V
+
+with two lead-lag states (lags T_3, T_4) and the regulator lag T_5 carrying
+**non-windup** susceptance limits [B_min, B_max] (the usual SVC regulator
+representation, IEEE SSC WG 1994), so :math:`B_{SVC} = B_L`.  The error is
+written so that a voltage drop raises the (capacitive) susceptance; V_sup adds
+to the reference.  B in pu of the SVC's MVA base, converted to system base in
+the injection (``s_ratio``).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from modelgen import blocks
+from modelgen.device import DeviceInitError, DeviceModel, Parameter, Variable
+
+__all__ = ["SVCType1"]
+
+
+class SVCType1(DeviceModel):
+    name = "svc_type1"
+    prefix = "SVC"
+    injects = True
+    states = (
+        Variable("xs1", "pu", "first lead-lag state"),
+        Variable("xs2", "pu", "second lead-lag state"),
+        Variable("BL", "pu svc", "susceptance (limited, = B_SVC)"),
+    )
+    inputs = (
+        Variable("Vre", "pu", "bus voltage, D component"),
+        Variable("Vim", "pu", "bus voltage, Q component"),
+        Variable("Vref", "pu", "voltage reference"),
+        Variable("Vsup", "pu", "supplementary damping signal"),
+    )
+    parameters = (
+        Parameter("K", "pu/pu", "svc", "K_SVC", "regulator gain", lo=0),
+        Parameter("T3", "s", "-", "T_3", "first lag", lo=0),
+        Parameter("r1", "-", "-", "T_1/T_3", "first lead-lag ratio"),
+        Parameter("T4", "s", "-", "T_4", "second lag", lo=0),
+        Parameter("r2", "-", "-", "T_2/T_4", "second lead-lag ratio"),
+        Parameter("T5", "s", "-", "T_5", "regulator lag", lo=0),
+        Parameter("Bmax", "pu", "svc", "B_max", "maximum susceptance"),
+        Parameter("Bmin", "pu", "svc", "B_min", "minimum susceptance"),
+        Parameter("T5_zero", "-", "-", "[T_5=0]", "1 when the regulator is algebraic", lo=0, hi=1),
+        Parameter("s_ratio", "-", "-", "S_svc/S_b", "SVC MVA base over system MVA base", lo=0),
+    )
+    limited_states = ("BL",)
+
+    @classmethod
+    def mass(cls, p):
+        return {"xs1": p["T3"], "xs2": p["T4"], "BL": p["T5"]}
+
+    @classmethod
+    def equations(cls, x, y, w, p, flags):
+        v = ca.sqrt(w["Vre"] ** 2 + w["Vim"] ** 2)
+        u1 = p["K"] * (w["Vref"] + w["Vsup"] - v)
+        y1 = blocks.lead_lag_output(x["xs1"], u1, p["r1"])
+        y2 = blocks.lead_lag_output(x["xs2"], y1, p["r2"])
+        rhs = {"xs1": blocks.lag_rhs(x["xs1"], u1),                                        # (A.32)
+               "xs2": blocks.lag_rhs(x["xs2"], y1),                                        # (A.33)
+               "BL": blocks.nonwindup_lag_residual(x["BL"], y2, p["Bmin"], p["Bmax"],      # (A.34-35)
+                                                   flags["BL"], p["T5_zero"])}
+        b = p["s_ratio"] * x["BL"]
+        return rhs, {}, (-b * w["Vim"], b * w["Vre"])                                       # (A.36)
+
+    @classmethod
+    def limits(cls, p):
+        return {"BL": (p["Bmin"], p["Bmax"])}
+
+    @classmethod
+    def from_table(cls, table, rows, base_mva):
+        t = {k: np.asarray(table[k], float)[rows] for k in table}
+        return {"K": t["K"], "T3": t["T3"], "r1": blocks.lead_lag_ratio(t["T1"], t["T3"]),
+                "T4": t["T4"], "r2": blocks.lead_lag_ratio(t["T2"], t["T4"]), "T5": t["T5"],
+                "Bmax": t["Bmax"], "Bmin": t["Bmin"], "T5_zero": (t["T5"] == 0).astype(float),
+                "s_ratio": t["mva_base"] / base_mva}
+
+    @classmethod
+    def initialize(cls, v: np.ndarray, q_svc: np.ndarray, p, labels) -> dict[str, np.ndarray]:
+        """Steady state delivering ``q_svc`` (system pu) at voltage ``v``; sets V_ref."""
+        b0 = q_svc / (np.abs(v) ** 2 * p["s_ratio"])
+        bad = (b0 > p["Bmax"] + 1e-12) | (b0 < p["Bmin"] - 1e-12)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            raise DeviceInitError(f"SVC {labels[i]}: the operating point needs B = {b0[i]:.4f} pu, "
+                                  f"outside [{p['Bmin'][i]:g}, {p['Bmax'][i]:g}]")
+        e0 = b0 / p["K"]
+        return {"xs1": b0, "xs2": b0, "BL": b0, "Vref": np.abs(v) + e0, "Vsup": np.zeros_like(b0)}
