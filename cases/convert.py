@@ -1,0 +1,257 @@
+"""Regenerate the shipped case folders (``cases/smib``, ``cases/kundur2``, ``cases/ieee50``).
+
+Usage::
+
+    python -m cases.convert [--data-dir DIR] [--out DIR] [NAME ...]
+
+``--data-dir`` defaults to ``$FACTSDSE_DATA`` or, if unset, ``../shared/data``
+relative to the repository root; ``--out`` defaults to the ``cases`` package
+folder.  Each case is read from its source file (``ieee50``: PSTess
+``data50m.m``; ``kundur2``: PSTess ``d2asbegp.m``), the modelling choices listed
+in its README are applied, and the result is written with
+:func:`cases.store.write_case`.
+
+``smib`` has no source file: its data are those of Kundur (1994), Example 12.3,
+held in :data:`SMIB_KUNDUR_12_3` below -- the one place in the code where
+textbook data are typed in.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+from pathlib import Path
+from typing import Callable
+
+from cases.model import Case, Table
+from cases.pst import empty_table, read_pst
+from cases.store import write_case
+
+__all__ = ["main", "build_ieee50", "build_kundur2", "build_smib", "default_data_dir",
+           "IEEE50_AC4A_FALLBACK", "IEEE50_SVC", "IEEE50_SWEEP", "SMIB_KUNDUR_12_3", "BUILDERS"]
+
+_log = logging.getLogger(__name__)
+
+_PSTESS = {"repository": "sandialabs/snl-pstess (PSTess v1.1, fork of PST v3.0 by J. H. Chow and G. Rogers)",
+           "commit": "a207f93464974b25b5b53d80e8350639dd04b592",
+           "last_change": "cdb88004a99bf2dab68194eec031778784a1c49b",
+           "licence": "MIT (NTESS, LICENSE); the PST v3.0 part under the PST license agreement "
+                      "(pstess/archive_pstV3p0/PST license.txt, MIT-style, (c) Joe Chow / Cherry Tree "
+                      "Scientific Software 1991-2020)"}
+
+#: AC4A values for the two PST type-1 (IEEE DC1) exciters of data50m.m (machines 3, 4 at
+#: buses 105, 106): the sample ESAC4A data of IEEE Std 421.5 / PSS/E (TR kept from the file).
+IEEE50_AC4A_FALLBACK = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64,
+                        "VRmin": -4.53, "VImax": 1.0, "VImin": -1.0, "KC": 0.0}
+
+#: The SVC added to ieee50 at bus 44 (400 MVA, +/-1 pu; K and T5 from PST v3.0 data2a.m).
+IEEE50_SVC = {"bus": 44, "mva_base": 400.0, "Bmax": 1.0, "Bmin": -1.0, "K": 100.0, "T5": 0.05,
+              "T1": 0.0, "T2": 0.0, "T3": 0.0, "T4": 0.0}
+
+#: Operating-point sweep recorded in ieee50/case.toml (implemented by the analysis code).
+IEEE50_SWEEP = {"machines": [93, 110], "p_mw": [1400, 1500, 1600, 1700, 1800, 1900],
+                "balance": "slack", "default_op_mw": 1700, "rating_rule": "scale_mva_base",
+                "max_loading": 1.0}
+
+#: Kundur, Power System Stability and Control (1994), Example 12.3, classical model part.
+#: Everything on 2220 MVA (the case's base), 60 Hz.
+SMIB_KUNDUR_12_3 = {
+    "base_mva": 2220.0, "frequency_hz": 60.0,
+    "machine": {"bus": 1, "mva_base": 2220.0, "xd1": 0.3, "H": 3.5, "D": 0.0},
+    "p_gen": 0.9, "v_gen": 1.0,            # terminal bus 1 (PV)
+    "x_transformer": 0.15,                 # bus 1 - bus 2
+    "x_circuits": (0.5, 0.93),             # bus 2 - bus 3, two parallel circuits
+    "v_infinite": 0.90081,                 # bus 3 (slack), angle 0
+}
+
+
+def default_data_dir() -> Path:
+    """``$FACTSDSE_DATA`` or ``<repo root>/../shared/data``."""
+    env = os.environ.get("FACTSDSE_DATA")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+
+
+# ------------------------------------------------------------------ ieee50
+def build_ieee50(data_dir: Path) -> tuple[Case, str, str]:
+    """The IEEE 145-bus, 50-machine case from PSTess ``data50m.m`` plus an SVC at bus 44."""
+    src = data_dir / "pstess" / "data50m.m"
+    cit = dict(_PSTESS, path="data/data50m.m",
+               derived_from="SVC K = 100 and T5 = 0.05 s: PST v3.0 sample SVC in "
+                            "data/archive_data/archive_PSTv3p0_data/data2a.m (same repository and "
+                            "commit); AC4A fallback for machines 105, 106: IEEE Std 421.5 / PSS/E "
+                            "ESAC4A sample data")
+    case = read_pst(src, ac4a_fallback=IEEE50_AC4A_FALLBACK, name="ieee50", citation=cit,
+                    sweep=IEEE50_SWEEP)
+    svc = Table("svcs", {k: [v] for k, v in IEEE50_SVC.items()}, f"{__name__}.IEEE50_SVC")
+    case = case.replace(svcs=svc, source=str(src))
+    two = case.machines["bus"][case.machines["model"] == 1]
+    readme = _IEEE50_README.format(
+        nbus=case.buses.rows, nbr=case.branches.rows, nmac=case.machines.rows,
+        ntwo=len(two), two=", ".join(str(b) for b in two),
+        pss=", ".join(str(b) for b in case.stabilizers["bus"]))
+    return case, readme, "IEEE 145-bus, 50-machine system (PSTess data50m.m) with an SVC at bus 44"
+
+
+_IEEE50_README = """# ieee50: IEEE 145-bus, 50-machine system with an SVC at bus 44
+
+Converted by `python -m cases.convert` from PSTess `data/data50m.m` (see CITATION.md).
+{nbus} buses, {nbr} branches, {nmac} machines; per unit on 100 MVA, 60 Hz.
+
+## Network
+- Buses, loads, shunts and branches exactly as in `data50m.m` (`bus`, `line`); a tap of 0 in the
+  file means 1 (no transformer). All branches in service. `base_kv` is unknown (0): the file has
+  only 10 bus columns.
+- Loads are modelled as constant impedance at their stored voltage.
+- `data50m.m` is the PST edit of the IEEE data; `FORMATS.md` (project data notes) records how it
+  differs from MATPOWER's `case145.m`: PST uses absolute values of r (and x) where the IEEE data
+  are negative, and at buses 134, 136, 137, 141 P gen/load are one hundredth of the original
+  ("modified to stabilize unrealistic instabilities", file header). The stored voltages therefore
+  come from the original data and are **not a power-flow solution of this file's own data**: use
+  them as start values and solve the power flow before any dynamic study.
+
+## Machines
+- {ntwo} two-axis machines at buses {two} (the machines with full data in the file:
+  x_d > 0 and T'_d0 > 0). Subtransient data, `d_1` and saturation are ignored (the PSTess file
+  has saturation zeroed anyway). H and D (= `d_o`, 0 here) on the machine base.
+- The other machines are classical (x'_d, H, D from the file, r_a = 0), many of them large
+  equivalents of the external system.
+
+## Exciters (IEEE AC4A)
+- Machines with PST type-0 (simple) exciters (93, 104, 110, 111, 102): mapped 1:1 onto AC4A
+  (TR, KA, TA, TB, TC, VRmax, VRmin from the file; VImax/VImin = +/-inf, KC = 0).
+- Machines 105 and 106 carry PST type-1 (IEEE DC1) data, which has no AC4A equivalent. They get
+  the IEEE Std 421.5 / PSS/E ESAC4A sample values TC = 1.0 s, TB = 10.0 s, KA = 200, TA = 0.015 s,
+  VRmax = 5.64, VRmin = -4.53, VImax = 1.0, VImin = -1.0, KC = 0, with TR = 0.02 s from the file.
+
+## Stabilizers (PSS1A)
+- From `pss_con` for the machines at buses {pss}. PST stores K*T_w in column 3, so
+  KS = col3 / col4 (see `cases/pst.py` for PST's washout realisation).
+- Machines 105 and 106 have no PSS data in the file and get no PSS.
+
+## SVC (added; not in data50m.m)
+- One SVC at bus 44 (a PQ bus with no load): 400 MVA base, Bmax = +1.0, Bmin = -1.0 pu on
+  400 MVA (+/-400 MVAr at 1 pu voltage).
+- Regulator gain K = 100 pu/pu and lag T5 = 0.05 s: the sample values of the SVC in PST v3.0's
+  `archive_PSTv3p0_data/data2a.m`. Lead-lags bypassed: T1 = T2 = T3 = T4 = 0 s.
+
+## Operating-point sweep (`[sweep]` in case.toml)
+- The machines at buses 93 and 110 are dispatched together at P = 1400 ... 1900 MW
+  (default operating point 1700 MW); the slack balances (`balance = "slack"`).
+- `rating_rule = "scale_mva_base"`, `max_loading = 1.0`: when a swept machine's P exceeds
+  max_loading x its MVA base (889 MVA for both), its MVA base is raised to P / max_loading and
+  its per-unit data on the machine base (impedances, H, D) are kept, i.e. the unit is treated as a
+  proportionally larger machine. The sweep itself is implemented by the analysis code; this file
+  only records it.
+"""
+
+
+# ------------------------------------------------------------------ kundur2
+def build_kundur2(data_dir: Path) -> tuple[Case, str, str]:
+    """Kundur's two-area system with PSS, from PSTess ``d2asbegp.m``."""
+    src = data_dir / "pstess" / "d2asbegp.m"
+    cit = dict(_PSTESS, path="data/d2asbegp.m")
+    case = read_pst(src, name="kundur2", citation=cit)
+    readme = _KUNDUR2_README.format(nbus=case.buses.rows, nbr=case.branches.rows,
+                                    ks=", ".join(f"{k:g}" for k in case.stabilizers["KS"]))
+    return case, readme, "Kundur two-area, four-machine system with PSS (PSTess d2asbegp.m)"
+
+
+_KUNDUR2_README = """# kundur2: Kundur's two-area, four-machine system with PSS
+
+Converted by `python -m cases.convert` from PSTess `data/d2asbegp.m` (see CITATION.md).
+{nbus} buses, {nbr} branches, 4 machines; per unit on 100 MVA, 60 Hz.
+
+## Choices
+- Network (`bus`, `line`) as in the file, including `base_kv` from bus column 13. All branches in
+  service.
+- The four 900 MVA machines are two-axis models. The file gives subtransient data
+  (x''_d, x''_q, T''_d0, T''_q0) and saturation; both are ignored.
+- Static exciters (PST type 0) mapped 1:1 onto IEEE AC4A (KA = 200, TA = 0.05 s, TR = 0.01 s,
+  lead-lag bypassed, VR limits +/-5; VImax/VImin = +/-inf, KC = 0).
+- PSS from `pss_con` as PSS1A, KS = col3 / col4 = {ks} (PST stores K*T_w in column 3).
+- Loads are constant impedance. The file's 50 % constant-current active load (`load_con`) and its
+  active/reactive load modulation (`lmod_con`, `rlmod_con`) are not used.
+- Turbine-governors (`tg_con`) are not modelled (constant mechanical power).
+- No SVC.
+"""
+
+
+# ------------------------------------------------------------------ smib
+def build_smib(data_dir: Path | None = None) -> tuple[Case, str, str]:
+    """Kundur (1994) Example 12.3 as a three-bus case (``data_dir`` is not used)."""
+    d = SMIB_KUNDUR_12_3
+    src = f"{__name__}.SMIB_KUNDUR_12_3"
+    buses = Table("buses", {
+        "number": [1, 2, 3], "kind": [2, 3, 1], "v_mag": [d["v_gen"], 1.0, d["v_infinite"]],
+        "v_ang_deg": [0.0, 0.0, 0.0], "p_gen": [d["p_gen"], 0.0, 0.0], "q_gen": [0.0, 0.0, 0.0],
+        "p_load": [0.0] * 3, "q_load": [0.0] * 3, "g_shunt": [0.0] * 3, "b_shunt": [0.0] * 3}, src)
+    x1, x2 = d["x_circuits"]
+    branches = Table("branches", {"from_bus": [1, 2, 2], "to_bus": [2, 3, 3], "r": [0.0] * 3,
+                                  "x": [d["x_transformer"], x1, x2], "b": [0.0] * 3}, src)
+    m = d["machine"]
+    machines = Table("machines", {"bus": [m["bus"]], "model": [0], "mva_base": [m["mva_base"]],
+                                  "xd1": [m["xd1"]], "H": [m["H"]], "D": [m["D"]]}, src)
+    cit = {"reference": "P. Kundur, Power System Stability and Control, McGraw-Hill, 1994, "
+                        "Example 12.3 (classical model part)",
+           "licence": "textbook data (facts, not copyrightable expression); typed into "
+                      "cases/convert.py SMIB_KUNDUR_12_3"}
+    case = Case(name="smib", base_mva=d["base_mva"], frequency_hz=d["frequency_hz"], buses=buses,
+                branches=branches, machines=machines, exciters=empty_table("exciters", src),
+                stabilizers=empty_table("stabilizers", src), svcs=empty_table("svcs", src),
+                citation=cit, source=src)
+    x_par = x1 * x2 / (x1 + x2)
+    readme = _SMIB_README.format(xpar=x_par, xtot=d["x_transformer"] + x_par)
+    return case, readme, "Single machine, infinite bus: Kundur (1994) Example 12.3, classical model"
+
+
+_SMIB_README = """# smib: single machine, infinite bus (Kundur 1994, Example 12.3)
+
+Data of P. Kundur, *Power System Stability and Control* (1994), Example 12.3, classical-model
+part. There is no source file: the numbers are in `cases/convert.py` (`SMIB_KUNDUR_12_3`), the
+only place in the code where textbook data are typed in.
+
+All per-unit values are on **2220 MVA** (the case's `base_mva`), so the textbook numbers are the
+case numbers; 60 Hz.
+
+- Bus 1 (PV): the machine terminal, P = 0.9 pu, V = 1.0 pu.
+- Machine at bus 1: classical model, 2220 MVA, x'_d = 0.3 pu, H = 3.5 s, K_D = 0, r_a = 0.
+- Branch 1-2: transformer X_T = 0.15 pu (r = 0, nominal ratio).
+- Branches 2-3: two parallel circuits X = 0.5 and X = 0.93 pu (r = 0, no charging);
+  together {xpar:.6f} pu, so the total terminal-to-infinite-bus reactance is {xtot:.6f} pu.
+- Bus 3 (slack): the infinite bus, V = 0.90081 pu, angle 0. A slack bus without a machine is an
+  ideal voltage source (an infinite bus) in the dynamic model.
+- Bus 2 (PQ) has no load. No exciter, stabilizer or SVC.
+"""
+
+#: Case name -> builder ``(data_dir) -> (case, readme, title)``.
+BUILDERS: dict[str, Callable[[Path], tuple[Case, str, str]]] = {
+    "ieee50": build_ieee50, "kundur2": build_kundur2, "smib": build_smib}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry: regenerate the case folders."""
+    parser = argparse.ArgumentParser(prog="python -m cases.convert", description=__doc__.split("\n")[0])
+    parser.add_argument("--data-dir", type=Path, default=None,
+                        help="source data folder (default: $FACTSDSE_DATA or ../shared/data)")
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent,
+                        help="folder receiving <name>/ case folders (default: the cases package)")
+    parser.add_argument("names", nargs="*",
+                        help=f"cases to build (default: all of {sorted(BUILDERS)})")
+    args = parser.parse_args(argv)
+    unknown = sorted(set(args.names) - set(BUILDERS))
+    if unknown:
+        parser.error(f"unknown case(s) {unknown}; known: {sorted(BUILDERS)}")
+    data_dir = args.data_dir or default_data_dir()
+    for name in args.names or sorted(BUILDERS):
+        case, readme, title = BUILDERS[name](data_dir)
+        folder = write_case(case, args.out / name, readme, title=title)
+        print(f"{name}: {case.buses.rows} buses, {case.branches.rows} branches, "
+              f"{case.machines.rows} machines, {case.exciters.rows} exciters, "
+              f"{case.stabilizers.rows} stabilizers, {case.svcs.rows} SVCs -> {folder}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
