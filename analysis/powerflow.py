@@ -1,0 +1,296 @@
+"""AC power flow: full Newton-Raphson in polar coordinates on the bus-branch model.
+
+Model
+-----
+The network is the bus admittance matrix :math:`Y` of
+:func:`modelgen.network.build_ybus` (pi lines, transformers with off-nominal tap
+and phase shift at the from side, bus shunts), per unit on the system base.
+With bus voltages :math:`V = V_m e^{j V_a}` the net complex injection is
+
+.. math::
+    S(V) = \\operatorname{diag}(V)\\, \\overline{I}, \\qquad I = Y V .
+
+Loads are constant power.  The specified injection of bus :math:`k` is
+:math:`S^{sp}_k = (P_{G,k} - P_{L,k}) + j (Q_{G,k} - Q_{L,k})` (bus table columns
+``p_gen, p_load, q_gen, q_load``).  Bus kinds (:data:`cases.model.BUS_SLACK` etc.):
+
+* slack: :math:`V_m` and :math:`V_a` fixed (``v_mag``, ``v_ang_deg``); P and Q free;
+* PV: P and :math:`V_m` fixed (``v_mag`` is the set point); Q free;
+* PQ: P and Q fixed.
+
+Newton-Raphson
+--------------
+Unknowns :math:`x = [V_a(\\mathrm{pv}\\cup\\mathrm{pq});\\ V_m(\\mathrm{pq})]`, mismatch
+:math:`F(x) = [\\Re \\Delta S(\\mathrm{pv}\\cup\\mathrm{pq});\\ \\Im \\Delta S(\\mathrm{pq})]`
+with :math:`\\Delta S = S(V) - S^{sp}`.  Each step solves :math:`J \\Delta x = -F` with
+the sparse analytic Jacobian obtained from the complex derivatives
+(differentiate :math:`S = \\operatorname{diag}(V)\\,\\overline{Y V}` with
+:math:`\\partial V/\\partial V_a = j \\operatorname{diag}(V)` and
+:math:`\\partial V/\\partial V_m = \\operatorname{diag}(V/|V|)`):
+
+.. math::
+    \\frac{\\partial S}{\\partial V_a} &= j \\operatorname{diag}(V)\\,
+        \\overline{\\operatorname{diag}(I) - Y \\operatorname{diag}(V)} \\\\
+    \\frac{\\partial S}{\\partial V_m} &= \\operatorname{diag}(V)\\,
+        \\overline{Y \\operatorname{diag}(V/|V|)}
+        + \\overline{\\operatorname{diag}(I)}\\, \\operatorname{diag}(V/|V|)
+
+    J = \\begin{bmatrix}
+        \\Re \\partial S/\\partial V_a[\\mathrm{pvpq}, \\mathrm{pvpq}] &
+        \\Re \\partial S/\\partial V_m[\\mathrm{pvpq}, \\mathrm{pq}] \\\\
+        \\Im \\partial S/\\partial V_a[\\mathrm{pq}, \\mathrm{pvpq}] &
+        \\Im \\partial S/\\partial V_m[\\mathrm{pq}, \\mathrm{pq}]
+    \\end{bmatrix}
+
+The sparse system is factorised with SuperLU (:func:`scipy.sparse.linalg.splu`).
+Convergence: :math:`\\lVert F \\rVert_\\infty <` ``tol`` (pu).
+
+Not modelled
+------------
+Generator reactive-power limits are **not** enforced (no PV -> PQ switching);
+neither are tap or shunt controls.  The 145-bus MATPOWER file states that its
+stored solution needs Q-limit enforcement, so our solution differs from the
+stored voltages at buses whose generator would hit a limit.  Isolated buses
+(no path to the slack) make the Jacobian singular and are reported as divergence.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from cases.errors import CaseDataError
+from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, Case
+from modelgen.network import build_ybus
+
+__all__ = ["PowerFlowResult", "PowerFlowDivergence", "solve_power_flow", "specified_injection", "power_mismatch",
+           "power_flow_jacobian", "dispatch"]
+
+log = logging.getLogger(__name__)
+
+
+class PowerFlowDivergence(ArithmeticError):
+    """Newton-Raphson power flow did not reach the tolerance (or hit a NaN / singular step)."""
+
+
+@dataclass(frozen=True)
+class PowerFlowResult:
+    """Solved power flow (per unit on the system base, bus-table order).
+
+    Attributes
+    ----------
+    v : ndarray of complex
+        Bus voltages :math:`V = V_m e^{jV_a}` (pu, angle in rad).
+    s_bus : ndarray of complex
+        Net injection :math:`S = V \\overline{Y V}` per bus (pu).
+    s_gen : ndarray of complex
+        Generation per bus :math:`S_G = S + P_L + jQ_L` (pu).
+    iterations : int
+        Newton steps taken (0 if the start point already met the tolerance).
+    max_mismatch : float
+        :math:`\\lVert F \\rVert_\\infty` at the solution (pu).
+    """
+
+    v: np.ndarray
+    s_bus: np.ndarray
+    s_gen: np.ndarray
+    iterations: int
+    max_mismatch: float
+
+    @property
+    def v_mag(self) -> np.ndarray:
+        """Voltage magnitudes (pu)."""
+        return np.abs(self.v)
+
+    @property
+    def v_ang_deg(self) -> np.ndarray:
+        """Voltage angles (deg)."""
+        return np.rad2deg(np.angle(self.v))
+
+
+def _bus_sets(case: Case) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    kind = case.buses["kind"]
+    return (np.flatnonzero(kind == BUS_SLACK), np.flatnonzero(kind == BUS_PV),
+            np.flatnonzero(kind == BUS_PQ))
+
+
+def specified_injection(case: Case) -> np.ndarray:
+    """:math:`S^{sp} = (P_G - P_L) + j(Q_G - Q_L)` per bus (pu); Q is meaningful at PQ buses only."""
+    b = case.buses
+    return (b["p_gen"] - b["p_load"]) + 1j * (b["q_gen"] - b["q_load"])
+
+
+def power_mismatch(ybus: sp.spmatrix, v: np.ndarray, s_spec: np.ndarray,
+                   pvpq: np.ndarray, pq: np.ndarray) -> np.ndarray:
+    """Mismatch vector :math:`F = [\\Re\\Delta S(\\mathrm{pvpq}); \\Im\\Delta S(\\mathrm{pq})]` (pu).
+
+    :math:`\\Delta S = V \\overline{Y V} - S^{sp}`.
+    """
+    ds = v * np.conj(ybus @ v) - s_spec
+    return np.concatenate([ds.real[pvpq], ds.imag[pq]])
+
+
+def power_flow_jacobian(ybus: sp.spmatrix, v: np.ndarray, pvpq: np.ndarray,
+                        pq: np.ndarray) -> sp.csc_matrix:
+    """Sparse Jacobian :math:`\\partial F/\\partial [V_a(\\mathrm{pvpq}); V_m(\\mathrm{pq})]`.
+
+    Built from :math:`\\partial S/\\partial V_a` and :math:`\\partial S/\\partial V_m`
+    (formulas in the module docstring).
+    """
+    ybus = sp.csr_matrix(ybus)
+    i_bus = ybus @ v
+    d_v = sp.diags(v)
+    d_i = sp.diags(i_bus)
+    d_vn = sp.diags(v / np.abs(v))
+    # dS/dVa = j diag(V) conj(diag(I) - Y diag(V))
+    ds_dva = 1j * d_v @ (d_i - ybus @ d_v).conj()
+    # dS/dVm = diag(V) conj(Y diag(V/|V|)) + conj(diag(I)) diag(V/|V|)
+    ds_dvm = d_v @ (ybus @ d_vn).conj() + d_i.conj() @ d_vn
+    ds_dva = sp.csr_matrix(ds_dva)
+    ds_dvm = sp.csr_matrix(ds_dvm)
+    j11 = ds_dva[pvpq][:, pvpq].real
+    j12 = ds_dvm[pvpq][:, pq].real
+    j21 = ds_dva[pq][:, pvpq].imag
+    j22 = ds_dvm[pq][:, pq].imag
+    return sp.bmat([[j11, j12], [j21, j22]], format="csc")
+
+
+def _start_voltage(case: Case, v0, flat_start: bool) -> np.ndarray:
+    b = case.buses
+    nb = b.rows
+    slack, pv, _ = _bus_sets(case)
+    va_ref = math.radians(float(b["v_ang_deg"][slack[0]]))
+    if v0 is not None:
+        v = np.array(v0, dtype=complex).reshape(-1)
+        if v.shape != (nb,):
+            raise ValueError(f"solve_power_flow: v0 has shape {np.shape(v0)}, expected ({nb},) "
+                             f"(one complex voltage per bus of case {case.name!r})")
+        if not np.all(np.isfinite(v)) or np.any(v == 0):
+            raise ValueError("solve_power_flow: v0 must be finite and non-zero at every bus")
+    elif flat_start:
+        v = np.full(nb, np.exp(1j * va_ref))
+    else:
+        v = b["v_mag"] * np.exp(1j * np.deg2rad(b["v_ang_deg"]))
+    # set points: |V| at slack and PV buses, angle at the slack
+    fixed = np.concatenate([slack, pv])
+    v[fixed] = b["v_mag"][fixed] * v[fixed] / np.abs(v[fixed])
+    v[slack] = b["v_mag"][slack] * np.exp(1j * va_ref)
+    return v
+
+
+def _worst(case: Case, f: np.ndarray, pvpq: np.ndarray, pq: np.ndarray) -> str:
+    k = int(np.nanargmax(np.abs(f))) if np.any(np.isfinite(f)) else 0
+    npvpq = pvpq.size
+    which, pos = ("P", pvpq[k]) if k < npvpq else ("Q", pq[k - npvpq])
+    return (f"worst mismatch {abs(f[k]):.3e} pu in {which} at bus "
+            f"{int(case.buses['number'][pos])}")
+
+
+def solve_power_flow(case: Case, *, v0=None, tol: float = 1e-10, max_iter: int = 30,
+                     flat_start: bool = False) -> PowerFlowResult:
+    """Solve the AC power flow of ``case`` by Newton-Raphson (polar form).
+
+    Parameters
+    ----------
+    case : Case
+        Bus kinds, set points and injections are read from ``case.buses``.
+    v0 : array_like of complex, optional
+        Start voltages (bus-table order).  Default: the stored ``v_mag``,
+        ``v_ang_deg`` (or a flat start if ``flat_start``).  Whatever the start,
+        :math:`|V|` at slack and PV buses is set to ``v_mag`` and the slack angle
+        to its ``v_ang_deg``.
+    tol : float
+        Convergence tolerance on :math:`\\lVert F \\rVert_\\infty` (pu).
+    max_iter : int
+        Maximum number of Newton steps.
+    flat_start : bool
+        Start from :math:`|V| = 1` at PQ buses and all angles equal to the slack angle.
+
+    Returns
+    -------
+    PowerFlowResult
+
+    Raises
+    ------
+    PowerFlowDivergence
+        Not converged within ``max_iter`` steps, a non-finite mismatch, or a
+        singular Jacobian; the message gives the iteration, the worst mismatch (pu),
+        whether it is P or Q, and the bus number where it occurs.
+    """
+    if not tol > 0:
+        raise ValueError(f"solve_power_flow: tol = {tol!r}, must be > 0")
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise ValueError(f"solve_power_flow: max_iter = {max_iter!r}, must be an integer >= 0")
+    _, pv, pq = _bus_sets(case)
+    pvpq = np.concatenate([pv, pq])
+    npvpq = pvpq.size
+    ybus = sp.csr_matrix(build_ybus(case))
+    s_spec = specified_injection(case)
+    v = _start_voltage(case, v0, flat_start)
+    va = np.angle(v)
+    vm = np.abs(v)
+    label = f"power flow of case {case.name!r}"
+
+    f = power_mismatch(ybus, v, s_spec, pvpq, pq)
+    it = 0
+    while True:
+        if not np.all(np.isfinite(f)):
+            raise PowerFlowDivergence(f"{label}: mismatch is not finite after {it} iteration(s); "
+                                      f"{_worst(case, f, pvpq, pq)}")
+        worst = float(np.max(np.abs(f))) if f.size else 0.0
+        log.debug("%s: iteration %d, max mismatch %.3e pu", label, it, worst)
+        if worst < tol:
+            break
+        if it >= max_iter:
+            raise PowerFlowDivergence(f"{label}: did not converge in {it} iteration(s) "
+                                      f"(tol {tol:g} pu); {_worst(case, f, pvpq, pq)}")
+        jac = power_flow_jacobian(ybus, v, pvpq, pq)
+        try:
+            dx = spla.splu(jac).solve(-f)
+        except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+            raise PowerFlowDivergence(f"{label}: singular Jacobian at iteration {it + 1} ({exc}); "
+                                      f"{_worst(case, f, pvpq, pq)}") from None
+        if not np.all(np.isfinite(dx)):
+            raise PowerFlowDivergence(f"{label}: Newton step is not finite at iteration {it + 1} "
+                                      f"(ill-conditioned Jacobian); {_worst(case, f, pvpq, pq)}")
+        it += 1
+        va[pvpq] += dx[:npvpq]
+        vm[pq] += dx[npvpq:]
+        v = vm * np.exp(1j * va)
+        f = power_mismatch(ybus, v, s_spec, pvpq, pq)
+
+    s_bus = v * np.conj(ybus @ v)
+    b = case.buses
+    s_gen = s_bus + b["p_load"] + 1j * b["q_load"]
+    for arr in (v, s_bus, s_gen):
+        arr.setflags(write=False)
+    log.info("%s converged in %d iteration(s), max mismatch %.3e pu", label, it, worst)
+    return PowerFlowResult(v=v, s_bus=s_bus, s_gen=s_gen, iterations=it, max_mismatch=worst)
+
+
+def dispatch(case: Case, p_gen_by_bus: Mapping[int, float]) -> Case:
+    """Copy of ``case`` with new active generation at some buses (pu on the system base).
+
+    The slack bus's ``p_gen`` is only a start value: the power flow gives the slack
+    whatever balances the system.
+
+    Raises
+    ------
+    CaseDataError
+        A bus number that is not in the case, or a non-finite value.
+    """
+    pos = case.bus_index()
+    p_gen = np.array(case.buses["p_gen"], dtype=float)
+    for bus, p in p_gen_by_bus.items():
+        if int(bus) != bus or int(bus) not in pos:
+            raise CaseDataError(f"dispatch on case {case.name!r}: bus {bus!r} is not a bus of the case")
+        if not math.isfinite(float(p)):
+            raise CaseDataError(f"dispatch on case {case.name!r}: bus {int(bus)}: p_gen = {p!r} pu, "
+                                f"must be finite")
+        p_gen[pos[int(bus)]] = float(p)
+    return case.replace(buses=case.buses.replace(p_gen=p_gen))
