@@ -25,9 +25,9 @@ from typing import Callable
 
 from cases.model import Case, Table
 from cases.pst import empty_table, read_pst
-from cases.store import write_case
+from cases.store import CITATION_KEYS, SWEEP_KEYS, schema_markdown, write_case
 
-__all__ = ["main", "build_ieee50", "build_kundur2", "build_smib", "default_data_dir",
+__all__ = ["main", "format_md", "build_ieee50", "build_kundur2", "build_smib", "default_data_dir",
            "IEEE50_AC4A_FALLBACK", "IEEE50_SVC", "IEEE50_SWEEP", "SMIB_KUNDUR_12_3", "BUILDERS"]
 
 _log = logging.getLogger(__name__)
@@ -225,6 +225,46 @@ case numbers; 60 Hz.
 - Bus 2 (PQ) has no load. No exciter, stabilizer or SVC.
 """
 
+_FORMAT_INTRO = """# The factsdse case format
+
+A case is a folder `cases/<name>/` (the built-in ones ship with the package; any folder with the
+same layout can be loaded with `cases.catalog.load_case(path)`):
+
+| file | content |
+|---|---|
+| `case.toml` | `name`, `title`, `base_mva`, `frequency_hz`; tables `[citation]`, `[sweep]` (optional), `[notes]` (optional) |
+| `buses.csv`, `branches.csv`, `machines.csv`, `exciters.csv`, `stabilizers.csv`, `svcs.csv` | one CSV per non-empty table |
+| `README.md` | every modelling choice made for the case |
+| `CITATION.md` | where the data come from (repository, path, commit, licence) |
+
+## Rules
+- CSV: first row = column names exactly as below (any order; optional columns may be left out and
+  take their default); one device per row; a missing file means an empty table.
+- Numbers are plain decimal text; writers use Python `repr`, the shortest text that reads back to
+  the same double, so a write/read round trip is exact. `inf` and `-inf` are allowed.
+- Units: network data per unit on the system base `base_mva`; machine data per unit on the
+  machine's `mva_base`; SVC susceptances per unit on the SVC's `mva_base`; time constants in s.
+- Unknown keys in `case.toml`, unknown CSV columns, missing required columns, short rows and
+  non-numbers are errors (`CaseDataError`) naming the file and the key, column or line; values
+  are then checked against the ranges below and the cross-table rules of `cases/model.py`.
+- `[citation]` keys: {citation}.
+- `[sweep]` keys (read by the operating-point sweep): {sweep}.
+- `[notes]`: free text, string values.
+
+## Columns
+
+This section is generated from `cases.model.SCHEMAS` by `python -m cases.convert`.
+
+"""
+
+
+def format_md() -> str:
+    """Text of ``cases/FORMAT.md``: the format description plus the column tables from SCHEMAS."""
+    return (_FORMAT_INTRO.format(citation=", ".join(f"`{k}`" for k in CITATION_KEYS),
+                                 sweep=", ".join(f"`{k}`" for k in SWEEP_KEYS))
+            + schema_markdown())
+
+
 #: Case name -> builder ``(data_dir) -> (case, readme, title)``.
 BUILDERS: dict[str, Callable[[Path], tuple[Case, str, str]]] = {
     "ieee50": build_ieee50, "kundur2": build_kundur2, "smib": build_smib}
@@ -244,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown case(s) {unknown}; known: {sorted(BUILDERS)}")
     data_dir = args.data_dir or default_data_dir()
+    (args.out / "FORMAT.md").write_text(format_md())
     for name in args.names or sorted(BUILDERS):
         case, readme, title = BUILDERS[name](data_dir)
         folder = write_case(case, args.out / name, readme, title=title)

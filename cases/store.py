@@ -36,7 +36,7 @@ import numpy as np
 from cases.errors import CaseDataError
 from cases.model import SCHEMAS, Case, Table
 
-__all__ = ["write_case", "read_case", "read_case_meta", "TABLE_FILES",
+__all__ = ["write_case", "read_case", "read_case_meta", "schema_markdown", "TABLE_FILES",
            "TOML_KEYS", "CITATION_KEYS", "SWEEP_KEYS"]
 
 #: Case attribute -> CSV file name.
@@ -161,6 +161,24 @@ def write_case(case: Case, folder: str | Path, readme_text: str, *, title: str =
     (folder / "README.md").write_text(readme_text if readme_text.endswith("\n") else readme_text + "\n")
     (folder / "CITATION.md").write_text(_citation_md(case, title))
     return folder
+
+
+def schema_markdown() -> str:
+    """Markdown tables of every CSV's columns (name, unit, meaning, range, default) from SCHEMAS."""
+    out = []
+    for attr, fname in TABLE_FILES.items():
+        out += [f"### `{fname}`", "", "| column | unit | meaning | valid range | default |",
+                "|---|---|---|---|---|"]
+        for c in SCHEMAS[attr]:
+            lo = "" if c.lo == -math.inf else f"{c.lo:g} {'<' if c.lo_open else '<='} "
+            hi = "" if c.hi == math.inf else f" <= {c.hi:g}"
+            rng = f"{lo}value{hi}" if lo or hi else "any"
+            if c.integer:
+                rng += ", integer"
+            default = "required" if c.default is None else f"{c.default:g}"
+            out.append(f"| `{c.name}` | {c.unit} | {c.meaning} | {rng} | {default} |")
+        out.append("")
+    return "\n".join(out)
 
 
 # ------------------------------------------------------------------ reading

@@ -1,0 +1,116 @@
+"""Tests of the case folder format (cases.store): exact round trip and strict reading."""
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cases.errors import CaseDataError
+from cases.pst import read_pst
+from cases.store import TABLE_FILES, read_case, write_case
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+FALLBACK = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64, "VRmin": -4.53,
+            "VImax": 1.0, "VImin": -1.0, "KC": 0.0}
+needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason="shared source data not present")
+
+
+def _assert_same(a, b):
+    assert a.name == b.name and a.base_mva == b.base_mva and a.frequency_hz == b.frequency_hz
+    assert dict(a.citation) == dict(b.citation) and dict(a.sweep) == dict(b.sweep)
+    for attr in TABLE_FILES:
+        ta, tb = getattr(a, attr), getattr(b, attr)
+        assert ta.rows == tb.rows, attr
+        for col in ta:
+            np.testing.assert_array_equal(ta[col], tb[col], err_msg=f"{attr}.{col}")
+            assert ta[col].dtype == tb[col].dtype
+
+
+@needs_data
+@pytest.mark.parametrize("fname", ["data50m.m", "d2asbegp.m", "d2adcensvc.m"])
+def test_round_trip_pst_is_bit_exact(tmp_path, fname):
+    sweep = {"machines": [93, 110], "p_mw": [1400.5, 1500], "balance": "slack", "max_loading": 1.0}
+    case = read_pst(DATA / "pstess" / fname, ac4a_fallback=FALLBACK,
+                    citation={"repository": "r", "path": "p"}, sweep=sweep)
+    write_case(case, tmp_path / "c", "# readme")
+    back = read_case(tmp_path / "c")
+    _assert_same(case, back)
+    assert (tmp_path / "c" / "README.md").read_text() == "# readme\n"
+    assert "- **Path in repository**: p" in (tmp_path / "c" / "CITATION.md").read_text()
+
+
+def test_awkward_floats_survive(tmp_path):
+    src = Path(__file__).resolve().parents[1] / "cases" / "smib"
+    case = read_case(src)
+    x = np.array([0.1 + 0.2, 1 / 3, 5e-324])
+    case = case.replace(branches=case.branches.replace(x=x))
+    write_case(case, tmp_path / "c", "r")
+    np.testing.assert_array_equal(read_case(tmp_path / "c").branches["x"], x)
+
+
+@pytest.fixture
+def folder(tmp_path):
+    dst = tmp_path / "kundur2"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "cases" / "kundur2", dst)
+    return dst
+
+
+def test_unknown_csv_column(folder):
+    p = folder / "machines.csv"
+    p.write_text(p.read_text().replace("Tq10", "Tq20", 1))
+    with pytest.raises(CaseDataError, match=r"machines\.csv: unknown column 'Tq20'"):
+        read_case(folder)
+
+
+def test_missing_required_column(folder):
+    p = folder / "stabilizers.csv"
+    lines = [ln.split(",") for ln in p.read_text().splitlines()]
+    j = lines[0].index("KS")
+    p.write_text("\n".join(",".join(r[:j] + r[j + 1:]) for r in lines) + "\n")
+    with pytest.raises(CaseDataError, match=r"stabilizers\.csv: missing required column 'KS'"):
+        read_case(folder)
+
+
+def test_unknown_toml_keys(folder):
+    p = folder / "case.toml"
+    text = p.read_text()
+    p.write_text("colour = \"red\"\n" + text)
+    with pytest.raises(CaseDataError, match=r"case\.toml: unknown key 'colour' in case\.toml"):
+        read_case(folder)
+    p.write_text(text.replace("[citation]", "[citation]\nauthor = \"x\""))
+    with pytest.raises(CaseDataError, match=r"case\.toml: unknown key 'author' in \[citation\]"):
+        read_case(folder)
+
+
+def test_bad_rows(folder):
+    p = folder / "buses.csv"
+    lines = p.read_text().splitlines()
+    p.write_text("\n".join(lines[:2] + [lines[2].rsplit(",", 1)[0]] + lines[3:]) + "\n")
+    with pytest.raises(CaseDataError, match=r"buses\.csv: line 3 has 10 fields, header has 11"):
+        read_case(folder)
+    p.write_text("\n".join(lines[:2] + [lines[2].replace("1.01", "1.O1", 1)] + lines[3:]) + "\n")
+    with pytest.raises(CaseDataError, match=r"buses\.csv: line 3, column 'v_mag': '1\.O1' is not a number"):
+        read_case(folder)
+
+
+def test_optional_column_takes_default_and_missing_file_is_empty(folder):
+    p = folder / "branches.csv"
+    lines = [ln.split(",") for ln in p.read_text().splitlines()]
+    j = lines[0].index("status")
+    p.write_text("\n".join(",".join(r[:j] + r[j + 1:]) for r in lines) + "\n")
+    (folder / "stabilizers.csv").unlink()
+    c = read_case(folder)
+    assert np.all(c.branches["status"] == 1) and c.stabilizers.rows == 0
+
+
+def test_validation_error_names_file(folder):
+    p = folder / "machines.csv"
+    p.write_text(p.read_text().replace(",6.5,", ",-6.5,", 1))
+    with pytest.raises(CaseDataError, match=r"machines\.csv: machines row 1 \(bus 1\): H = -6\.5"):
+        read_case(folder)
+
+
+def test_format_md_matches_schemas():
+    from cases.convert import format_md
+    shipped = Path(__file__).resolve().parents[1] / "cases" / "FORMAT.md"
+    assert shipped.read_text() == format_md(), "regenerate with python -m cases.convert"
