@@ -108,8 +108,9 @@ Converted by `python -m cases.convert` from PSTess `data/data50m.m` (see CITATIO
   differs from MATPOWER's `case145.m`: PST uses absolute values of r (and x) where the IEEE data
   are negative, and at buses 134, 136, 137, 141 P gen/load are one hundredth of the original
   ("modified to stabilize unrealistic instabilities", file header). The stored voltages therefore
-  come from the original data and are **not a power-flow solution of this file's own data**: use
-  them as start values and solve the power flow before any dynamic study.
+  come from the original data and are **not a power-flow solution of this file's own data** (with
+  this case's admittance matrix they leave an active-power mismatch of about 48 pu at bus 141 and
+  16 pu at bus 134): use them as start values and solve the power flow before any dynamic study.
 
 ## Machines
 - {ntwo} two-axis machines at buses {two} (the machines with full data in the file:

@@ -140,3 +140,9 @@ def test_load_case_from_folder_and_m_file(tmp_path):
     bad.write_text("a = [1 2];\n")
     with pytest.raises(ValueError, match=r"x\.m: neither a PST data file"):
         load_case(bad)
+
+
+@needs_data
+def test_load_case_dispatches_matpower_files():
+    c = load_case(DATA / "matpower" / "case145.m")
+    assert c.buses.rows == 145 and c.branches.rows == 453
