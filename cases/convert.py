@@ -18,7 +18,6 @@ textbook data are typed in.
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 from pathlib import Path
 from typing import Callable
@@ -30,7 +29,6 @@ from cases.store import CITATION_KEYS, SWEEP_KEYS, schema_markdown, write_case
 __all__ = ["main", "format_md", "build_ieee50", "build_kundur2", "build_smib", "default_data_dir",
            "IEEE50_AC4A_FALLBACK", "IEEE50_SVC", "IEEE50_SWEEP", "SMIB_KUNDUR_12_3", "BUILDERS"]
 
-_log = logging.getLogger(__name__)
 
 _PSTESS = {"repository": "sandialabs/snl-pstess (PSTess v1.1, fork of PST v3.0 by J. H. Chow and G. Rogers)",
            "commit": "a207f93464974b25b5b53d80e8350639dd04b592",
