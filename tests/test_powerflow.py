@@ -146,6 +146,52 @@ def test_case145_power_balance(case145):
     _check_power_balance(case145, res)
 
 
+SHIFTER = """function mpc = shifter
+%SHIFTER  three buses, two off-nominal phase-shifting transformers
+mpc.version = '2';
+mpc.baseMVA = 100;
+mpc.bus = [
+	1	3	0	0	0	0	1	1.0	0	230	1	1.1	0.9;
+	2	2	60	10	0	0	1	1.0	0	230	1	1.1	0.9;
+	3	1	150	40	0	20	1	1.0	0	115	1	1.1	0.9;
+];
+mpc.gen = [
+	1	0	0	300	-300	1.02	100	1	400	0;
+	2	80	0	300	-300	1.01	100	1	300	0;
+];
+mpc.branch = [
+	1	2	0.01	0.1	0.02	250	250	250	0	0	1	-360	360;
+	2	3	0.002	0.05	0	250	250	250	0.98	3	1	-360	360;
+	1	3	0.003	0.08	0	250	250	250	1.02	-5	1	-360	360;
+];
+"""
+
+
+def test_phase_shifters_match_pandapower(tmp_path):
+    """Tap and phase-shift convention: pandapower's from_ppc + runpp on the raw matrices.
+
+    case145 has no phase shifter, so this small case checks the shift sign.
+    """
+    pp = pytest.importorskip("pandapower")
+    from_ppc = pytest.importorskip("pandapower.converter.pypower").from_ppc
+    logging.getLogger("pandapower").setLevel(logging.ERROR)
+    path = tmp_path / "shifter.m"
+    path.write_text(SHIFTER)
+    m = parse_matrices(SHIFTER, "shifter.m")
+    ppc = {"version": "2", "baseMVA": 100.0, "bus": m["mpc.bus"], "gen": m["mpc.gen"],
+           "branch": m["mpc.branch"]}
+    net = from_ppc(ppc, f_hz=60, validate_conversion=False)
+    assert sorted(net.trafo.shift_degree) == [-5.0, 3.0]
+    pp.runpp(net, init="flat", tolerance_mva=1e-10, calculate_voltage_angles=True,
+             trafo_model="pi", numba=False)
+    res = solve_power_flow(read_matpower(path))
+    # from_ppc keeps MATPOWER bus numbers as the pandapower bus index
+    order = net.bus.index.to_numpy()
+    assert list(order) == [1, 2, 3]
+    np.testing.assert_allclose(res.v_mag, net.res_bus.vm_pu.to_numpy(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.v_ang_deg, net.res_bus.va_degree.to_numpy(), rtol=0, atol=1e-7)
+
+
 # --------------------------------------------------------------------------------------------
 # Kundur two-area: MATPOWER's stored solution
 
