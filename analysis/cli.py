@@ -1,0 +1,193 @@
+"""Command line: ``factsdse pf|modes|... CASE``.
+
+Each subcommand prints a table for people and, with ``--json``, one JSON object
+for scripts.  Errors in the user's input are printed as one line naming the
+file/field at fault, with exit status 2; numerical failures with status 3.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["main"]
+
+log = logging.getLogger("factsdse")
+
+
+def _load(args):
+    from pathlib import Path
+
+    from cases.catalog import load_case
+    data = getattr(args, "data", None)
+    if not data:
+        return load_case(args.case)
+    path = Path(data)
+    if path.suffix == ".m" and path.is_file() and "mpc.bus" not in path.read_text(errors="replace"):
+        # a PST file: exciters of other types than the simple one carry no AC4A data;
+        # use the documented IEEE 421.5 / ESAC4A sample values for them, and say so
+        from cases.convert import IEEE50_AC4A_FALLBACK
+        from cases.pst import read_pst
+        log.warning("%s: PST exciters without AC4A data get the IEEE 421.5 ESAC4A sample values", path)
+        return read_pst(path, ac4a_fallback=IEEE50_AC4A_FALLBACK)
+    return load_case(path)
+
+
+def _op(args, case, **kw):
+    from analysis.operating_point import operating_point
+    op_mw = getattr(args, "op", None)
+    if op_mw is not None and not case.sweep:
+        raise ValueError(f"--op applies only to cases with an operating-point sweep; {case.name} has none")
+    return operating_point(case, op_mw, all_classical=getattr(args, "all_classical", False), **kw)
+
+
+# --------------------------------------------------------------------------- pf
+def cmd_pf(args) -> int:
+    from analysis.powerflow import solve_power_flow
+    from analysis.operating_point import dispatch_sweep
+    case = _load(args)
+    if args.op is not None:
+        case, _ = dispatch_sweep(case, args.op)
+    t = time.perf_counter()
+    pf = solve_power_flow(case)
+    wall = time.perf_counter() - t
+    b = case.buses
+    if args.json:
+        print(json.dumps({"case": case.name, "iterations": pf.iterations, "max_mismatch": pf.max_mismatch,
+                          "wall_s": wall,
+                          "buses": [{"bus": int(n), "v": float(abs(v)), "angle_deg": float(np.degrees(np.angle(v))),
+                                     "p_gen": float(s.real), "q_gen": float(s.imag)}
+                                    for n, v, s in zip(b["number"], pf.v, pf.s_gen)]}))
+        return 0
+    print(f"{case.name}: Newton-Raphson converged in {pf.iterations} iterations, "
+          f"max mismatch {pf.max_mismatch:.2e} pu ({wall * 1e3:.1f} ms)")
+    print(f"{'bus':>5} {'|V| pu':>8} {'angle deg':>10} {'P gen pu':>9} {'Q gen pu':>9}")
+    for n, v, s, k in zip(b["number"], pf.v, pf.s_gen, b["kind"]):
+        if args.all_buses or k != 3:
+            print(f"{int(n):5d} {abs(v):8.4f} {np.degrees(np.angle(v)):10.3f} {s.real:9.3f} {s.imag:9.3f}")
+    return 0
+
+
+# ------------------------------------------------------------------------ modes
+def mode_table(res, limit: int = 12, electromechanical_only: bool = True) -> list[str]:
+    modes = res.electromechanical() if electromechanical_only else res.modes
+    lines = [f"{'zeta @ f':>18}  {'eigenvalue':>22}  {'kind':10}  top participating machines (share)"]
+    for m in modes[:limit]:
+        top = ", ".join(f"{k}({v:.2f})" for k, v in list(m.participation.items())[:4])
+        lam = m.eigenvalue
+        lines.append(f"{m.damping * 100:7.2f}% @ {m.freq_hz:5.3f} Hz  {lam.real:9.4f} {lam.imag:+9.4f}j  "
+                     f"{m.kind:10}  {top}")
+    return lines
+
+
+def modes_json(case, op, res, extra=None) -> dict:
+    out = {"case": case.name, "op_mw": getattr(op, "op_mw", None), "n_states": len(res.state_names),
+           "residual_f": op.f_norm, "residual_g": op.g_norm,
+           "modes": [m.as_dict() for m in res.modes]}
+    if extra:
+        out.update(extra)
+    return out
+
+
+def cmd_modes(args) -> int:
+    from analysis.linearize import linearize
+    from analysis.modal import modal_analysis
+    case = _load(args)
+    t = time.perf_counter()
+    op = _op(args, case)
+    op.op_mw = args.op
+    controller = getattr(args, "controller", None)
+    if controller:
+        from analysis.closed_loop import closed_loop_linear   # the controller-design issue provides it
+        lin = closed_loop_linear(op, controller, remote_lost=args.remote_lost)
+    else:
+        lin = linearize(op)
+    res = modal_analysis(lin)
+    wall = time.perf_counter() - t
+    if args.json:
+        print(json.dumps(modes_json(case, op, res, {"wall_s": wall})))
+        return 0
+    head = f"{case.name}" + (f" at 2x{args.op:g} MW" if args.op is not None else "")
+    head += " (all machines classical)" if args.all_classical else ""
+    print(f"{head}: {len(res.state_names)} states, ||f|| = {op.f_norm:.1e}, ||g|| = {op.g_norm:.1e}")
+    for note in op.notes:
+        print(f"  note: {note}")
+    try:
+        crit = res.critical("inter-area")
+        print(f"critical inter-area mode: {crit.damping * 100:.2f}% @ {crit.freq_hz:.3f} Hz, "
+              f"{', '.join(crit.groups[0][:5])} vs {', '.join(crit.groups[1][:5])}")
+    except ValueError:
+        print("no inter-area mode found")
+    print("least-damped electromechanical modes:")
+    for line in mode_table(res, args.limit):
+        print("  " + line)
+    print(f"({len(res.modes)} oscillatory modes in all; --json lists every one; {wall:.2f} s)")
+    return 0
+
+
+# ------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="factsdse", description="wide-area damping control toolkit")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def case_args(sp, op=True):
+        sp.add_argument("case", nargs="?", default="ieee50", help="built-in case name or case folder (default ieee50)")
+        sp.add_argument("--data", help="run on a PST or MATPOWER .m file instead of a built-in case")
+        sp.add_argument("--json", action="store_true", help="print one JSON object")
+        sp.add_argument("-v", "--verbose", action="store_true")
+        if op:
+            sp.add_argument("--op", type=float, help="operating point: swept machines at OP MW each (ieee50: G93, G110)")
+
+    sp = sub.add_parser("pf", help="power flow")
+    case_args(sp)
+    sp.add_argument("--all-buses", action="store_true", help="list PQ buses too")
+    sp.add_argument("--all-classical", action="store_true", help=argparse.SUPPRESS)
+    sp.set_defaults(func=cmd_pf)
+
+    sp = sub.add_parser("modes", help="small-signal modes (SSAT-like table)")
+    case_args(sp)
+    sp.add_argument("--all-classical", action="store_true",
+                    help="every machine classical (x'd, H, D of the data), no exciters/PSS/SVC")
+    sp.add_argument("--limit", type=int, default=12, help="rows of the table")
+    sp.add_argument("--controller", help="closed loop with this controller JSON")
+    sp.add_argument("--remote-lost", action="store_true", help="with --controller: remote signal lost")
+    sp.set_defaults(func=cmd_modes)
+
+    for extra in _extra_commands():
+        extra(sub, case_args)
+    return p
+
+
+def _extra_commands():
+    """Subcommands contributed by later stages (simulate, estimate, design, demo...)."""
+    out = []
+    for modname in ("analysis.cli_simulate", "analysis.cli_estimate", "analysis.cli_design", "analysis.cli_demo"):
+        try:
+            mod = __import__(modname, fromlist=["register"])
+        except ImportError:
+            continue
+        out.append(mod.register)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except ArithmeticError as exc:          # numerical failure: divergence, singular Jacobian
+        print(f"factsdse: numerical failure: {exc}", file=sys.stderr)
+        return 3
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        print(f"factsdse: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":        # pragma: no cover
+    sys.exit(main())
