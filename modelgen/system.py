@@ -212,6 +212,7 @@ class System:
             rows_z.append(gr[keep]); cols_z.append(gc[keep])
         # network -Y V in real form
         y = sp.coo_matrix(self.ybus)
+        self._net_rc = (y.row.copy(), y.col.copy())
         r = self.n_device + 2 * y.row
         c = self.n_device + 2 * y.col
         G, B = y.data.real, y.data.imag
@@ -235,6 +236,24 @@ class System:
         self._ju_indptr = np.searchsorted(ucols[umask] - self.n_z, np.arange(self.n_u + 1))
         self._ju_indices = urows[umask]
         del n_all
+
+    def set_ybus(self, ybus: sp.spmatrix) -> None:
+        """Replace the network admittance (fault shunt, branch trip) keeping the sparsity pattern.
+
+        Entries may become zero (a tripped branch); an entry outside the original
+        pattern (a new branch) raises ``ValueError``.
+        """
+        ybus = sp.csc_matrix(ybus)
+        r, c = self._net_rc
+        vals = np.asarray(ybus[r, c]).reshape(-1)
+        projected = sp.csc_matrix((vals, (r, c)), shape=ybus.shape)
+        outside = abs(ybus - projected).sum()
+        if outside > 0:
+            raise ValueError("new network admittance has entries outside the original sparsity pattern "
+                             "(a branch between buses that were not connected)")
+        self.ybus = ybus
+        G, B = vals.real, vals.imag
+        self._net_vals = np.concatenate([-G, B, -B, -G])
 
     # ---------------------------------------------------------------- numerics
     def set_compiled(self, functions: dict | None) -> None:
