@@ -1,0 +1,176 @@
+"""Closed loop of the full linearized grid with a supplementary damping controller.
+
+The open-loop model (``analysis.linearize``) has the input :math:`u = V_{sup}` of the SVC and the
+controller's measurements :math:`y = [y_r; y_l]` as outputs.  The remote (wide-area) measurement
+reaches the controller through a transport delay modelled by a diagonal Pade approximant
+:math:`P_d(s) \\approx e^{-s\\tau}` (``optim.plant.pade``; thesis sec. 2.6, 100 ms, 2nd order); a lost
+remote signal is a zero on that input.  The controller :math:`K(s)` closes the loop with the
+positive-feedback convention of :mod:`optim`, :math:`u = K(s)\\,y`:
+
+.. math::
+    A_{cl} = \\begin{bmatrix} A + B_2 E D_k C_2 & B_2 E C_k \\\\
+             B_k F C_2 & A_k + B_k D_{22} E C_k \\end{bmatrix}
+
+(``optim.controller.closed_loop``).  Controller inputs are output signals named as
+:func:`signal_from_name` reads them (``I63-66``, ``I44-45``, ``th93+th110-th137-th140``,
+``th93-th137``, ``f44``, ``V44`` or any variable name).
+
+Controller files carry, besides ``optim``'s fields, a ``factsdse`` block:
+``{"remote_inputs": [...], "vsup_limits": [lo, hi], "delay_s": tau, "pade_order": N, "svc": "SVC44"}``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import re
+
+import numpy as np
+
+from analysis.linearize import LinearModel, linearize
+from analysis.operating_point import OperatingPoint
+from modelgen.outputs import (OutputSignal, angle_combination, branch_current, bus_frequency,
+                              state_signal, voltage_magnitude)
+from optim.controller import Controller, closed_loop
+from optim.plant import Plant, append, pade, series, static_gain, zero_channels
+
+__all__ = ["closed_loop_linear", "signal_from_name", "measured_plant", "load_controller",
+           "save_controller", "ensure_capacitive_svc"]
+
+log = logging.getLogger(__name__)
+
+
+def ensure_capacitive_svc(op: OperatingPoint) -> bool:
+    """Make every SVC inject :math:`Q = +B V^2` for :math:`B > 0` (capacitive positive).
+
+    ``modelgen/devices/svc_type1.py`` (lead's file) injects :math:`I = +jBV`, which *absorbs*
+    :math:`B V^2` for :math:`B > 0` while its regulator raises B when the voltage drops: the
+    voltage loop is then unstable (a real eigenvalue near +390 1/s on ieee50).  Until that device
+    is fixed this function probes the compiled injection at :math:`B = 1, V = 1` and, if it
+    absorbs, flips the sign of the group's ``s_ratio`` (valid at the initialized point because the
+    SVC starts at B = 0).  Returns True when it changed something; a no-op once the device is fixed.
+    """
+    from modelgen.system import device_functions
+    changed = False
+    for g in op.system.groups:
+        if g.model.name != "svc_type1" or not g.n:
+            continue
+        f_res, _, _ = device_functions(g.model)
+        p = g.param_matrix()[:, 0].copy()
+        x = np.zeros(len(g.model.states))
+        x[list(g.model.names("states")).index("BL")] = 1.0
+        w = np.zeros(len(g.model.inputs))
+        w[list(g.model.names("inputs")).index("Vre")] = 1.0
+        _, inj = f_res(x, np.zeros(len(g.model.algebraics)), w, p, np.zeros(len(g.model.limited_states)))
+        i_re, i_im = np.asarray(inj).ravel()
+        q_inj = -i_im                      # S = V conj(I) with V = 1
+        if q_inj < 0:
+            g.params["s_ratio"] = -np.asarray(g.params["s_ratio"], float)
+            changed = True
+            log.warning("%s: SVC injection absorbs Q for B > 0 (device sign convention); s_ratio "
+                        "negated so that B > 0 is capacitive", ",".join(g.labels))
+    if changed:
+        op.system.refresh_parameters()
+    return changed
+
+
+_ANGLE_TERM = re.compile(r"([+-]?)(\d*(?:\.\d+)?)th(\d+)")
+
+
+def signal_from_name(case, name: str, system=None) -> OutputSignal:
+    """Output signal of a controller input name (see the module docstring)."""
+    m = re.fullmatch(r"I(\d+)-(\d+)", name)
+    if m:
+        return branch_current(case, int(m.group(1)), int(m.group(2)))
+    m = re.fullmatch(r"f(\d+)", name)
+    if m:
+        return bus_frequency(int(m.group(1)), 2 * math.pi * case.frequency_hz)
+    m = re.fullmatch(r"V(\d+)", name)
+    if m:
+        return voltage_magnitude(int(m.group(1)))
+    terms = _ANGLE_TERM.findall(name)
+    if terms and "".join(s + c + "th" + b for s, c, b in terms) == name:
+        coeffs = {int(b): (-1.0 if s == "-" else 1.0) * (float(c) if c else 1.0) for s, c, b in terms}
+        return angle_combination(coeffs, name=name)
+    if system is not None and name not in system.z_index:
+        raise ValueError(f"controller input {name!r}: not a signal name (I<p>-<q>, f<bus>, V<bus>, "
+                         f"th<a>+th<b>-...) nor a variable of {system.name}")
+    return state_signal(name)
+
+
+def measured_plant(op: OperatingPoint, signals: list[str], remote: list[str], *, delay_s: float = 0.1,
+                   pade_order: int = 2, remote_lost: bool = False, input_name: str = "SVC44.Vsup"):
+    """``(Plant u -> y, LinearModel)``: the grid with the remote measurements behind the delay."""
+    ensure_capacitive_svc(op)
+    unknown = [r for r in remote if r not in signals]
+    if unknown:
+        raise ValueError(f"remote input(s) {unknown} are not controller inputs {signals}")
+    lin = linearize(op, [input_name], [signal_from_name(op.case, s, op.system) for s in signals])
+    G = Plant(lin.A, lin.B, lin.C, lin.D, [input_name], list(signals), lin.state_names)
+    meas = []
+    for s in signals:
+        if s in remote and delay_s > 0:
+            d = pade(delay_s, pade_order)
+            meas.append(Plant(d.A, d.B, d.C, d.D, [s], [s], [f"pade_{s}_{k}" for k in range(d.n_states)]))
+        else:
+            meas.append(static_gain(1.0, [s], [s]))
+    P = series(G, append(*meas))
+    if remote_lost and remote:
+        P = zero_channels(P, outputs=remote)
+    return P, lin
+
+
+def save_controller(K: Controller, path, *, remote_inputs, vsup_limits=(-0.1, 0.1), delay_s=0.1,
+                    pade_order=2, svc="SVC44", extra=None) -> None:
+    """Write ``K`` (``Controller.to_json``) plus the ``factsdse`` block of the module docstring."""
+    K.to_json(path)
+    with open(os.fspath(path), encoding="utf-8") as fh:
+        doc = json.load(fh)
+    doc["factsdse"] = {"remote_inputs": list(remote_inputs), "vsup_limits": list(vsup_limits),
+                       "delay_s": delay_s, "pade_order": pade_order, "svc": svc, **(extra or {})}
+    with open(os.fspath(path), "w", encoding="utf-8") as fh:
+        json.dump(doc, fh, indent=1)
+
+
+def load_controller(path) -> tuple[Controller, dict]:
+    """``(Controller, factsdse block)`` of a controller file (the block may be empty)."""
+    K = Controller.from_json(path)
+    with open(os.fspath(path), encoding="utf-8") as fh:
+        meta = json.load(fh).get("factsdse", {})
+    return K, meta
+
+
+def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool = False,
+                       delay_s: float | None = None, pade_order: int | None = None,
+                       remote_inputs: list[str] | None = None) -> LinearModel:
+    """Linear closed loop of ``op`` with a controller (object or JSON path).
+
+    ``delay_s``/``pade_order``/``remote_inputs`` default to the file's ``factsdse`` block, else
+    0.1 s, 2 and no remote input.  State order: grid, Pade, controller.  The returned model has
+    the additive input ``<svc>.Vsup`` (summed with the controller output) and the measurements
+    as outputs.
+    """
+    if isinstance(controller_or_path, Controller):
+        K, meta = controller_or_path, {}
+    else:
+        K, meta = load_controller(controller_or_path)
+    delay_s = meta.get("delay_s", 0.1) if delay_s is None else delay_s
+    pade_order = meta.get("pade_order", 2) if pade_order is None else pade_order
+    remote = list(meta.get("remote_inputs", [])) if remote_inputs is None else list(remote_inputs)
+    if K.D.shape[0] != 1:
+        raise ValueError(f"controller has {K.D.shape[0]} outputs; one (V_sup) expected")
+    svc = meta.get("svc", K.output_names[0].split(".")[0] if "." in K.output_names[0] else "SVC44")
+    P, lin = measured_plant(op, list(K.input_names), remote, delay_s=delay_s, pade_order=pade_order,
+                            remote_lost=remote_lost, input_name=f"{svc}.Vsup")
+    Acl, _ = closed_loop(P, K)
+    # exogenous V_sup added to the controller output: u = K y + v
+    Dk, Ck, Bk = K.D, K.C, K.B
+    E = np.linalg.inv(np.eye(1) - Dk @ P.D)
+    B = np.vstack([P.B @ E, Bk @ P.D @ E])
+    C = np.hstack([P.C + P.D @ E @ Dk @ P.C, P.D @ E @ Ck])
+    D = P.D @ E
+    names = list(P.state_names) + [f"K.x{k}" for k in range(K.order)]
+    label = f"{op.label} closed loop" + (" (remote lost)" if remote_lost else "")
+    return LinearModel(Acl, B, C, D, names, [f"{svc}.Vsup"], list(P.output_names), label=label,
+                       meta={"remote_lost": remote_lost, "delay_s": delay_s, "pade_order": pade_order})
