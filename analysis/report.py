@@ -1,0 +1,94 @@
+"""Report pictures and tables (matplotlib, Agg backend; PNG + CSV of every figure's data)."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["eigenvalue_plot", "compass_plot", "write_csv", "time_plot"]
+
+
+def write_csv(path: Path, header: list[str], rows) -> Path:
+    path = Path(path)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in rows:
+            w.writerow(r)
+    return path
+
+
+def _damping_line(ax, zeta, sigma_min, label):
+    # lambda = sigma + j w with zeta = -sigma/|lambda|  ->  w = -sigma sqrt(1 - zeta^2)/zeta
+    s = np.linspace(sigma_min, 0, 50)
+    w = -s * np.sqrt(1 - zeta ** 2) / zeta
+    ax.plot(s, w / (2 * np.pi), "--", lw=0.8, color="0.4" if zeta == 0.05 else "0.1")
+    ax.annotate(label, (s[5], w[5] / (2 * np.pi)), fontsize=8, color="0.2")
+
+
+def eigenvalue_plot(path: Path, sets: dict[str, np.ndarray], title: str, fmax_hz: float = 2.0) -> Path:
+    """Eigenvalues (sigma in 1/s, frequency in Hz) with the 5 % and 10 % damping lines."""
+    fig, ax = plt.subplots(figsize=(7, 5))
+    markers = ["x", "o", "^", "s", "d"]
+    sigma_min = -2.0
+    for k, (label, lam) in enumerate(sets.items()):
+        lam = np.asarray(lam)
+        sel = (lam.imag > 0) & (lam.imag / (2 * np.pi) <= fmax_hz) & (lam.real > -4)
+        ax.plot(lam.real[sel], lam.imag[sel] / (2 * np.pi), markers[k % len(markers)], ms=5,
+                mfc="none", label=label)
+        if sel.any():
+            sigma_min = min(sigma_min, lam.real[sel].min() * 1.1)
+    for zeta, lab in ((0.05, "5 %"), (0.10, "10 %")):
+        _damping_line(ax, zeta, sigma_min, f"zeta = {lab}")
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlim(sigma_min, 0.3)
+    ax.set_ylim(0, fmax_hz)
+    ax.set_xlabel("real part sigma (1/s)")
+    ax.set_ylabel("frequency (Hz)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def compass_plot(path: Path, shape: dict[str, complex], title: str, top: int = 12) -> Path:
+    """Mode shape on machine speeds: one arrow per machine (largest ``top`` labelled)."""
+    fig = plt.figure(figsize=(6, 6))
+    ax = fig.add_subplot(projection="polar")
+    items = sorted(shape.items(), key=lambda kv: -abs(kv[1]))
+    for k, (lab, v) in enumerate(items):
+        if abs(v) < 0.02:
+            continue
+        ax.annotate("", xy=(np.angle(v), abs(v)), xytext=(0, 0),
+                    arrowprops=dict(arrowstyle="->", color="C0" if v.real >= 0 else "C3", lw=1.2))
+        if k < top:
+            ax.text(np.angle(v), abs(v) * 1.05, lab, fontsize=8)
+    ax.set_rmax(1.15)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def time_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabel: str, title: str) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for label, y in curves.items():
+        ax.plot(t, y, lw=1.0, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
