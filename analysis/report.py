@@ -23,12 +23,15 @@ def write_csv(path: Path, header: list[str], rows) -> Path:
     return path
 
 
-def _damping_line(ax, zeta, sigma_min, label):
+def _damping_line(ax, zeta, sigma_min, label, fmax_hz):
     # lambda = sigma + j w with zeta = -sigma/|lambda|  ->  w = -sigma sqrt(1 - zeta^2)/zeta
-    s = np.linspace(sigma_min, 0, 50)
-    w = -s * np.sqrt(1 - zeta ** 2) / zeta
-    ax.plot(s, w / (2 * np.pi), "--", lw=0.8, color="0.4" if zeta == 0.05 else "0.1")
-    ax.annotate(label, (s[5], w[5] / (2 * np.pi)), fontsize=8, color="0.2")
+    s = np.linspace(sigma_min, 0, 200)
+    f = -s * np.sqrt(1 - zeta ** 2) / zeta / (2 * np.pi)
+    color = "C3" if zeta < 0.075 else "C2"
+    ax.plot(s, f, "--", lw=1.0, color=color, label=label)
+    # label where the line leaves the top of the plot
+    s_top = -fmax_hz * 2 * np.pi * zeta / np.sqrt(1 - zeta ** 2)
+    ax.annotate(label, (s_top, fmax_hz * 0.97), fontsize=9, color=color, ha="right", va="top")
 
 
 def eigenvalue_plot(path: Path, sets: dict[str, np.ndarray], title: str, fmax_hz: float = 2.0) -> Path:
@@ -44,7 +47,7 @@ def eigenvalue_plot(path: Path, sets: dict[str, np.ndarray], title: str, fmax_hz
         if sel.any():
             sigma_min = min(sigma_min, lam.real[sel].min() * 1.1)
     for zeta, lab in ((0.05, "5 %"), (0.10, "10 %")):
-        _damping_line(ax, zeta, sigma_min, f"zeta = {lab}")
+        _damping_line(ax, zeta, sigma_min, f"zeta = {lab}", fmax_hz)
     ax.axvline(0, color="k", lw=0.8)
     ax.set_xlim(sigma_min, 0.3)
     ax.set_ylim(0, fmax_hz)
@@ -64,14 +67,22 @@ def compass_plot(path: Path, shape: dict[str, complex], title: str, top: int = 1
     fig = plt.figure(figsize=(6, 6))
     ax = fig.add_subplot(projection="polar")
     items = sorted(shape.items(), key=lambda kv: -abs(kv[1]))
-    for k, (lab, v) in enumerate(items):
+    labelled = {True: 0, False: 0}
+    for lab, v in items:
         if abs(v) < 0.02:
             continue
+        side = bool(v.real >= 0)
         ax.annotate("", xy=(np.angle(v), abs(v)), xytext=(0, 0),
-                    arrowprops=dict(arrowstyle="->", color="C0" if v.real >= 0 else "C3", lw=1.2))
-        if k < top:
-            ax.text(np.angle(v), abs(v) * 1.05, lab, fontsize=8)
-    ax.set_rmax(1.15)
+                    arrowprops=dict(arrowstyle="->", color="C0" if side else "C3", lw=1.2))
+        if labelled[side] < top // 2:
+            # stagger the labels of one group in angle so they do not overlap
+            k = labelled[side]
+            offset = np.radians(12) * (k - (top // 4))
+            ax.text(np.angle(v) + offset, min(abs(v), 1.0) + 0.12, lab, fontsize=8,
+                    color="C0" if side else "C3", ha="center", va="center")
+            labelled[side] += 1
+    ax.set_rmax(1.25)
+    ax.set_rticks([0.25, 0.5, 0.75, 1.0])
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
