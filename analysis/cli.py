@@ -86,6 +86,8 @@ def mode_table(res, limit: int = 12, electromechanical_only: bool = True) -> lis
 
 def modes_json(case, op, res, extra=None) -> dict:
     out = {"case": case.name, "op_mw": getattr(op, "op_mw", None), "n_states": len(res.state_names),
+           "unstable_real_eigenvalues": [float(l.real) for l in res.eigenvalues
+                                         if abs(l.imag) <= 1e-9 and l.real > 1e-6],
            "residual_f": op.f_norm, "residual_g": op.g_norm,
            "modes": [m.as_dict() for m in res.modes]}
     if extra:
@@ -114,6 +116,10 @@ def cmd_modes(args) -> int:
     head = f"{case.name}" + (f" at 2x{args.op:g} MW" if args.op is not None else "")
     head += " (all machines classical)" if args.all_classical else ""
     print(f"{head}: {len(res.state_names)} states, ||f|| = {op.f_norm:.1e}, ||g|| = {op.g_norm:.1e}")
+    unstable_real = sorted(l.real for l in res.eigenvalues if abs(l.imag) <= 1e-9 and l.real > 1e-6)
+    if unstable_real:
+        print(f"  UNSTABLE: {len(unstable_real)} real eigenvalue(s) in the right half-plane, "
+              f"largest {unstable_real[-1]:.4g} 1/s")
     for note in op.notes:
         print(f"  note: {note}")
     try:

@@ -222,3 +222,24 @@ def test_bad_input_gives_clear_errors(capsys, tmp_path):
     assert cli_main(["modes", "kundur2", "--op", "1700"]) == 2
     assert "applies only to cases with an operating-point sweep" in capsys.readouterr().err
     assert cli_main(["modes", "--data", str(tmp_path / "missing.m")]) == 2
+
+
+def test_svc_with_positive_susceptance_generates_reactive_power():
+    """B > 0 is capacitive: the SVC injects Q = B V^2 (regression: it once absorbed)."""
+    from modelgen.devices.svc_type1 import SVCType1
+    from modelgen.system import device_functions
+    f_res, _, _ = device_functions(SVCType1)
+    p = {"K": 100, "T3": 0, "r1": 1, "T4": 0, "r2": 1, "T5": 0.05, "Bmax": 1, "Bmin": -1, "T5_zero": 0,
+         "s_ratio": 4.0}
+    pvec = [p[q.name] for q in SVCType1.parameters]
+    v = 1.05 * np.exp(0.3j)
+    _, inj = f_res([0, 0, 0.5], [], [v.real, v.imag, 1.0, 0.0], pvec, [0])
+    i = complex(*np.asarray(inj).ravel())
+    assert (v * np.conj(i)).imag == pytest.approx(4.0 * 0.5 * abs(v) ** 2)
+    assert (v * np.conj(i)).real == pytest.approx(0.0, abs=1e-15)
+
+
+@pytest.mark.parametrize("name,op_mw", [("ieee50", 1400), ("ieee50", 1900), ("kundur2", None)])
+def test_open_loop_has_no_unstable_real_eigenvalue(name, op_mw):
+    lam = np.linalg.eigvals(linearize(operating_point(load_case(name), op_mw)).A)
+    assert lam.real.max() < 1e-6

@@ -6,7 +6,9 @@
 
 with two lead-lag states (lags T_3, T_4) and the regulator lag T_5 carrying
 **non-windup** susceptance limits [B_min, B_max] (the usual SVC regulator
-representation, IEEE SSC WG 1994), so :math:`B_{SVC} = B_L`.  The error is
+representation, IEEE SSC WG 1994), so :math:`B_{SVC} = B_L`.  B > 0 is capacitive: the
+SVC draws :math:`jBV` from the network, i.e. injects :math:`-jBV` and generates
+:math:`Q = B V^2` (the thesis's eq. A.36 writes the current the device draws).  The error is
 written so that a voltage drop raises the (capacitive) susceptance; V_sup adds
 to the reference.  B in pu of the SVC's MVA base, converted to system base in
 the injection (``s_ratio``).
@@ -66,7 +68,7 @@ class SVCType1(DeviceModel):
                "BL": blocks.nonwindup_lag_residual(x["BL"], y2, p["Bmin"], p["Bmax"],      # (A.34-35)
                                                    flags["BL"], p["T5_zero"])}
         b = p["s_ratio"] * x["BL"]
-        return rhs, {}, (-b * w["Vim"], b * w["Vre"])                                       # (A.36)
+        return rhs, {}, (b * w["Vim"], -b * w["Vre"])                                       # (A.36)
 
     @classmethod
     def limits(cls, p):
