@@ -106,9 +106,16 @@ def cmd_modes(args) -> int:
     if controller:
         from analysis.closed_loop import closed_loop_linear   # the controller-design issue provides it
         lin = closed_loop_linear(op, controller, remote_lost=args.remote_lost)
+    elif args.band:
+        from analysis.modal import band_modal_analysis
+        lo, hi = (float(x) for x in args.band.split(","))
+        jz, _ = op.system.jacobian(op.z0, op.u0)
+        res = band_modal_analysis(jz, op.system.mass, op.system.z_names, (lo, hi), label=case.name)
+        lin = None
     else:
         lin = linearize(op)
-    res = modal_analysis(lin)
+    if lin is not None:
+        res = modal_analysis(lin)
     wall = time.perf_counter() - t
     if args.json:
         print(json.dumps(modes_json(case, op, res, {"wall_s": wall})))
@@ -161,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--limit", type=int, default=12, help="rows of the table")
     sp.add_argument("--controller", help="closed loop with this controller JSON")
     sp.add_argument("--remote-lost", action="store_true", help="with --controller: remote signal lost")
+    sp.add_argument("--band", metavar="F1,F2",
+                    help="sparse shift-invert in the band F1-F2 Hz instead of all eigenvalues (large systems)")
     sp.set_defaults(func=cmd_modes)
 
     for extra in _extra_commands():

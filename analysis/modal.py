@@ -33,7 +33,7 @@ import scipy.sparse.linalg as spla
 
 from analysis.linearize import LinearModel
 
-__all__ = ["Mode", "ModalResult", "modal_analysis", "eigs_near", "damping_ratio", "residues"]
+__all__ = ["Mode", "ModalResult", "modal_analysis", "eigs_near", "damping_ratio", "residues", "band_modal_analysis"]
 
 EM_BAND_HZ = (0.05, 3.0)
 EM_PARTICIPATION = 0.40
@@ -178,3 +178,41 @@ def eigs_near(jz: sp.spmatrix, mass: np.ndarray, sigma: complex, k: int = 6):
     lam = sigma + 1.0 / mu
     d = np.flatnonzero(mass != 0)
     return lam, q[d]
+
+
+def band_modal_analysis(jz: sp.spmatrix, mass: np.ndarray, names: list[str], band_hz=(0.1, 2.0),
+                        shifts: int = 8, k: int = 12, label: str = "") -> ModalResult:
+    """Modes in a frequency band of a large system without forming A.
+
+    Shift-invert Arnoldi (:func:`eigs_near`) at ``shifts`` points on the imaginary
+    axis across ``band_hz`` (``k`` eigenvalues each, duplicates merged), right
+    eigenvectors from the pencil ``(J, M)``, left ones from ``(J^T, M)``, normalized
+    as in :func:`modal_analysis`.  Only the modes found are described.
+    """
+    freqs = np.linspace(band_hz[0], band_hz[1], shifts)
+    lam_all, vec_all = [], []
+    for f in freqs:
+        lam, vec = eigs_near(jz, mass, 2j * np.pi * f, k=k)
+        for l, v in zip(lam, vec.T):
+            if l.imag > 1e-9 and band_hz[0] <= l.imag / (2 * np.pi) <= band_hz[1] and \
+                    not any(abs(l - m) < 1e-7 * max(1.0, abs(l)) for m in lam_all):
+                lam_all.append(l)
+                vec_all.append(v)
+    d = np.flatnonzero(mass != 0)
+    names_d = [names[i] for i in d]
+    lam_all = np.array(lam_all)
+    V = np.array(vec_all).T if vec_all else np.zeros((len(d), 0), complex)
+    V = V / np.linalg.norm(V, axis=0) if V.size else V
+    Psi = np.zeros((len(lam_all), len(d)), complex)
+    jt = sp.csc_matrix(jz).T.tocsc()
+    for i, l in enumerate(lam_all):
+        lt, wt = eigs_near(jt, mass, np.conj(l), k=1)
+        # left eigenvector of A from the transposed pencil: psi = w_d^T M (conjugate pairing)
+        psi = (wt[:, 0].conj() * mass[d]).conj()
+        Psi[i] = psi / (psi @ V[:, i])
+    machines = [_machine_of(n) for n in names_d]
+    speed_rows = {lab: i for i, n in enumerate(names_d) if n.endswith(".omega") and (lab := _machine_of(n))}
+    modes = [_describe(i, lam_all[i], V[:, i], Psi[i], names_d, machines, speed_rows)
+             for i in range(len(lam_all))]
+    modes.sort(key=lambda m: m.damping)
+    return ModalResult(lam_all, V, Psi, names_d, modes)

@@ -243,3 +243,19 @@ def test_svc_with_positive_susceptance_generates_reactive_power():
 def test_open_loop_has_no_unstable_real_eigenvalue(name, op_mw):
     lam = np.linalg.eigvals(linearize(operating_point(load_case(name), op_mw)).A)
     assert lam.real.max() < 1e-6
+
+
+def test_band_analysis_equals_dense_analysis(ieee50_1700):
+    from analysis.modal import band_modal_analysis
+    op = ieee50_1700
+    dense = modal_analysis(linearize(op))
+    jz, _ = op.system.jacobian(op.z0, op.u0)
+    band = band_modal_analysis(jz, op.system.mass, op.system.z_names, (0.2, 1.0))
+    in_band = [m for m in dense.modes if 0.2 <= m.freq_hz <= 1.0]
+    assert len(band.modes) == len(in_band)
+    for m in band.modes:
+        d = min(in_band, key=lambda x: abs(x.eigenvalue - m.eigenvalue))
+        assert abs(d.eigenvalue - m.eigenvalue) < 1e-8
+        assert d.kind == m.kind
+        for k, v in d.participation.items():
+            assert m.participation.get(k, 0.0) == pytest.approx(v, abs=1e-9)
