@@ -131,7 +131,7 @@ def cmd_modes(args) -> int:
         print(f"  note: {note}")
     try:
         crit = res.critical("inter-area")
-        print(f"critical inter-area mode: {crit.damping * 100:.2f}% @ {crit.freq_hz:.3f} Hz, "
+        print(f"least-damped inter-area mode: {crit.damping * 100:.2f}% @ {crit.freq_hz:.3f} Hz, "
               f"{', '.join(crit.groups[0][:5])} vs {', '.join(crit.groups[1][:5])}")
     except ValueError:
         print("no inter-area mode found")
