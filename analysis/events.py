@@ -1,0 +1,296 @@
+"""Disturbances of a time-domain simulation and scenario files.
+
+An *event* is a dataclass that expands into timed *actions* the simulator
+applies between two steps (each action is a discontinuity after which the
+algebraic variables are re-solved):
+
+* :class:`Fault` -- three-phase fault at a bus: shunt admittance
+  :math:`y_f = 1/Z_f` added at ``t`` and removed at ``t + duration``
+  (``Z_f = 0``, a bolted fault, uses :data:`BOLTED_ADMITTANCE`), optionally
+  tripping a branch at clearing;
+* :class:`BranchTrip`, :class:`BranchReclose` -- a branch out of / back in service;
+* :class:`LoadStep` -- the load admittance ``G + jB`` at a bus scaled by ``scale``;
+* :class:`GeneratorTrip` -- the machine at a bus disconnected (its injection removed);
+* :class:`InputStep` -- an exogenous input (``"SVC44.Vref"``, ``"AVR93.Vref"``,
+  ``"G93.Tm"``...) set to ``value`` or changed by ``delta``;
+* :class:`InputPulse` -- ``delta`` added for ``duration`` seconds.
+
+A *scenario* (:class:`Scenario`) names a case, an operating point, the simulated
+time and a list of events; it is read from a TOML or JSON file
+(:func:`load_scenario`) or one of the built-in files in ``analysis/scenarios/``
+by name.  File format (TOML)::
+
+    name = "fault-bus7"
+    case = "ieee50"
+    op_mw = 1700
+    t_end = 20.0
+    [[events]]
+    type = "fault"          # fault | branch_trip | branch_reclose | load_step |
+    bus = 7                 # generator_trip | input_step | input_pulse
+    t = 5.0
+    clear_after_s = 0.1     # or clear_after_cycles = 6
+
+Unknown keys, missing keys and bad values raise ``ValueError`` naming the file,
+the event and the key.
+"""
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+__all__ = ["Fault", "BranchTrip", "BranchReclose", "LoadStep", "GeneratorTrip", "InputStep", "InputPulse",
+           "Action", "Scenario", "load_scenario", "scenario_from_dict", "builtin_scenarios",
+           "BOLTED_ADMITTANCE", "SCENARIO_DIR"]
+
+SCENARIO_DIR = Path(__file__).with_name("scenarios")
+BOLTED_ADMITTANCE = 1e6          # pu (system base): a bolted fault is a 1e-6 pu shunt resistance
+
+
+@dataclass(frozen=True)
+class Action:
+    """One discontinuity: ``kind`` in shunt/branch/load/generator/input with its data."""
+
+    t: float
+    kind: str
+    data: dict
+    label: str
+
+
+def _check_time(name: str, t: float) -> None:
+    if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
+        raise ValueError(f"{name}: time t = {t!r} s, must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """Three-phase fault at ``bus`` from ``t`` for ``duration`` s through ``impedance`` (pu)."""
+
+    bus: int
+    t: float
+    duration: float
+    impedance: complex = 0j
+    trip_branch: tuple[int, int] | None = None
+
+    def __post_init__(self):
+        _check_time(f"fault at bus {self.bus}", self.t)
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"fault at bus {self.bus}: clearing time {self.duration!r} s, must be > 0")
+
+    @property
+    def admittance(self) -> complex:
+        z = complex(self.impedance)
+        return complex(BOLTED_ADMITTANCE) if z == 0 else 1.0 / z
+
+    def actions(self) -> list[Action]:
+        y = self.admittance
+        lab = f"fault at bus {self.bus}"
+        out = [Action(self.t, "shunt", {"bus": self.bus, "y": y}, f"{lab} applied"),
+               Action(self.t + self.duration, "shunt", {"bus": self.bus, "y": -y}, f"{lab} cleared")]
+        if self.trip_branch is not None:
+            f, t = self.trip_branch
+            out.append(Action(self.t + self.duration, "branch", {"from": f, "to": t, "on": False, "circuit": 1},
+                              f"branch {f}-{t} tripped at clearing"))
+        return out
+
+
+@dataclass(frozen=True)
+class BranchTrip:
+    """Branch ``from_bus``-``to_bus`` (``circuit``-th parallel one, from 1) out of service at ``t``."""
+
+    from_bus: int
+    to_bus: int
+    t: float
+    circuit: int = 1
+    on = False
+
+    def __post_init__(self):
+        _check_time(f"branch {self.from_bus}-{self.to_bus}", self.t)
+        if self.circuit < 1:
+            raise ValueError(f"branch {self.from_bus}-{self.to_bus}: circuit = {self.circuit}, must be >= 1")
+
+    def actions(self) -> list[Action]:
+        what = "reclosed" if self.on else "tripped"
+        return [Action(self.t, "branch", {"from": self.from_bus, "to": self.to_bus, "on": self.on,
+                                          "circuit": self.circuit}, f"branch {self.from_bus}-{self.to_bus} {what}")]
+
+
+@dataclass(frozen=True)
+class BranchReclose(BranchTrip):
+    """Branch back in service at ``t``."""
+
+    on = True
+
+
+@dataclass(frozen=True)
+class LoadStep:
+    """Load admittance at ``bus`` multiplied by ``scale`` at ``t`` (1.01 = +1 %)."""
+
+    bus: int
+    t: float
+    scale: float
+
+    def __post_init__(self):
+        _check_time(f"load step at bus {self.bus}", self.t)
+        if not (math.isfinite(self.scale) and self.scale >= 0):
+            raise ValueError(f"load step at bus {self.bus}: scale = {self.scale!r}, must be >= 0")
+
+    def actions(self) -> list[Action]:
+        return [Action(self.t, "load", {"bus": self.bus, "scale": self.scale},
+                       f"load at bus {self.bus} x {self.scale:g}")]
+
+
+@dataclass(frozen=True)
+class GeneratorTrip:
+    """Machine at ``bus`` disconnected at ``t`` (injection removed; its states become meaningless)."""
+
+    bus: int
+    t: float
+
+    def __post_init__(self):
+        _check_time(f"generator trip at bus {self.bus}", self.t)
+
+    def actions(self) -> list[Action]:
+        return [Action(self.t, "generator", {"bus": self.bus}, f"generator G{self.bus} tripped")]
+
+
+@dataclass(frozen=True)
+class InputStep:
+    """Exogenous input ``name`` set to ``value`` or changed by ``delta`` at ``t`` (exactly one given)."""
+
+    name: str
+    t: float
+    value: float | None = None
+    delta: float | None = None
+
+    def __post_init__(self):
+        _check_time(f"input step {self.name}", self.t)
+        if (self.value is None) == (self.delta is None):
+            raise ValueError(f"input step {self.name}: give exactly one of value and delta")
+
+    def actions(self) -> list[Action]:
+        data = {"name": self.name, "value": self.value, "delta": self.delta}
+        what = f"= {self.value:g}" if self.value is not None else f"{self.delta:+g}"
+        return [Action(self.t, "input", data, f"{self.name} {what}")]
+
+
+@dataclass(frozen=True)
+class InputPulse:
+    """``delta`` added to input ``name`` during ``[t, t + duration)``."""
+
+    name: str
+    t: float
+    duration: float
+    delta: float
+
+    def __post_init__(self):
+        _check_time(f"input pulse {self.name}", self.t)
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"input pulse {self.name}: duration {self.duration!r} s, must be > 0")
+
+    def actions(self) -> list[Action]:
+        return (InputStep(self.name, self.t, delta=self.delta).actions()
+                + InputStep(self.name, self.t + self.duration, delta=-self.delta).actions())
+
+
+EVENT_TYPES = {"fault": Fault, "branch_trip": BranchTrip, "branch_reclose": BranchReclose,
+               "load_step": LoadStep, "generator_trip": GeneratorTrip, "input_step": InputStep,
+               "input_pulse": InputPulse}
+
+
+@dataclass
+class Scenario:
+    """A case, an operating point (``op_mw`` or None), the simulated time and the events."""
+
+    name: str
+    case: str
+    op_mw: float | None
+    t_end: float
+    events: list = field(default_factory=list)
+    description: str = ""
+    source: str = "<python>"
+
+
+def _event_from_dict(d: dict, where: str, frequency_hz: float = 60.0):
+    d = dict(d)
+    kind = d.pop("type", None)
+    if kind not in EVENT_TYPES:
+        raise ValueError(f"{where}: type = {kind!r}, must be one of {sorted(EVENT_TYPES)}")
+    cls = EVENT_TYPES[kind]
+    if kind == "fault":
+        if "clear_after_cycles" in d and "clear_after_s" in d:
+            raise ValueError(f"{where}: give clear_after_s or clear_after_cycles, not both")
+        if "clear_after_cycles" in d:
+            d["duration"] = float(d.pop("clear_after_cycles")) / frequency_hz
+        elif "clear_after_s" in d:
+            d["duration"] = float(d.pop("clear_after_s"))
+        if "impedance_pu" in d:
+            r, x = d.pop("impedance_pu")
+            d["impedance"] = complex(r, x)
+        if d.get("trip_branch") is not None:
+            d["trip_branch"] = tuple(int(b) for b in d["trip_branch"])
+    allowed = {f.name for f in fields(cls)}
+    extra = {"fault": {"clear_after_s", "clear_after_cycles", "impedance_pu"}}.get(kind, set())
+    unknown = sorted(set(d) - allowed)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown} for a {kind} event; allowed: "
+                         f"{sorted((allowed - {'duration', 'impedance'}) | extra) if kind == 'fault' else sorted(allowed)}")
+    try:
+        return cls(**d)
+    except TypeError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    """Build a :class:`Scenario` from parsed TOML/JSON (errors name ``source`` and the key)."""
+    allowed = {"name", "case", "op_mw", "t_end", "events", "description", "frequency_hz"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    for key in ("case", "t_end"):
+        if key not in data:
+            raise ValueError(f"{source}: missing key {key!r}")
+    t_end = data["t_end"]
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"{source}: t_end = {t_end!r} s, must be > 0")
+    freq = float(data.get("frequency_hz", 60.0))
+    events = []
+    for i, ev in enumerate(data.get("events", [])):
+        where = f"{source}: events[{i}]"
+        if not isinstance(ev, dict):
+            raise ValueError(f"{where}: must be a table of keys")
+        try:
+            events.append(_event_from_dict(ev, where, freq))
+        except ValueError as exc:
+            msg = str(exc)
+            raise ValueError(msg if msg.startswith(where) else f"{where}: {msg}") from None
+    op = data.get("op_mw")
+    return Scenario(name=str(data.get("name", Path(source).stem)), case=str(data["case"]),
+                    op_mw=None if op is None else float(op), t_end=float(t_end), events=events,
+                    description=str(data.get("description", "")), source=source)
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the scenario files shipped in ``analysis/scenarios/``."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name (``"fault-bus7"``) or a ``.toml``/``.json`` file."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        cand = SCENARIO_DIR / f"{name_or_path}.toml"
+        if not cand.is_file():
+            raise ValueError(f"unknown scenario {str(name_or_path)!r}; built-in: {builtin_scenarios()} "
+                             f"(or give a .toml/.json file)")
+        path = cand
+    if not path.is_file():
+        raise ValueError(f"scenario file {path} does not exist")
+    text = path.read_text()
+    try:
+        data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: cannot parse: {exc}") from None
+    return scenario_from_dict(data, str(path))

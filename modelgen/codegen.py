@@ -1,0 +1,304 @@
+"""Whole-system evaluation functions and compiled C for the device equations.
+
+Two pieces:
+
+:func:`assemble`
+    builds two CasADi functions of one packed vector ``v = [z; u; p; lim]``
+    (unknowns, exogenous inputs, every group's parameters and limiter flags):
+
+    .. math::
+        r(v) = R_{dev}(z, u),\\qquad j(v) = \\mathrm{nz}\\!\\left(\\partial R_{dev}/\\partial z\\right)
+
+    where :math:`R_{dev}` is the device part of the DAE residual (device rows and
+    the device current injections into the bus rows); the network part is the
+    constant linear term :math:`N z` (``N`` from the bus admittance, see
+    :func:`network_matrix`), so :math:`R = R_{dev} + N z` and
+    :math:`\\partial R/\\partial z = \\partial R_{dev}/\\partial z + N`.  Each device
+    type is one mapped call; the gather of its inputs and the scatter of its
+    outputs are constant sparse matrix products inside the function, and the
+    Jacobian nonzeros come out directly in the CSC order of one fixed pattern
+    (device entries, network entries and the diagonal).  Called through
+    CasADi's zero-copy ``Function.buffer`` these cost one C call per evaluation.
+
+:func:`compile_devices`
+    emits, in one pass, the C code of every device type's ``<name>_res`` and
+    ``<name>_jac`` (one file, CasADi ``CodeGenerator``), compiles it with the
+    system C compiler into a shared library cached outside the source tree
+    (``$FACTSDSE_CACHE`` or ``~/.cache/factsdse/``) under a key made of
+    ``system.equation_hash()`` and the compiler command, and loads the functions
+    with ``casadi.external``.  :func:`install_compiled` puts them into the
+    system (``system.set_compiled``).  Without a C compiler a warning is logged
+    and ``None`` returned: the caller keeps the uncompiled (SX virtual machine) path.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from modelgen.system import System, device_functions
+
+__all__ = ["SystemFunctions", "assemble", "network_matrix", "cache_dir", "compile_devices",
+           "install_compiled", "CompileResult"]
+
+log = logging.getLogger(__name__)
+
+
+# ------------------------------------------------------------------------ assembly
+@dataclass
+class SystemFunctions:
+    """Packed-vector functions of a system and the fixed CSC pattern of ``dR/dz``.
+
+    ``v = [z; u; p; lim]``; ``p_slices``/``lim_slices`` give, per group index, the
+    slice of ``v`` holding ``param_matrix()`` / ``flag_matrix()`` flattened column
+    by column (instance after instance).
+    """
+
+    rfun: ca.Function
+    jfun: ca.Function
+    indptr: np.ndarray
+    indices: np.ndarray
+    diag_pos: np.ndarray          # CSC position of (i, i)
+    net_pos: np.ndarray           # CSC positions of the network entries (4 per complex Y entry)
+    net_rc: tuple                 # (row, col) of the complex Y entries (bus positions)
+    n_v: int
+    p_slices: dict = field(default_factory=dict)
+    lim_slices: dict = field(default_factory=dict)
+    compiled: bool = False
+
+
+def _gather(vec: ca.MX, idx: np.ndarray, rows: int, n: int) -> ca.MX:
+    if rows == 0:
+        return ca.MX(0, n)
+    return ca.reshape(vec[[int(i) for i in np.asarray(idx).ravel()]], rows, n)
+
+
+def _selection(rows: np.ndarray, n_rows: int, n_cols: int) -> ca.DM:
+    """Sparse 0/1 matrix S with S[rows[k], k] = 1 (duplicate rows add up)."""
+    m = sp.csc_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(n_rows, n_cols))
+    m.sort_indices()
+    return ca.DM(ca.Sparsity(n_rows, n_cols, m.indptr.tolist(), m.indices.tolist()), m.data.tolist())
+
+
+def assemble(system: System, functions: dict | None = None) -> SystemFunctions:
+    """Build :class:`SystemFunctions` for ``system`` (see the module docstring).
+
+    ``functions[name] = (res, jac)`` replaces a device type's SX functions
+    (e.g. the compiled ones of :func:`compile_devices`).
+    """
+    functions = functions or {}
+    nz_, nu = system.n_z, system.n_u
+    p_slices, lim_slices = {}, {}
+    off = nz_ + nu
+    for gi, g in enumerate(system.groups):
+        k = len(g.model.parameters) * g.n
+        p_slices[gi] = slice(off, off + k)
+        off += k
+    for gi, g in enumerate(system.groups):
+        k = len(g.model.limited_states) * g.n
+        lim_slices[gi] = slice(off, off + k)
+        off += k
+    n_v = off
+    v = ca.MX.sym("v", n_v)
+    z, zu = v[:nz_], v[:nz_ + nu]
+    r_parts, r_rows, j_parts, j_rc = [], [], [], []
+    for gi, g in enumerate(system.groups):
+        fr, fj, (jr, jc) = device_functions(g.model)
+        if g.model.name in functions:
+            fr, fj = functions[g.model.name]
+        own = system.own_index[gi]
+        ns = len(g.model.states)
+        n_own = own.shape[1]
+        args = [_gather(z, own[:, :ns], ns, g.n), _gather(z, own[:, ns:], n_own - ns, g.n),
+                _gather(zu, system.w_index[gi], system.w_index[gi].shape[1], g.n),
+                ca.reshape(v[p_slices[gi]], len(g.model.parameters), g.n),
+                ca.reshape(v[lim_slices[gi]], len(g.model.limited_states), g.n)]
+        F, I = fr.map(g.n)(*args)
+        nzv = fj.map(g.n)(*args)
+        if g.model.injects:
+            re, im = system.bus_rows(g.bus)
+        else:
+            re = im = np.full(g.n, -1)
+        if n_own:
+            r_parts.append(ca.vec(F))
+            r_rows.append(own.ravel())
+        if g.model.injects:
+            r_parts.append(ca.vec(I))
+            r_rows.append(np.column_stack([re, im]).ravel())
+        out_rows = np.hstack([own, re[:, None], im[:, None]])
+        in_cols = np.hstack([own, system.w_index[gi]])
+        gr, gc = out_rows[:, jr].ravel(), in_cols[:, jc].ravel()
+        if len(jr):
+            j_parts.append(ca.vec(nzv))
+            j_rc.append((gr, gc))
+    # fixed CSC pattern: device entries (z columns), network entries, diagonal
+    y = sp.coo_matrix(system.ybus)
+    br, bc = y.row.astype(np.int64), y.col.astype(np.int64)
+    nr = system.n_device + 2 * br
+    ncol = system.n_device + 2 * bc
+    net_r = np.concatenate([nr, nr, nr + 1, nr + 1])
+    net_c = np.concatenate([ncol, ncol + 1, ncol, ncol + 1])
+    dev_r = np.concatenate([rc[0] for rc in j_rc]) if j_rc else np.zeros(0, np.int64)
+    dev_c = np.concatenate([rc[1] for rc in j_rc]) if j_rc else np.zeros(0, np.int64)
+    diag = np.arange(nz_)
+    all_r = np.concatenate([dev_r, net_r, diag])
+    all_c = np.concatenate([dev_c, net_c, diag])
+    keep = (all_r >= 0) & (all_c < nz_)
+    key = all_c[keep] * nz_ + all_r[keep]
+    ukey = np.unique(key)
+    ucol, urow = np.divmod(ukey, nz_)
+    indptr = np.searchsorted(ucol, np.arange(nz_ + 1)).astype(np.int32)
+    indices = urow.astype(np.int32)
+
+    def positions(r, c):
+        return np.searchsorted(ukey, c * nz_ + r)
+
+    dev_keep = (dev_r >= 0) & (dev_c < nz_)
+    n_dev_vals = len(dev_r)
+    # scatter matrix: CSC position <- local value (dropped entries get no row)
+    sel_rows = np.full(n_dev_vals, -1)
+    sel_rows[dev_keep] = positions(dev_r[dev_keep], dev_c[dev_keep])
+    cols = np.flatnonzero(sel_rows >= 0)
+    scat = sp.csc_matrix((np.ones(len(cols)), (sel_rows[cols], cols)), shape=(len(ukey), n_dev_vals))
+    scat.sort_indices()
+    S_j = ca.DM(ca.Sparsity(len(ukey), n_dev_vals, scat.indptr.tolist(), scat.indices.tolist()),
+                scat.data.tolist())
+    rows_all = np.concatenate(r_rows) if r_rows else np.zeros(0, np.int64)
+    S_r = _selection(rows_all, nz_, len(rows_all))
+    r_out = ca.mtimes(S_r, ca.vertcat(*r_parts)) if r_parts else ca.MX(nz_, 1)
+    j_out = ca.mtimes(S_j, ca.vertcat(*j_parts)) if j_parts else ca.MX(len(ukey), 1)
+    rfun = ca.Function(f"{system.name}_res".replace("@", "_at_").replace(".", "_"), [v], [ca.densify(r_out)],
+                       ["v"], ["R_dev"])
+    jfun = ca.Function(f"{system.name}_jac_z".replace("@", "_at_").replace(".", "_"), [v],
+                       [ca.densify(j_out)], ["v"], ["nz"])
+    return SystemFunctions(rfun, jfun, indptr, indices, positions(diag, diag),
+                           positions(net_r, net_c), (br, bc), n_v, p_slices, lim_slices,
+                           compiled=bool(functions))
+
+
+def network_matrix(sf: SystemFunctions, system: System, ybus: sp.spmatrix) -> np.ndarray:
+    """CSC data (in ``sf``'s pattern) of the network term ``N`` of ``R = R_dev + N z``.
+
+    Real form of :math:`-Y V` per bus: rows (re, im) of bus i, columns (re, im)
+    of bus k get :math:`\\begin{bmatrix}-G & B\\\\ -B & -G\\end{bmatrix}`, ``Y = G + jB``.
+    An entry of ``ybus`` outside the original pattern raises ``ValueError``.
+    """
+    ybus = sp.csc_matrix(ybus)
+    br, bc = sf.net_rc
+    vals = np.asarray(ybus[br, bc]).reshape(-1)
+    outside = abs(ybus).sum() - np.abs(vals).sum()
+    if outside > 1e-9 * max(1.0, abs(ybus).sum()):
+        raise ValueError("network admittance has entries outside the original sparsity pattern "
+                         "(a branch between buses that were not connected)")
+    G, B = vals.real, vals.imag
+    data = np.zeros(len(sf.indices))
+    np.add.at(data, sf.net_pos, np.concatenate([-G, B, -B, -G]))
+    return data
+
+
+# ----------------------------------------------------------------------- compiling
+def cache_dir() -> Path:
+    """``$FACTSDSE_CACHE`` or ``~/.cache/factsdse`` (created)."""
+    root = Path(os.environ.get("FACTSDSE_CACHE") or Path.home() / ".cache" / "factsdse")
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+@dataclass
+class CompileResult:
+    """Compiled device functions and what it took."""
+
+    functions: dict
+    library: Path
+    compile_s: float              # 0 when the library came from the cache
+    cached: bool
+    command: list
+    rfun: ca.Function | None = None      # compiled whole-system functions (when requested)
+    jfun: ca.Function | None = None
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def compile_devices(system: System, sf: SystemFunctions | None = None, *, opt: str = "-O2",
+                    directory: Path | None = None, force: bool = False) -> CompileResult | None:
+    """Generate, compile (or reuse) and load C for ``system`` (one file, one pass).
+
+    The file holds every device type's ``<name>_res`` and ``<name>_jac`` and, when
+    ``sf`` is given, the whole-system ``sf.rfun``/``sf.jfun`` (which call the device
+    functions).  The library ``factsdse_<key>.so`` is keyed by
+    ``system.equation_hash()``, the serialized system functions (the layout), the
+    compiler and its flags, so changed equations, layout or flags never reuse
+    stale code.  Returns ``None`` after a logged warning when no C compiler is
+    available or compiling fails.
+    """
+    cc = _compiler()
+    if cc is None:
+        log.warning("no C compiler found (cc/gcc/clang, or $CC): using the uncompiled CasADi functions")
+        return None
+    flags = [opt, "-shared", "-fPIC"]
+    h = hashlib.sha256(f"{system.equation_hash()}|{cc}|{' '.join(flags)}".encode())
+    if sf is not None:
+        h.update(sf.rfun.serialize().encode())
+        h.update(sf.jfun.serialize().encode())
+    key = h.hexdigest()[:16]
+    root = Path(directory) if directory is not None else cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+    lib = root / f"factsdse_{key}.so"
+    models = sorted({g.model for g in system.groups}, key=lambda m: m.name)
+    t0 = time.perf_counter()
+    cached = lib.exists() and not force
+    cmd: list = []
+    if not cached:
+        with tempfile.TemporaryDirectory(dir=root) as tmp:
+            cg = ca.CodeGenerator(f"factsdse_{key}.c", {"with_header": False})
+            for m in models:
+                fr, fj, _ = device_functions(m)
+                cg.add(fr)
+                cg.add(fj)
+            if sf is not None:
+                cg.add(sf.rfun)
+                cg.add(sf.jfun)
+            src = Path(cg.generate(str(tmp) + os.sep))
+            stamp = f"/* factsdse generated: equation hash {system.equation_hash()}, key {key} */\n"
+            src.write_text(stamp + src.read_text())
+            tmp_lib = Path(tmp) / lib.name
+            cmd = [cc, *flags, str(src), "-o", str(tmp_lib), "-lm"]
+            try:
+                subprocess.run(cmd, check=True, capture_output=True, text=True)
+            except (OSError, subprocess.CalledProcessError) as exc:
+                err = getattr(exc, "stderr", "") or str(exc)
+                log.warning("compiling the generated C failed (%s): using the uncompiled path. %s",
+                            " ".join(map(str, cmd)), err[:500])
+                return None
+            os.replace(tmp_lib, lib)            # atomic: concurrent users never see half a file
+    elapsed = 0.0 if cached else time.perf_counter() - t0
+    funcs = {m.name: (ca.external(f"{m.name}_res", str(lib)), ca.external(f"{m.name}_jac", str(lib)))
+             for m in models}
+    rfun = jfun = None
+    if sf is not None:
+        rfun = ca.external(sf.rfun.name(), str(lib))
+        jfun = ca.external(sf.jfun.name(), str(lib))
+    return CompileResult(funcs, lib, elapsed, cached, cmd, rfun, jfun)
+
+
+def install_compiled(system: System, **kwargs) -> CompileResult | None:
+    """:func:`compile_devices` and ``system.set_compiled`` with the result (no-op if ``None``)."""
+    res = compile_devices(system, None, **kwargs)
+    if res is not None:
+        system.set_compiled(res.functions)
+    return res
