@@ -170,13 +170,22 @@ def dispatch_sweep(case: Case, op_mw: float) -> tuple[Case, list[str]]:
 
 
 def operating_point(case: Case, op_mw: float | None = None, *, all_classical: bool = False,
-                    include_svc: bool = True, tol: float = 1e-8, system_kwargs=None) -> OperatingPoint:
-    """Dispatch (optional), power flow, system build and initialization."""
+                    include_svc: bool = True, tol: float = 1e-8, system_kwargs=None,
+                    compiled: bool = False) -> OperatingPoint:
+    """Dispatch (optional), power flow, system build and initialization.
+
+    ``compiled=True`` evaluates the device equations through generated C, compiled
+    once per equation hash and cached on disk (:mod:`modelgen.codegen`); without a
+    C compiler it logs a warning and stays on the uncompiled path.
+    """
     notes: list[str] = []
     if op_mw is not None:
         case, notes = dispatch_sweep(case, op_mw)
     pf = solve_power_flow(case)
     system = build_system(case, all_classical=all_classical, include_svc=include_svc, **(system_kwargs or {}))
+    if compiled:
+        from modelgen.codegen import install_compiled
+        install_compiled(system)
     z0, u0, fn, gn = initialize(system, case, pf, tol=tol)
     return OperatingPoint(case, system, pf, z0, u0, fn, gn,
                           label=case.name, notes=notes)
