@@ -1,0 +1,85 @@
+"""CLI subcommands ``signals`` (residue ranking, Table 2.2) and ``design`` (robust TISO SDC)."""
+from __future__ import annotations
+
+import json
+import math
+
+__all__ = ["register"]
+
+
+def _case(args):
+    from analysis.cli import _load
+    return _load(args)
+
+
+def cmd_signals(args) -> int:
+    from analysis.operating_point import operating_point
+    from analysis.closed_loop import signal_from_name
+    from analysis.signals import rank_signals, ranking_table
+    case = _case(args)
+    op = operating_point(case, args.op)
+    extra = [(signal_from_name(case, n), "extra", ()) for n in (args.extra or [])]
+    rk = rank_signals(op, args.mode_hz, extra=extra)
+    if args.json:
+        print(json.dumps({"mode": rk.mode.as_dict(), "controllability": [rk.controllability.real,
+                          rk.controllability.imag], "notes": rk.notes,
+                          "candidates": [c.as_dict() for c in rk.candidates]}))
+        return 0
+    for n in rk.notes:
+        print(n)
+    for line in ranking_table(rk, args.limit):
+        print(line)
+    for name in args.extra or []:
+        c = rk.get(name)
+        print(f"extra {name}: rank {rk.candidates.index(c) + 1}, R = {c.residue:.5f}, "
+              f"|R| = {abs(c.residue):.5f}, |c phi| = {c.observability:.5f}")
+    return 0
+
+
+def cmd_design(args) -> int:
+    from analysis.design import design_tiso
+    case = _case(args)
+    ops = [float(x) for x in args.ops.split(",")]
+    r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out,
+                    residue_fraction=args.residue_fraction)
+    if args.json:
+        print(json.dumps({"signals": r.signals, "verification": r.verification, "reduction": r.reduction,
+                          "timing": r.timing, "synthesis": {k: v for k, v in r.synthesis.items()
+                                                            if k != "conventional"}}, default=str))
+        return 0
+    print(f"TISO SDC: remote {r.signals[0]} (delay), local {r.signals[1]}, controller order "
+          f"{r.controller.order}; written to {args.out}")
+    for v in r.reduction:
+        print(f"  plant {v['op_mw']:g} MW: {v['full_order']} -> {v['reduced_order']} states, H-inf error "
+              f"{v['hinf_error']:.3g}, peak error 0.1-2 Hz {v['band_error_0.1_2Hz']:.3g}")
+    s = r.synthesis
+    times = s["solve_times_s"]
+    print(f"  synthesis: {s['n_solves']} LMI solves, {sum(times):.2f} s "
+          f"(mean {sum(times) / max(len(times), 1):.3f} s), stop: {s['stop_reason']}")
+    print(f"  {'op MW':>6} {'remote':>7} {'critical mode':>18} {'min inter-area':>18} {'min EM mode':>18}")
+    for v in r.verification:
+        print(f"  {v['op_mw']:6g} {'lost' if v['remote_lost'] else 'ok':>7} "
+              f"{v['critical_damping'] * 100:7.2f}% @{v['critical_freq_hz']:5.3f} Hz "
+              f"{v['min_inter_area_damping'] * 100:7.2f}% @{v['min_inter_area_freq_hz']:5.3f} Hz "
+              f"{v['min_em_damping'] * 100:7.2f}% @{v['min_em_freq_hz']:5.3f} Hz")
+    print(f"  total {r.timing['total_s']:.1f} s")
+    return 0
+
+
+def register(sub, case_args) -> None:
+    sp = sub.add_parser("signals", help="rank stabilizing signals by modal residue (Table 2.2)")
+    case_args(sp)
+    sp.add_argument("--mode-hz", type=float, help="critical mode frequency (default: found automatically)")
+    sp.add_argument("--limit", type=int, default=8, help="remote rows shown")
+    sp.add_argument("--extra", action="append", help="also rank this signal, e.g. th93+th110-th137-th140")
+    sp.set_defaults(func=cmd_signals)
+    sp = sub.add_parser("design", help="robust TISO SDC for the SVC by fixed-order LMI synthesis")
+    case_args(sp)
+    sp.add_argument("--ops", default="1600,1700,1800", help="operating points, MW per swept machine")
+    sp.add_argument("--zeta", type=float, default=0.10, help="damping ratio sought for every design mode")
+    sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
+    sp.add_argument("--local", help="local signal (default: best local current)")
+    sp.add_argument("--residue-fraction", type=float, default=0.3,
+                    help="plant reduction keeps in-band modes with residue >= this fraction of the largest")
+    sp.add_argument("--out", default="ctrl.json", help="controller JSON")
+    sp.set_defaults(func=cmd_design)

@@ -1,0 +1,203 @@
+"""Robust two-input single-output (TISO) damping controller for the SVC (thesis sec. 2.6, ch. 4).
+
+Pipeline (:func:`design_tiso`):
+
+1. **Plants.** At each operating point the full linearization ``V_sup -> [y_r, y_l]`` with the
+   remote (wide-area) measurement :math:`y_r` behind a 100 ms delay (2nd-order Pade,
+   :func:`analysis.closed_loop.measured_plant`), plus the same plant with :math:`y_r = 0`
+   (communication lost).
+2. **Reduction.** The rigid-body angle mode (:math:`\\lambda = 0`, invisible in currents and in
+   angle differences) is split off and dropped after checking its gain is negligible; the rest is
+   reduced by balanced truncation (``optim.reduction.balanced_reduction``); the H-inf error and
+   the peak error over 0.1-2 Hz are reported.
+3. **Synthesis.** ``optim.fixed_order.fixed_order_synthesis``: one controller of fixed order for
+   all plants, every closed-loop pole of every (reduced) plant in the cone
+   :math:`\\zeta \\ge \\zeta_{min}` (one Lyapunov certificate per plant), started from the
+   conventional lead-lag SDC on the local signal; the washout :math:`sT_w/(1+sT_w)` is a fixed
+   block in front of the SVC input (``with_output_filter``).
+4. **Verification, never trusting the solver.** Eigenvalues of the closed loop of the *full,
+   unreduced* model (:func:`analysis.closed_loop.closed_loop_linear`) at every operating point,
+   with and without the remote signal.
+
+The written controller is ``series(K, washout)`` with the ``factsdse`` block naming the remote
+input, the delay and the +/-0.1 pu V_sup limits.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from analysis.closed_loop import closed_loop_linear, measured_plant, save_controller
+from analysis.conventional_sdc import LeadLagSDC, tune_conventional_sdc
+from analysis.modal import modal_analysis
+from analysis.operating_point import operating_point
+from analysis.signals import find_critical_mode, rank_signals
+from optim.controller import Controller
+from optim.fixed_order import fixed_order_synthesis, with_output_filter
+from optim.lmi import PoleRegion, SynthesisError
+from optim.plant import Plant, series, washout, zero_channels
+from optim.reduction import additive_split, balanced_reduction
+
+__all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class DesignResult:
+    controller: Controller                    # series(K, washout), inputs [remote, local]
+    core: Controller                          # K without the washout
+    signals: tuple[str, str]
+    verification: list[dict]                  # per (op, remote_lost)
+    reduction: list[dict]
+    synthesis: dict
+    timing: dict
+    notes: list[str] = field(default_factory=list)
+
+
+def _drop_rigid_mode(P: Plant, label: str) -> Plant:
+    G0, G = additive_split(P, lambda lam: abs(lam) < 1e-6)
+    if G0.n_states:
+        gain = np.linalg.norm(G0.C) * np.linalg.norm(G0.B)
+        scale = max(np.linalg.norm(G.C) * np.linalg.norm(G.B), 1e-12)
+        if gain > 1e-6 * scale:
+            raise ArithmeticError(f"{label}: the lambda = 0 mode is visible in the measurements "
+                                  f"(|C0||B0| = {gain:.3g}); cannot drop it")
+    return G
+
+
+def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0)):
+    """Modal truncation keeping the in-band modes whose residue (any channel) is at least
+    ``fraction`` of the largest; the rest becomes its static gain (exact DC)."""
+    from optim.norms import hinf_norm, peak_gain
+    lam, V = np.linalg.eig(G.A)
+    W = np.linalg.inv(V)
+    r = np.array([np.linalg.norm(np.outer(G.C @ V[:, i], W[i] @ G.B)) for i in range(len(lam))])
+    f = np.abs(lam.imag) / (2 * np.pi)
+    inband = (f >= band_hz[0]) & (f <= band_hz[1])
+    keep = inband & (r >= fraction * r[inband].max())
+    kept = lam[keep]
+    G1, G2 = additive_split(G, lambda z: bool(np.min(np.abs(kept - z)) < 1e-8 * max(1, abs(z))))
+    D = G2.D - G2.C @ np.linalg.solve(G2.A, G2.B)
+    from optim.reduction import ReductionResult
+    # the static remainder as D a/(s + a) (a = 50 1/s): optim needs D22 = 0
+    a, m = 50.0, G.n_inputs
+    n1 = G1.n_states
+    A = np.block([[G1.A, np.zeros((n1, m))], [np.zeros((m, n1)), -a * np.eye(m)]])
+    Gr = Plant(A, np.vstack([G1.B, a * np.eye(m)]), np.hstack([G1.C, D]), np.zeros_like(D),
+               G.input_names, G.output_names)
+    E2 = Plant(np.block([[G2.A, np.zeros((G2.n_states, m))], [np.zeros((m, G2.n_states)), -a * np.eye(m)]]),
+               np.vstack([G2.B, a * np.eye(m)]), np.hstack([G2.C, -D]), G2.D)
+    err, ferr = hinf_norm(E2)
+    band = peak_gain(E2, band_hz)[0]
+    return ReductionResult(Gr, G1.n_states, np.zeros(0), float("nan"), err, ferr, band, band_hz,
+                           f"residue-modal({fraction})")
+
+
+def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_order=2,
+                  method="modal", residue_fraction=0.3):
+    """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op).
+
+    ``method="balanced"``: balanced truncation to ``order``; ``"modal"``: keep the in-band modes
+    whose residue is at least ``residue_fraction`` of the largest (the modes the SVC can act on),
+    the others as a static gain -- so the pole region is imposed only on modes the controller
+    can move; the rest are checked on the full model.
+    """
+    plants, info = [], []
+    for mw in ops_mw:
+        op = operating_point(case, mw)
+        P, _ = measured_plant(op, list(signals), [remote], delay_s=delay_s, pade_order=pade_order)
+        G = _drop_rigid_mode(P, op.label)
+        red = (balanced_reduction(G, min(order, G.n_states), unstable_margin=1e-6) if method == "balanced"
+               else _residue_modal_reduction(G, residue_fraction))
+        info.append({"op_mw": mw, "full_order": P.n_states, "reduced_order": red.plant.n_states,
+                     "hinf_error": red.hinf_error, "hinf_error_freq_hz": red.hinf_error_freq_hz,
+                     "band_error_0.1_2Hz": red.band_error,
+                     "hinf_full": float(np.max(np.abs(_peak(G))))})
+        plants.append((mw, False, red.plant))
+        plants.append((mw, True, zero_channels(red.plant, outputs=[remote])))
+    return plants, info
+
+
+def _peak(G: Plant):
+    from optim.norms import peak_gain
+    return peak_gain(G, (0.1, 2.0))[0]
+
+
+def initial_tiso(sdc: LeadLagSDC, remote: str) -> Controller:
+    """The conventional SDC without its washout, as a TISO start (zero gain on the remote input)."""
+    k = LeadLagSDC(sdc.signal, sdc.K, 1e30, sdc.T1, sdc.T2, sdc.stages, sdc.svc).controller()
+    A, B, C, D = k.A[1:, 1:], k.B[1:], k.C[:, 1:], k.D
+    B2 = np.hstack([np.zeros_like(B), B])
+    D2 = np.hstack([np.zeros_like(D), D])
+    return Controller(A, B2, C, D2, [remote, sdc.signal], [f"{sdc.svc}.Vsup"], notes="TISO start")
+
+
+def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2):
+    """Full-model closed-loop figures at every op, with and without the remote signal."""
+    rows = []
+    for mw in ops_mw:
+        op = operating_point(case, mw)
+        for lost in (False, True):
+            lin = closed_loop_linear(op, K, remote_lost=lost, delay_s=delay_s, pade_order=pade_order,
+                                     remote_inputs=[remote])
+            res = modal_analysis(lin)
+            crit = find_critical_mode(res)
+            em = res.electromechanical()
+            ia = [m for m in em if m.kind == "inter-area"]
+            rows.append({"op_mw": mw, "remote_lost": lost, "max_real": float(res.eigenvalues.real.max()),
+                         "critical_damping": crit.damping, "critical_freq_hz": crit.freq_hz,
+                         "min_inter_area_damping": min(m.damping for m in ia) if ia else float("nan"),
+                         "min_inter_area_freq_hz": min(ia, key=lambda m: m.damping).freq_hz if ia else float("nan"),
+                         "min_em_damping": min(m.damping for m in em),
+                         "min_em_freq_hz": min(em, key=lambda m: m.damping).freq_hz})
+    return rows
+
+
+def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, local=None, order=16,
+                Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=30,
+                residue_fraction=0.3) -> DesignResult:
+    """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
+    constraint family in the message) or ``ArithmeticError``, never returns an unverified controller."""
+    t0 = time.perf_counter()
+    op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
+    rk = rank_signals(op_mid)
+    remote = remote or rk.best(local=False, kind="current").name
+    local = local or rk.best(local=True, kind="current").name
+    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
+    t1 = time.perf_counter()
+    plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,
+                                     delay_s=delay_s, pade_order=pade_order,
+                                     residue_fraction=residue_fraction)
+    t2 = time.perf_counter()
+    wash = washout(Tw)
+    design = [with_output_filter(p, wash, 1) for _, _, p in plants]
+    K0 = initial_tiso(sdc, remote)
+    K, rep = fixed_order_synthesis(design, 1, 2, K0, PoleRegion(zeta_min=zeta), performance=False,
+                                   max_iter=max_iter)
+    t3 = time.perf_counter()
+    total = Controller.from_plant(series(K.as_plant(), wash),
+                                  notes=f"TISO SDC: fixed-order ICO design on {len(plants)} reduced plants, "
+                                        f"zeta_min {zeta}, washout Tw = {Tw} s")
+    total = Controller(total.A, total.B, total.C, total.D, [remote, local], [f"{sdc.svc}.Vsup"], total.notes)
+    ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
+    t4 = time.perf_counter()
+    bad = [v for v in ver if v["max_real"] > 1e-6]
+    if bad:
+        raise SynthesisError(f"verification on the full model failed: unstable at {bad[0]['op_mw']} MW "
+                             f"(remote lost: {bad[0]['remote_lost']}), max Re = {bad[0]['max_real']:.3g}")
+    synth = {"iterations_region": rep.iterations_region, "iterations_performance": rep.iterations_performance,
+             "n_solves": len(rep.solve_times_s), "solve_times_s": list(rep.solve_times_s),
+             "reduced_min_damping": list(rep.min_damping), "stop_reason": rep.stop_reason,
+             "initial": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages},
+             "conventional": sdc_rep}
+    timing = {"signals_and_sdc_s": t1 - t0, "plants_s": t2 - t1, "synthesis_s": t3 - t2,
+              "verification_s": t4 - t3, "total_s": t4 - t0}
+    if out is not None:
+        save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
+                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "zeta_min": zeta,
+                                            "verification": ver})
+    return DesignResult(total, K, (remote, local), ver, red_info, synth, timing)
