@@ -180,7 +180,7 @@ def rank_signals(op: OperatingPoint, mode_hz: float | None = None, input_name: s
     ctr = complex(psi @ lin.B[:, 0])
     svc_bus = int(input_name.split(".")[0].lstrip("SVC"))
     local_set = _neighbours(op.case, svc_bus)
-    rows = [SignalCandidate(sig.name, kind, all(b in local_set for b in buses), tuple(buses),
+    rows = [SignalCandidate(sig.name, kind, bool(buses) and all(b in local_set for b in buses), tuple(buses),
                             complex(obs[k] * ctr), float(abs(obs[k])))
             for k, (sig, kind, buses) in enumerate(cands)]
     rows.sort(key=lambda r: -abs(r.residue))
