@@ -66,16 +66,22 @@ def _check_time(name: str, t: float) -> None:
 
 @dataclass(frozen=True)
 class Fault:
-    """Three-phase fault at ``bus`` from ``t`` for ``duration`` s through ``impedance`` (pu)."""
+    """Three-phase fault at ``bus`` from ``t`` for ``duration`` s through ``impedance`` (pu).
+
+    ``trip_branch = (from, to)`` or ``(from, to, circuit)`` is taken out of service at clearing.
+    """
 
     bus: int
     t: float
     duration: float
     impedance: complex = 0j
-    trip_branch: tuple[int, int] | None = None
+    trip_branch: tuple | None = None
 
     def __post_init__(self):
         _check_time(f"fault at bus {self.bus}", self.t)
+        if self.trip_branch is not None and len(self.trip_branch) not in (2, 3):
+            raise ValueError(f"fault at bus {self.bus}: trip_branch = {self.trip_branch!r}, must be "
+                             f"(from, to) or (from, to, circuit)")
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"fault at bus {self.bus}: clearing time {self.duration!r} s, must be > 0")
 
@@ -90,9 +96,11 @@ class Fault:
         out = [Action(self.t, "shunt", {"bus": self.bus, "y": y}, f"{lab} applied"),
                Action(self.t + self.duration, "shunt", {"bus": self.bus, "y": -y}, f"{lab} cleared")]
         if self.trip_branch is not None:
-            f, t = self.trip_branch
-            out.append(Action(self.t + self.duration, "branch", {"from": f, "to": t, "on": False, "circuit": 1},
-                              f"branch {f}-{t} tripped at clearing"))
+            f, t, *rest = self.trip_branch
+            circuit = int(rest[0]) if rest else 1
+            out.append(Action(self.t + self.duration, "branch", {"from": f, "to": t, "on": False,
+                                                                 "circuit": circuit},
+                              f"branch {f}-{t}{'' if circuit == 1 else f' (circuit {circuit})'} tripped at clearing"))
         return out
 
 

@@ -273,7 +273,7 @@ class Simulator:
             k = self.system.n_z + self.system.u_index[d["name"]]
             self.v[k] = d["value"] if d["value"] is not None else self.v[k] + d["delta"]
         self.stats["events"] += 1
-        self.log.append((self.t, act.label))
+        self.log.append((float(self.t), act.label))
         log.info("t = %.4f s: %s", self.t, act.label)
 
     def _set_network(self) -> None:
@@ -459,7 +459,7 @@ class Simulator:
             if ch:
                 for k in np.flatnonzero(new_flag != flag):
                     what = {1: "upper", -1: "lower", 0: "free"}[int(new_flag[k])]
-                    self.log.append((self.t, f"{self.system.groups[gi].labels[k]}.{name} -> {what}"))
+                    self.log.append((float(self.t), f"{self.system.groups[gi].labels[k]}.{name} -> {what}"))
                 self.flags[gi][name] = new_flag
                 self.z[idx] = new_x
                 changed = True
@@ -505,12 +505,14 @@ class Simulator:
                 h = min(h, self._actions[0].t - self.t)
             if self.t + h > t_target - 1e-12 * max(1.0, t_target):
                 h = t_target - self.t
+            if abs(h - self.dt) < 1e-9 * self.dt:
+                h = self.dt                       # rounding of t: keep the factorized step length
             t0, z0 = self.t, self.z.copy()
             self._step(h)
             self.t = t0 + h if abs(t0 + h - t_target) > EVENT_EPS else t_target
-            self._sample_between(t0, z0, self.t, self.z)
             if self._update_limiters():
                 self._discontinuity()
+            self._sample_between(t0, z0, self.t, self.z)
             self._apply_due()
             if self.progress is not None:
                 self.progress(self.t)

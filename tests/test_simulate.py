@@ -1,0 +1,223 @@
+"""Time-domain simulation: closed forms, independent integrators, the linear model, limiters, errors."""
+import json
+
+import numpy as np
+import pytest
+
+from analysis.events import Fault, InputStep, LoadStep, Scenario, load_scenario
+from analysis.operating_point import operating_point
+from analysis.simulate import SimulationDivergence, Simulator, simulate, simulate_idas
+from analysis.trajectory import load_trajectory
+from cases.catalog import load_case
+
+
+@pytest.fixture(scope="module")
+def kundur():
+    return operating_point(load_case("kundur2"))
+
+
+@pytest.fixture(scope="module")
+def smib():
+    return operating_point(load_case("smib"))
+
+
+@pytest.fixture(scope="module")
+def ieee50():
+    return operating_point(load_case("ieee50"), 1700)
+
+
+def test_equilibrium_stays_put(kundur):
+    tr = simulate(kundur, [], t_end=2.0)
+    assert np.max(np.abs(tr.z - kundur.z0)) < 1e-9
+    assert tr.meta["factorizations"] <= 2
+
+
+def test_power_and_angle_channels_against_the_power_flow(kundur):
+    tr = simulate(kundur, [], t_end=0.1)
+    pos = kundur.case.bus_index()
+    for m in ("G1", "G2", "G11", "G12"):
+        b = int(m[1:])
+        s = kundur.power_flow.s_gen[pos[b]] * kundur.case.base_mva
+        p, unit = tr.channel(f"{m}.P")
+        assert unit == "MW" and p[0] == pytest.approx(s.real, abs=1e-6)
+        assert tr.channel(f"{m}.Q")[0][0] == pytest.approx(s.imag, abs=1e-6)
+    assert tr.reference == "G1" and np.all(tr.channel("G1.delta_rel")[0] == 0)
+    # branch current from the two-port model = current balance: injections at a load bus
+    assert tr.channel("V3.mag")[0][0] == pytest.approx(abs(kundur.power_flow.v[pos[3]]), abs=1e-9)
+
+
+def test_critical_clearing_time_of_smib_equal_area(smib):
+    """Classical SMIB (Kundur Ex. 12.3 data), bolted fault at the HT bus, circuit 2 tripped.
+
+    During the fault P_e = 0, so delta = delta_0 + omega_0 P_m t^2/(4H); the equal-area
+    criterion gives cos(delta_c) = P_m (delta_max - delta_0)/P_max + cos(delta_max) with
+    P_max = E' E_B / X_post.  Clearing 3 % before t_c must be stable, 3 % after unstable.
+    """
+    s = smib.system
+    E = s.group("classical").params["E"][0]
+    eb = abs(smib.power_flow.v[smib.case.bus_index()[3]])
+    pm = smib.value("G1.Tm")
+    d0 = smib.value("G1.delta")
+    H, w0 = 3.5, 2 * np.pi * 60
+    pmax = E * eb / (0.3 + 0.15 + 0.5)
+    dmax = np.pi - np.arcsin(pm / pmax)
+    dc = np.arccos(pm * (dmax - d0) / pmax + np.cos(dmax))
+    tc = np.sqrt(4 * H * (dc - d0) / (w0 * pm))
+    stable = simulate(smib, [Fault(2, 0.5, 0.97 * tc, trip_branch=(2, 3, 2))], t_end=3.0)
+    unstable = simulate(smib, [Fault(2, 0.5, 1.03 * tc, trip_branch=(2, 3, 2))], t_end=3.0)
+    assert stable.channel("G1.delta")[0].max() < dmax
+    assert unstable.channel("G1.delta")[0].max() > np.pi
+    # free fall during the fault, closed form
+    tr = simulate(smib, [Fault(2, 0.5, 0.08)], t_end=0.58, sample_rate=1000)
+    k = np.argmin(np.abs(tr.t - 0.58))
+    assert tr.channel("G1.delta")[0][k] == pytest.approx(d0 + w0 * pm * 0.08 ** 2 / (4 * H), abs=1e-4)
+
+
+def test_compiled_equals_uncompiled_trajectory(kundur):
+    sc = load_scenario("kundur2-fault")
+    a = simulate(kundur, sc, t_end=2.0, compiled=True)
+    b = simulate(kundur, sc, t_end=2.0, compiled=False)
+    if not a.meta["compiled"]:
+        pytest.skip("no C compiler")
+    assert np.max(np.abs(a.z - b.z)) < 1e-8
+    assert a.meta["newton_iterations"] == b.meta["newton_iterations"]
+
+
+def test_stepping_api_matches_a_whole_run(kundur):
+    whole = simulate(kundur, [InputStep("AVR1.Vref", 0.5, delta=0.01)], t_end=1.0, tol=1e-12)
+    sim = Simulator(kundur, tol=1e-12)
+    sim.advance_to(0.25)
+    sim.advance_to(0.5)
+    sim.set_input("AVR1.Vref", sim.value("AVR1.Vref") + 0.01)
+    for t in np.arange(0.6, 1.01, 0.1):
+        sim.advance_to(t)
+    tr = sim.trajectory()
+    assert sim.state["t"] == pytest.approx(1.0)
+    assert np.max(np.abs(tr.z - whole.z)) < 1e-10       # Newton paths differ, both to 1e-12
+
+
+def test_ac4a_nonwindup_limit_held_and_released(kundur):
+    """A large V_ref step drives V_R to V_Rmax (5 pu); it stays exactly there, and leaves
+    within two steps once the reference is stepped back (non-windup: no wind-down delay)."""
+    ev = [InputStep("AVR1.Vref", 0.2, delta=0.1), InputStep("AVR1.Vref", 0.3, delta=-0.1)]
+    tr = simulate(kundur, ev, t_end=0.6)
+    vr = tr.channel("AVR1.VR")[0]
+    assert np.all(vr[(tr.t > 0.23) & (tr.t <= 0.3)] == 5.0)
+    assert np.all(vr[(tr.t > 0.32) & (tr.t <= 0.4)] < 5.0)
+    assert np.all((vr >= -5.0) & (vr <= 5.0))
+    t_free = [t for t, m in tr.log if m == "AVR1.VR -> free"]
+    assert "AVR1.VR -> upper" in [m for _, m in tr.log]
+    assert 0.3 < t_free[0] <= 0.3 + 2 / 120 + 1e-9
+
+
+def test_svc_at_bmax_during_fault_then_free(ieee50):
+    tr = simulate(ieee50, load_scenario("fault-bus7"), t_end=6.0)
+    bmax = ieee50.system.group("svc_type1").params["Bmax"][0]
+    bl = tr.channel("SVC44.BL")[0]
+    during = (tr.t > 5.02) & (tr.t <= 5.1)
+    assert np.all(bl[during] == bmax)
+    assert np.all(bl[(tr.t > 5.2)] < bmax)
+    assert tr.channel("V7.mag")[0][(tr.t > 5.0) & (tr.t <= 5.1)].max() < 1e-3      # bolted fault
+
+
+def test_load_step_and_trajectory_file(kundur, tmp_path):
+    tr = simulate(kundur, [LoadStep(4, 0.5, 1.01)], t_end=1.0)
+    p = tr.save(tmp_path / "t.npz")
+    back = load_trajectory(p)
+    assert np.array_equal(back.z, tr.z) and back.z_names == tr.z_names
+    assert [list(x) for x in back.log] == [list(x) for x in tr.log]
+    i = tr.channel("I3-4.mag")[0]
+    assert abs(i[-1] - i[0]) > 1e-4                  # the load step changes the flow
+    png = tr.plot(tmp_path / "p.png", ["G2.delta_rel", "G2.P", "V4.mag"])
+    assert png.stat().st_size > 5000
+
+
+def test_bad_input_errors(kundur):
+    with pytest.raises(ValueError, match="bus 999 does not exist in case kundur2"):
+        simulate(kundur, [Fault(999, 0.1, 0.1)], t_end=0.5)
+    with pytest.raises(ValueError, match="unknown input 'SVC44.Vref'"):
+        Simulator(kundur).set_input("SVC44.Vref", 1.0)
+    with pytest.raises(ValueError, match="no load"):
+        simulate(kundur, [LoadStep(1, 0.1, 1.1)], t_end=0.5)
+    with pytest.raises(ValueError, match="between buses 3 and 14"):
+        simulate(kundur, [Fault(3, 0.1, 0.1, trip_branch=(3, 14))], t_end=0.5)
+    with pytest.raises(ValueError, match="step dt"):
+        Simulator(kundur, dt=0.0)
+
+
+def test_newton_divergence_names_time_and_equation(kundur):
+    sim = Simulator(kundur, max_iter=2)
+    sim.add_event(Fault(3, 0.1, 0.1))
+    with pytest.raises(SimulationDivergence, match=r"from t = 0\.1000 s .*largest residual in the equation of \S+"):
+        sim.advance_to(0.5)
+
+
+def test_cli_json(capsys):
+    from analysis.cli import main
+    assert main(["simulate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "1.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for k in ("wall_s", "simulated_s", "steps", "newton_iterations", "factorizations", "compiled"):
+        assert k in out
+    assert out["simulated_s"] == 1.5 and out["steps"] == 180
+
+
+@pytest.mark.slow
+def test_second_order_accuracy(kundur):
+    """Halving the step divides the error against a dt/16 reference by ~4 (trapezoidal rule).
+
+    Non-windup limits off (their clipping at step ends is first order)."""
+    sc = Scenario("k", "kundur2", None, 5.0, [Fault(3, 1.0, 0.1)])
+    base = 1 / 120
+    ref = simulate(kundur, sc, dt=base / 16, tol=1e-12, limiters=False)
+    errs = [np.max(np.abs(simulate(kundur, sc, dt=h, tol=1e-12, limiters=False).z - ref.z))
+            for h in (base, base / 2, base / 4)]
+    for a, b in zip(errs, errs[1:]):
+        assert 3.0 < a / b < 5.5
+
+
+@pytest.mark.slow
+def test_idas_cross_check(kundur):
+    """Same bolted fault: the trapezoidal path converges to SUNDIALS IDAS (rtol = atol = 1e-9)
+    at second order, and agrees to 1e-4 pu on bus voltages after clearing at dt = 1/960 s."""
+    sc = Scenario("k", "kundur2", None, 5.0, [Fault(3, 1.0, 0.1)])
+    ida = simulate_idas(kundur, sc)
+    post = ida.t > 1.1 + 1e-9
+    diffs = []
+    for h in (1 / 240, 1 / 480, 1 / 960):
+        tr = simulate(kundur, sc, dt=h, tol=1e-11, limiters=False)
+        diffs.append(np.max(np.abs(tr.v[post] - ida.v[post])))
+    assert diffs[-1] < 1e-4
+    assert 3.0 < diffs[0] / diffs[1] < 5.5
+
+
+@pytest.mark.slow
+def test_small_disturbance_matches_the_inter_area_eigenvalue(ieee50):
+    """0.1 s torque pulse on G93: the matrix pencil on G93-G145 gives the 0.28 Hz mode
+    of the linear model (analysis.linearize + analysis.modal) within 1 %."""
+    from analysis.identification import matrix_pencil
+    from analysis.linearize import linearize
+    from analysis.modal import modal_analysis
+    res = modal_analysis(linearize(ieee50))
+    mode = [m for m in res.modes if m.kind == "inter-area" and 0.2 < m.freq_hz < 0.35][0]
+    assert {"G137", "G140"} & set(mode.groups[0] + mode.groups[1])
+    tr = simulate(ieee50, load_scenario("pulse-g93-tm"), t_end=30.0)
+    y, _ = tr.channel("G93.delta_rel")
+    keep = tr.t >= 2.0
+    sig = y[keep][::5]
+    found = [m for m in matrix_pencil(sig - sig.mean(), 0.05, 24) if m.eigenvalue.imag > 0]
+    best = min(found, key=lambda m: abs(m.freq_hz - mode.freq_hz))
+    assert best.freq_hz == pytest.approx(mode.freq_hz, rel=0.01)
+    assert best.damping == pytest.approx(mode.damping, rel=0.01)
+
+
+@pytest.mark.slow
+def test_thesis_fault_bus7_is_stable_and_returns(ieee50):
+    """Bus-7 fault cleared without tripping: the post-fault system is the pre-fault one, so
+    the rotor angle returns to its equilibrium and the swing decays."""
+    tr = simulate(ieee50, load_scenario("fault-bus7"))
+    d = np.degrees(tr.channel("G93.delta_rel")[0])
+    d0 = d[0]
+    early = np.abs(d[(tr.t > 5) & (tr.t < 10)] - d0).max()
+    late = np.abs(d[tr.t > 15] - d0).max()
+    assert late < 0.2 * early
+    assert abs(d[-1] - d0) < 1.0
