@@ -61,7 +61,10 @@ and the covariance is held at the refresh posterior (with constant F, Q, R the R
 recursion converges; this is the steady-state-gain filter).  A refresh happens every
 ``refresh_every`` steps, when the large-disturbance logic fires, when the set of valid
 channels changes, or when :math:`\\|H(\\tilde x) - H_{ref}\\|_F / \\|H_{ref}\\|_F` exceeds
-``jacobian_tol``.
+``jacobian_tol`` (H is evaluated for this check every ``jacobian_check_every`` fast steps).
+The frozen gain is formed as :math:`K = P H^T R^{-1}` (equal to eq. 3.19 for the optimal
+gain, with the posterior P) at the refresh; a fast step costs :math:`h(\\tilde x)` and one
+:math:`n \\times m` matrix-vector product.
 """
 from __future__ import annotations
 
@@ -153,12 +156,13 @@ class Estimate:
     channels: tuple[str, ...] = field(default=())
 
 
-def _as_vector(value, n: int, name: str, positive: bool) -> np.ndarray:
-    v = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) <= 1 \
-        else None
-    if v is None or v.shape != (n,):
-        raise ValueError(f"{name} has shape {np.shape(value)}, expected a scalar or ({n},)")
-    if np.any(~np.isfinite(v) & ~np.isposinf(v)) or (positive and np.any(v <= 0)):
+def _as_vector(value, n: int, name: str, positive: bool, allow_inf: bool = False) -> np.ndarray:
+    try:
+        v = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except ValueError:
+        raise ValueError(f"{name} has shape {np.shape(value)}, expected a scalar or ({n},)") from None
+    bad_inf = ~np.isfinite(v) & ~(allow_inf & np.isposinf(v))
+    if np.any(bad_inf) or (positive and np.any(v <= 0)):
         raise ValueError(f"{name}: entries must be {'> 0' if positive else 'real'}, "
                          f"got min {np.nanmin(v):g}")
     return v
@@ -210,8 +214,9 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
     model : MeasurementModel
     alpha, beta : float
         Holt parameters in [0, 1].
-    Q : (n, n) array
-    R : (m,) array
+    Q : float, (n,) or (n, n)
+        Process covariance (a scalar means scalar * I).
+    R : float or (m,)
         Measurement variances :math:`\\sigma_i^2` (diagonal R, eq. 3.8).
     lambda_max : float or (m,) array
     disturbance_count : int
@@ -224,6 +229,8 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
     """
     n, m = model.n_states, model.n_measurements
     z = _check_frame(z, m)
+    Q, R = _as_cov(Q, n, "Q"), _as_vector(R, m, "R", positive=True)
+    lambda_max = _as_vector(lambda_max, m, "lambda_max", positive=True, allow_inf=True)
     x_tilde, _, memory = holt_predict(np.asarray(x, float), memory, alpha, beta)   # (3.15)
     c = alpha * (1.0 + beta)
     P_minus = c * c * np.asarray(P, float) + Q                                      # (3.16)
@@ -237,16 +244,19 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
     H = model.H_dense(x_tilde)[valid]                                               # (3.20)
     nu = z[valid] - model.h(x_tilde)[valid]                                         # (3.21)
     HP = H @ P_minus
-    S = HP @ H.T + np.diag(np.asarray(R, float)[valid])
-    lam_v = np.broadcast_to(np.asarray(lambda_max, float), (m,))[valid]
+    S = HP @ H.T + np.diag(R[valid])
+    lam_v = lambda_max[valid]
     lam, flagged, replaced, disturbance = _bad_data(nu, np.diag(S), lam_v, model.v_channels[valid],
                                                     disturbance_count)
     nu = np.where(replaced, 0.0, nu)            # replaced by the prediction h_i(x~)
     if disturbance and disturbance_variance > 0:
         P_minus = P_minus + disturbance_variance * np.eye(n)
         HP = H @ P_minus
-        S = HP @ H.T + np.diag(np.asarray(R, float)[valid])
-    L = sla.cholesky(S, lower=True)                                                 # S = L L^T
+        S = HP @ H.T + np.diag(R[valid])
+    try:
+        L = sla.cholesky(S, lower=True)                                             # S = L L^T
+    except np.linalg.LinAlgError as exc:
+        raise ArithmeticError(f"ekf_step: S = H P- H^T + R is not positive definite ({exc})") from None
     W = sla.solve_triangular(L, HP, lower=True)                                     # L^-1 H P-
     x_hat = x_tilde + W.T @ sla.solve_triangular(L, nu, lower=True)                 # (3.17), (3.19)
     P_new = P_minus - W.T @ W                                                       # (3.18)
@@ -318,7 +328,7 @@ class TrackingEstimator:
         self._q_diag = np.diag(Qm).copy() if np.count_nonzero(Qm - np.diag(np.diag(Qm))) == 0 else None
         self.Q = Qm
         self.R = _as_vector(R, m, "R", positive=True)
-        self.lambda_max = _as_vector(lambda_max, m, "lambda_max", positive=True)
+        self.lambda_max = _as_vector(lambda_max, m, "lambda_max", positive=True, allow_inf=True)
         self.disturbance_count = int(disturbance_count)
         if not (np.isfinite(disturbance_variance) and disturbance_variance >= 0):
             raise ValueError(f"TrackingEstimator: disturbance_variance = {disturbance_variance}, "
@@ -396,7 +406,7 @@ class TrackingEstimator:
         return P
 
     def _jacobian(self, x_tilde) -> sp.csr_matrix:
-        self._H.data[:] = self.model._j_buf(x_tilde)[self._csr_perm]
+        self._H.data[:] = self.model.jacobian_nonzeros_buffer(x_tilde)[self._csr_perm]
         return self._H
 
     def _exact_update(self, x_tilde, z, valid) -> StepResult:
@@ -409,7 +419,7 @@ class TrackingEstimator:
             log.warning("step %d: all %d channels missing, prediction only", self.k, m)
             return StepResult(x_tilde, x_tilde.copy(), nu_full, lam_full, fl, rp, ~valid, False, True)
         H = self._jacobian(x_tilde)                                                 # (3.20)
-        hx = self.model._h_buf(x_tilde)
+        hx = self.model.h_buffer(x_tilde)
         if valid.all():
             blocks, nu, R = self._blocks, z - hx, self.R                            # (3.21)
             lmax, vmask = self.lambda_max, self.model.v_channels
@@ -432,7 +442,7 @@ class TrackingEstimator:
             # K = P H^T R^-1, the optimal gain of this step written with the posterior P
             K = np.ascontiguousarray((H @ P.T).T / R)
             self._gain = (K, 1.0 / np.sqrt(rho2), None if valid.all() else valid.copy(),
-                          self.model._j_buf(x_tilde).copy())
+                          self.model.jacobian_nonzeros_buffer(x_tilde).copy())
             self._since_refresh = 0
         nu_full[valid], lam_full[valid] = nu, lam
         fl[valid], rp[valid] = flagged, replaced
@@ -447,10 +457,10 @@ class TrackingEstimator:
         """
         K, inv_rho, _, h_ref = self._gain
         if self.jacobian_tol is not None and (self._since_refresh + 1) % self.jacobian_check_every == 0:
-            d = self.model._j_buf(x_tilde) - h_ref
+            d = self.model.jacobian_nonzeros_buffer(x_tilde) - h_ref
             if np.dot(d, d) > self.jacobian_tol ** 2 * np.dot(h_ref, h_ref):
                 return None
-        hx = self.model._h_buf(x_tilde)
+        hx = self.model.h_buffer(x_tilde)
         if all_valid:
             nu = z - hx                                                             # (3.21)
             lmax, vmask = self.lambda_max, self.model.v_channels

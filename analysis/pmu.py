@@ -249,6 +249,17 @@ class MeasurementModel:
         """Measurement function :math:`h(x)` (eq. 3.6), shape (m,)."""
         return self._h_buf(self._check_state(x)).copy()
 
+    def h_buffer(self, x: np.ndarray) -> np.ndarray:
+        """:math:`h(x)` into an internal buffer, overwritten by the next call (no checks, no copy).
+
+        For hot loops: ``x`` must be a float array of length ``n_states``.
+        """
+        return self._h_buf(x)
+
+    def jacobian_nonzeros_buffer(self, x: np.ndarray) -> np.ndarray:
+        """Like :meth:`jacobian_nonzeros` into an internal buffer (no checks, no copy)."""
+        return self._j_buf(x)
+
     def jacobian_nonzeros(self, x) -> np.ndarray:
         """Nonzeros of :math:`H(x)` in CasADi column-major order (see ``jac_rows/jac_cols``)."""
         return self._j_buf(self._check_state(x)).copy()
