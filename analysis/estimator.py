@@ -123,7 +123,8 @@ def holt_predict(x_hat, memory: HoltMemory, alpha: float, beta: float):
 class StepResult:
     """Diagnostics of one estimator step (arrays of length m unless noted).
 
-    ``nu``/``lam``: innovation (3.21) and normalised innovation (3.22), NaN where dropped;
+    ``nu``/``lam``: innovation (3.21, after replacement of flagged channels by 0) and
+    normalised innovation (3.22), NaN where dropped;
     ``flagged``: :math:`|\\lambda| > \\lambda_{\\max}`; ``replaced``: flagged and replaced by the
     prediction (not during a disturbance); ``dropped``: NaN channels; ``disturbance``,
     ``no_data``, ``refreshed`` (fast mode: an exact step was taken): scalars.

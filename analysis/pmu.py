@@ -57,7 +57,7 @@ from modelgen.network import branch_admittances
 
 __all__ = ["PmuSet", "MeasurementModel", "UnobservableError", "BadDatum",
            "state_from_voltages", "voltages_from_state", "rectangular_current_sigma",
-           "white_noise", "pink_noise", "synthesize_measurements", "NULL_SPACE_TOL"]
+           "channel_sigmas", "white_noise", "pink_noise", "synthesize_measurements", "NULL_SPACE_TOL"]
 
 log = logging.getLogger(__name__)
 
@@ -153,7 +153,9 @@ class MeasurementModel:
     ----------
     channels : tuple of str
         ``"theta@p"``, ``"V@p"``, ``"Ir@p-q"``, ``"Ii@p-q"`` (``"#c"`` appended to
-        parallel circuits, c = 1, 2, ... in branch-table order).
+        parallel circuits, c = 1, 2, ... in branch-table order).  Currents are listed PMU by
+        PMU (in ``pmu_set`` order): first the branches whose from end is the PMU bus, then
+        those whose to end is, each in branch-table order.
     n_states, n_measurements : int
     bus_numbers : ndarray
         Bus numbers in state order.
@@ -369,6 +371,24 @@ def rectangular_current_sigma(i_phasor, sigma_mag: float, sigma_angle: float) ->
     s_r = np.hypot(sigma_mag * np.cos(ang), sigma_angle * mag * np.sin(ang))
     s_i = np.hypot(sigma_mag * np.sin(ang), sigma_angle * mag * np.cos(ang))
     return s_r, s_i
+
+
+def channel_sigmas(model: "MeasurementModel", x, *, sigma_v: float, sigma_theta: float,
+                   sigma_i: float, sigma_theta_i: float) -> np.ndarray:
+    """Per-channel standard deviations (m,) from polar PMU accuracy at state ``x``.
+
+    ``theta@`` channels get ``sigma_theta`` (rad), ``V@`` channels ``sigma_v`` (pu); the
+    rectangular current channels get eqs. 3.11-3.12 evaluated at the currents :math:`h(x)`
+    with magnitude accuracy ``sigma_i`` (pu) and angle accuracy ``sigma_theta_i`` (rad).
+    """
+    for name, val in (("sigma_v", sigma_v), ("sigma_theta", sigma_theta)):
+        if not (np.isfinite(val) and val >= 0):
+            raise ValueError(f"channel_sigmas: {name} = {val}, must be finite and >= 0")
+    h = model.h(x)
+    k, nc = len(model.pmu_pos), model.n_currents
+    s_r, s_i = rectangular_current_sigma(h[2 * k:2 * k + nc] + 1j * h[2 * k + nc:], sigma_i,
+                                         sigma_theta_i)
+    return np.concatenate([np.full(k, float(sigma_theta)), np.full(k, float(sigma_v)), s_r, s_i])
 
 
 def white_noise(rng: np.random.Generator, n: int, sigma: float) -> np.ndarray:

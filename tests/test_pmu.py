@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.pmu import (BadDatum, MeasurementModel, PmuSet, UnobservableError, pink_noise,
+from analysis.pmu import (BadDatum, MeasurementModel, PmuSet, UnobservableError, channel_sigmas,
+                          pink_noise,
                           rectangular_current_sigma, state_from_voltages, synthesize_measurements,
                           voltages_from_state, white_noise)
 from analysis.powerflow import solve_power_flow
@@ -184,6 +185,20 @@ def test_rectangular_sigma_closed_form_and_monte_carlo():
     sample = mag * np.exp(1j * ang)
     assert np.std(sample.real) == pytest.approx(s_r[0], rel=0.01)
     assert np.std(sample.imag) == pytest.approx(s_i[0], rel=0.01)
+
+
+def test_channel_sigmas_assemble_eqs_3_11_3_12(kundur):
+    case, v = kundur
+    model = MeasurementModel(case, PmuSet((13,)))
+    x = state_from_voltages(v)
+    sig = channel_sigmas(model, x, sigma_v=1e-3, sigma_theta=2e-3, sigma_i=5e-3, sigma_theta_i=1e-2)
+    i = model.channel_index("Ir@13-14")
+    current = _independent_branch_current(case, v, 13, 14, True)
+    mag, ang = abs(current), np.angle(current)
+    assert sig[model.channel_index("theta@13")] == 2e-3 and sig[model.channel_index("V@13")] == 1e-3
+    assert sig[i] == pytest.approx(np.hypot(5e-3 * np.cos(ang), 1e-2 * mag * np.sin(ang)), rel=1e-12)
+    assert sig[model.channel_index("Ii@13-14")] == pytest.approx(
+        np.hypot(5e-3 * np.sin(ang), 1e-2 * mag * np.cos(ang)), rel=1e-12)
 
 
 def _psd_slope(series):
