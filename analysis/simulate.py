@@ -54,7 +54,7 @@ from analysis.events import Action, Scenario
 from analysis.operating_point import OperatingPoint
 from analysis.trajectory import Trajectory, build_trajectory
 from modelgen import blocks
-from modelgen.codegen import SystemFunctions, assemble, compile_devices, network_matrix
+from modelgen.codegen import SystemFunctions, assemble, compile_devices, lu_kernel, network_matrix
 from modelgen.network import branch_admittances, build_ybus
 
 __all__ = ["Simulator", "simulate", "simulate_idas", "SimulationDivergence", "REFRESH_AFTER"]
@@ -120,6 +120,9 @@ class Simulator:
                 s.set_compiled(res.functions)
                 self.sf.rfun, self.sf.jfun = res.rfun, res.jfun
                 self.compiled, self.compile_s = True, res.compile_s
+        self._kernel = lu_kernel() if self.compiled else None
+        self._rhs = np.zeros(s.n_z)
+        self._solve = None
         self.setup_s = time.perf_counter() - t0
         n = s.n_z
         self.mass = s.mass.copy()
@@ -357,6 +360,11 @@ class Simulator:
         data[self.sf.diag_pos] += self.mass
         self._lu = self._factor(data, "iteration")
         self._lu_h = h
+        if self._kernel is not None:
+            self._kernel.set(self._lu)
+            self._solve = self._kernel.bind(self._rhs)
+        else:
+            self._solve = lambda: self._lu.solve(self._rhs)
 
     def _step(self, h: float) -> None:
         z0 = self.z.copy()
@@ -375,7 +383,12 @@ class Simulator:
             converged = False
             while it_step < self.max_iter:
                 R = self._residual(z)
-                G = self.mass * z - Mz0 - 0.5 * h * (R + R0d)
+                G = self._rhs                  # G = M z - M z0 - h/2 (R + D R0), in the solve buffer
+                np.multiply(self.mass, z, out=G)
+                G -= Mz0
+                R += R0d
+                R *= 0.5 * h
+                G -= R
                 gn = float(np.max(np.abs(G)))
                 if not math.isfinite(gn):
                     break
@@ -383,7 +396,7 @@ class Simulator:
                     self._refactor(h)
                     fresh_this_step = True
                 g_prev = gn
-                dz = self._lu.solve(G)
+                dz = self._solve()
                 z -= dz
                 it_step += 1
                 self.stats["newton_iterations"] += 1

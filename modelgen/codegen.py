@@ -29,6 +29,14 @@ Two pieces:
     with ``casadi.external``.  :func:`install_compiled` puts them into the
     system (``system.set_compiled``).  Without a C compiler a warning is logged
     and ``None`` returned: the caller keeps the uncompiled (SX virtual machine) path.
+    With ``sf`` the same file also carries the whole-system functions of
+    :func:`assemble` (one C call per residual instead of one per device type).
+
+:func:`lu_kernel`
+    a small hand-written C kernel (compiled and cached the same way) doing the
+    two sparse triangular sweeps with a SuperLU factorization, ``x = P_c U^{-1}
+    L^{-1} P_r b``: for a few hundred unknowns scipy's ``SuperLU.solve`` costs
+    several times more in call overhead than the arithmetic.
 """
 from __future__ import annotations
 
@@ -49,7 +57,7 @@ import scipy.sparse as sp
 from modelgen.system import System, device_functions
 
 __all__ = ["SystemFunctions", "assemble", "network_matrix", "cache_dir", "compile_devices",
-           "install_compiled", "CompileResult"]
+           "install_compiled", "CompileResult", "LUSolver", "lu_kernel"]
 
 log = logging.getLogger(__name__)
 
@@ -302,3 +310,99 @@ def install_compiled(system: System, **kwargs) -> CompileResult | None:
     if res is not None:
         system.set_compiled(res.functions)
     return res
+
+
+# ------------------------------------------------------------ triangular solves
+_LU_KERNEL = r"""
+/* factsdse: solve A x = b with SuperLU's factors  Pr A Pc = L U  (L unit lower, U upper, CSC). */
+void factsdse_lu_solve(int n, const int *Lp, const int *Li, const double *Lx,
+                       const int *Up, const int *Ui, const double *Ux, const double *Ud,
+                       const int *pr, const int *pc, const double *b, double *x, double *w) {
+    int j, k;
+    for (j = 0; j < n; ++j) w[pr[j]] = b[j];
+    for (j = 0; j < n; ++j) {
+        double wj = w[j];
+        if (wj != 0.0)
+            for (k = Lp[j]; k < Lp[j + 1]; ++k) if (Li[k] > j) w[Li[k]] -= Lx[k] * wj;
+    }
+    for (j = n - 1; j >= 0; --j) {
+        double wj = w[j] / Ud[j];
+        w[j] = wj;
+        if (wj != 0.0)
+            for (k = Up[j]; k < Up[j + 1]; ++k) if (Ui[k] < j) w[Ui[k]] -= Ux[k] * wj;
+    }
+    for (j = 0; j < n; ++j) x[j] = w[pc[j]];
+}
+"""
+
+
+class LUSolver:
+    """Triangular solves with a SuperLU factorization in compiled C (ctypes).
+
+    ``scipy``'s ``SuperLU.solve`` spends most of its time in Python-level
+    overhead for systems of a few hundred unknowns; this kernel does the two
+    sparse triangular sweeps directly: with :math:`P_r A P_c = LU`,
+    :math:`x = P_c\\,U^{-1}L^{-1}P_r b`.  :meth:`set` takes a new factorization.
+    """
+
+    def __init__(self, lib_path: Path):
+        import ctypes
+        self._ct = ctypes
+        self._fn = ctypes.CDLL(str(lib_path)).factsdse_lu_solve
+        self._fn.restype = None
+        self._args = None
+
+    def set(self, lu) -> None:
+        ct = self._ct
+        L, U = lu.L.tocsc(), lu.U.tocsc()
+        n = L.shape[0]
+        keep = [np.ascontiguousarray(a, dtype=np.int32) for a in (L.indptr, L.indices, U.indptr, U.indices,
+                                                                   lu.perm_r, lu.perm_c)]
+        vals = [np.ascontiguousarray(a, dtype=float) for a in (L.data, U.data, U.diagonal())]
+        self._x, self._w = np.zeros(n), np.zeros(n)
+        self._keep = (keep, vals)
+        p = lambda a: ct.c_void_p(a.ctypes.data)          # noqa: E731
+        self._n = ct.c_int(n)
+        self._args = [p(keep[0]), p(keep[1]), p(vals[0]), p(keep[2]), p(keep[3]), p(vals[1]), p(vals[2]),
+                      p(keep[4]), p(keep[5])]
+        self._tail = [p(self._x), p(self._w)]
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """``A^{-1} b`` (a new array)."""
+        b = np.ascontiguousarray(b, dtype=float)
+        self._fn(self._n, *self._args, self._ct.c_void_p(b.ctypes.data), *self._tail)
+        return self._x.copy()
+
+    def bind(self, rhs: np.ndarray):
+        """A no-argument function solving in place from the fixed buffer ``rhs``; it returns the
+        solution buffer (overwritten by the next call).  Call again after :meth:`set`."""
+        args = (self._n, *self._args, self._ct.c_void_p(rhs.ctypes.data), *self._tail)
+        fn, x = self._fn, self._x
+
+        def solve():
+            fn(*args)
+            return x
+        return solve
+
+
+def lu_kernel(directory: Path | None = None) -> LUSolver | None:
+    """Compile (once, cached) and load the triangular-solve kernel; ``None`` without a compiler."""
+    cc = _compiler()
+    if cc is None:
+        return None
+    key = hashlib.sha256(f"{_LU_KERNEL}|{cc}|-O2".encode()).hexdigest()[:16]
+    root = Path(directory) if directory is not None else cache_dir()
+    lib = root / f"factsdse_lu_{key}.so"
+    if not lib.exists():
+        with tempfile.TemporaryDirectory(dir=root) as tmp:
+            src = Path(tmp) / "lu.c"
+            src.write_text(_LU_KERNEL)
+            tmp_lib = Path(tmp) / lib.name
+            try:
+                subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(tmp_lib)], check=True,
+                               capture_output=True, text=True)
+            except (OSError, subprocess.CalledProcessError) as exc:
+                log.warning("compiling the LU solve kernel failed: %s", getattr(exc, "stderr", exc))
+                return None
+            os.replace(tmp_lib, lib)
+    return LUSolver(lib)

@@ -88,3 +88,20 @@ def test_no_compiler_warns_and_falls_back(op, monkeypatch, caplog):
     from analysis.simulate import Simulator
     sim = Simulator(op, compiled=True)
     assert sim.compiled is False
+
+
+def test_lu_kernel_equals_superlu(op):
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    k = cg.lu_kernel()
+    if k is None:
+        pytest.skip("no C compiler")
+    s = op.system
+    jz, _ = s.jacobian(op.z0, op.u0)
+    A = (sp.diags(s.mass) - 0.5 / 120 * jz).tocsc()
+    lu = spla.splu(A, permc_spec="COLAMD", options={"DiagPivotThresh": 0.1})
+    k.set(lu)
+    b = np.random.default_rng(3).standard_normal(s.n_z)
+    x = k.solve(b)
+    assert np.max(np.abs(x - lu.solve(b))) < 1e-12 * max(1.0, np.max(np.abs(x)))
+    assert np.max(np.abs(A @ x - b)) < 1e-10
