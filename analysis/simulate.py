@@ -157,7 +157,8 @@ class Simulator:
         self._lu_h = None
         self._history: list = []
         self._fresh = True
-        self._frames: dict[str, list] = {"t": [], "z": [], "u": [], "branch_on": []}
+        self._frames: dict[str, list] = {"t": [], "z": [], "u": [], "branch_on": [], "params": []}
+        self._param_versions = [self._copy_params()]
         self._next_sample = 0
         self._limited = self._limiter_table() if limiters else []
         self._R0 = self._residual(self.z)
@@ -268,10 +269,12 @@ class Simulator:
             for k in ("G", "B"):
                 self.params[gi][k][i] *= d["scale"]
             self._pack_params()
+            self._param_versions.append(self._copy_params())
         elif act.kind == "generator":
             gi, i = self._machine_position(d["bus"], act.label)
             self.params[gi]["s_ratio"][i] = 0.0
             self._pack_params()
+            self._param_versions.append(self._copy_params())
         elif act.kind == "input":
             k = self.system.n_z + self.system.u_index[d["name"]]
             self.v[k] = d["value"] if d["value"] is not None else self.v[k] + d["delta"]
@@ -288,6 +291,9 @@ class Simulator:
         self._nd = network_matrix(self.sf, self.system, self.ybus)
         n = self.system.n_z
         self._N = sp.csc_matrix((self._nd, self.sf.indices, self.sf.indptr), shape=(n, n))
+
+    def _copy_params(self) -> list[dict]:
+        return [{k: v.copy() for k, v in p.items()} for p in self.params]
 
     def _pack_params(self) -> None:
         for gi, g in enumerate(self.system.groups):
@@ -488,6 +494,7 @@ class Simulator:
         f["z"].append(z.copy())
         f["u"].append(self.u.copy())
         f["branch_on"].append(self.branch_on.copy())
+        f["params"].append(len(self._param_versions) - 1)
 
     def _sample_between(self, t0: float, z0: np.ndarray, t1: float, z1: np.ndarray) -> None:
         while True:
@@ -523,6 +530,8 @@ class Simulator:
             t0, z0 = self.t, self.z.copy()
             self._step(h)
             self.t = t0 + h if abs(t0 + h - t_target) > EVENT_EPS else t_target
+            if self._actions and abs(self.t - self._actions[0].t) < EVENT_EPS:
+                self.t = self._actions[0].t           # no rounding drift in event times
             if self._update_limiters():
                 self._discontinuity()
             self._sample_between(t0, z0, self.t, self.z)
@@ -535,7 +544,8 @@ class Simulator:
         f = self._frames
         return build_trajectory(self.system, self.case, self.sf, np.array(f["t"]), np.array(f["z"]),
                                 np.array(f["u"]), np.array(f["branch_on"]), self.branches,
-                                reference=self.reference, params=self.params, log=list(self.log),
+                                reference=self.reference, params=self._param_versions,
+                                param_index=np.array(f["params"]), log=list(self.log),
                                 meta={**self.stats, **(meta or {})})
 
 

@@ -167,8 +167,16 @@ def _machine_injections(system, gi, Z, U, pmat, lim):
 
 
 def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, reference=None, params=None,
-                     log=(), meta=None) -> Trajectory:
-    """Derive the channels of a :class:`Trajectory` from sampled ``Z`` (``params``: final device params)."""
+                     param_index=None, log=(), meta=None) -> Trajectory:
+    """Derive the channels of a :class:`Trajectory` from sampled ``Z``.
+
+    ``params``: list of versions of the device parameters (per group dicts; a
+    load step or generator trip makes a new one), ``param_index``: the version
+    valid at each frame.  Default: the system's own parameters throughout.
+    """
+    if params is None:
+        params = [[g.params for g in system.groups]]
+        param_index = np.zeros(len(t), dtype=np.int64)
     nd = system.n_device
     V = Z[:, nd::2] + 1j * Z[:, nd + 1::2]
     nums = np.asarray(system.bus_numbers)
@@ -184,10 +192,13 @@ def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, referenc
     machines, deltas, powers = [], [], []
     for gi, g in enumerate(system.groups):
         if "delta" in g.model.names("states") and g.model.injects:
-            p = params[gi] if params is not None else g.params
-            pmat = np.vstack([np.asarray(p[q.name], float) for q in g.model.parameters])
             lim = g.flag_matrix()
-            I = _machine_injections(system, gi, Z, U, pmat, lim)
+            I = np.zeros((len(t), g.n), complex)
+            for ver in np.unique(param_index):
+                rows = np.flatnonzero(param_index == ver)
+                p = params[ver][gi]
+                pmat = np.vstack([np.asarray(p[q.name], float) for q in g.model.parameters])
+                I[rows] = _machine_injections(system, gi, Z[rows], U[rows], pmat, lim)
             Vt = V[:, [system.bus_pos[int(b)] for b in g.bus]]
             powers.append(Vt * np.conj(I) * system.base_mva)
             k = g.model.names("states").index("delta")

@@ -132,6 +132,19 @@ def test_load_step_and_trajectory_file(kundur, tmp_path):
     assert png.stat().st_size > 5000
 
 
+def test_generator_trip_and_branch_reclose(kundur):
+    from analysis.events import BranchReclose, BranchTrip, GeneratorTrip
+    tr = simulate(kundur, [GeneratorTrip(12, 0.5)], t_end=1.0)
+    p = tr.channel("G12.P")[0]
+    assert p[tr.t <= 0.5].min() > 600 and np.all(np.abs(p[tr.t > 0.5]) < 1e-9)
+    assert tr.channel("G11.P")[0][-1] > tr.channel("G11.P")[0][0] + 10      # the others pick up the loss
+    ev = [BranchTrip(101, 13, 0.3), BranchReclose(101, 13, 0.6)]
+    tr = simulate(kundur, ev, t_end=1.0)
+    name = [n for n in tr.branch_names if set(n.split("-")) == {"101", "13"}][0]
+    i = tr.channel(f"I{name}.mag")[0]
+    assert np.all(i[(tr.t > 0.3) & (tr.t <= 0.6)] == 0) and i[0] > 0.1 and i[-1] > 0.1
+
+
 def test_bad_input_errors(kundur):
     with pytest.raises(ValueError, match="bus 999 does not exist in case kundur2"):
         simulate(kundur, [Fault(999, 0.1, 0.1)], t_end=0.5)
