@@ -68,6 +68,8 @@ gain, with the posterior P) at the refresh; a fast step costs :math:`h(\\tilde x
 """
 from __future__ import annotations
 
+import dataclasses
+
 import logging
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -79,7 +81,7 @@ from scipy.linalg import blas, lapack
 
 from analysis.pmu import MeasurementModel
 
-__all__ = ["HoltMemory", "holt_init", "holt_predict", "StepResult", "Estimate", "ekf_step",
+__all__ = ["wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init", "holt_predict", "StepResult", "Estimate", "ekf_step",
            "TrackingEstimator", "branch_current_magnitude", "angle_combination"]
 
 log = logging.getLogger(__name__)
@@ -201,6 +203,39 @@ def _bad_data(nu, rho2, lambda_max, v_mask, disturbance_count):
     return lam, flagged, replaced, disturbance
 
 
+def wrap_angle_innovations(nu: np.ndarray, theta_mask: np.ndarray) -> np.ndarray:
+    """Wrap the innovations of the angle channels to (-pi, pi] (in place; returns ``nu``).
+
+    A PMU reports angles modulo 2 pi while the estimated angles are continuous, so a
+    raw difference can be off by a multiple of 2 pi when an angle crosses +-pi.
+    """
+    if theta_mask.any():
+        nu[theta_mask] = np.angle(np.exp(1j * nu[theta_mask]))
+    return nu
+
+
+def physical_branch(x: np.ndarray, memory: HoltMemory, n_bus: int) -> tuple[np.ndarray, HoltMemory]:
+    """Map buses with :math:`\hat V < 0` to the same phasor with :math:`\hat V > 0`.
+
+    :math:`V e^{j\theta} = (-V) e^{j(\theta + \pi)}`: the polar state has a mirror
+    solution that the branch currents cannot tell apart.  After a voltage collapse
+    (a bolted fault drives V to 0 and its angle to noise) the EKF can settle on the
+    mirror, which the two direct channels of that bus do not pull it out of.  The
+    flip keeps the phasor (and so every current) and moves the state back to the
+    physical branch; the Holt memory is flipped alike (level, prediction, V trend).
+    """
+    neg = np.flatnonzero(x[n_bus:] < 0)
+    if neg.size == 0:
+        return x, memory
+    x = x.copy()
+    xt, a, b = memory.x_tilde.copy(), memory.a.copy(), memory.b.copy()
+    for arr in (x, xt, a):
+        arr[n_bus + neg] *= -1.0
+        arr[neg] += np.pi
+    b[n_bus + neg] *= -1.0
+    return x, HoltMemory(xt, a, b)
+
+
 def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: float, beta: float,
              Q, R, lambda_max=np.inf, disturbance_count: int = 2, disturbance_variance: float = 0.0):
     """One exact EKF step, pure function (twin of :meth:`TrackingEstimator.step`).
@@ -244,6 +279,9 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
                                                     false_m, false_m.copy(), ~valid, False, True)
     H = model.H_dense(x_tilde)[valid]                                               # (3.20)
     nu = z[valid] - model.h(x_tilde)[valid]                                         # (3.21)
+    polar = getattr(model, "polar_state", False)
+    if polar:
+        wrap_angle_innovations(nu, model.theta_channels[valid])
     HP = H @ P_minus
     S = HP @ H.T + np.diag(R[valid])
     lam_v = lambda_max[valid]
@@ -260,6 +298,8 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
         raise ArithmeticError(f"ekf_step: S = H P- H^T + R is not positive definite ({exc})") from None
     W = sla.solve_triangular(L, HP, lower=True)                                     # L^-1 H P-
     x_hat = x_tilde + W.T @ sla.solve_triangular(L, nu, lower=True)                 # (3.17), (3.19)
+    if polar:
+        x_hat, memory = physical_branch(x_hat, memory, n // 2)
     P_new = P_minus - W.T @ W                                                       # (3.18)
     P_new = 0.5 * (P_new + P_new.T)
     nu_full[valid], lam_full[valid] = nu, lam
@@ -339,6 +379,7 @@ class TrackingEstimator:
         self.fast, self.refresh_every, self.jacobian_tol = bool(fast), int(refresh_every), jacobian_tol
         self.jacobian_check_every = int(jacobian_check_every)
         self.x = x0.copy()
+        self._polar = bool(getattr(model, "polar_state", False))
         self.memory = holt_init(x0)
         self.k = 0
         self._diag = np.arange(n) * (n + 1)
@@ -376,9 +417,17 @@ class TrackingEstimator:
             res = self._fast_update(x_tilde, z, valid, all_valid)
             if res is not None:
                 self._since_refresh += 1
-                self.x = res.x_hat
-                return res
-        res = self._exact_update(x_tilde, z, valid)
+                return self._accept(res)
+        return self._accept(self._exact_update(x_tilde, z, valid))
+
+    def _accept(self, res: StepResult) -> StepResult:
+        """Keep the estimate on the physical branch (V > 0, :func:`physical_branch`)."""
+        if not self._polar:
+            self.x = res.x_hat
+            return res
+        x, self.memory = physical_branch(res.x_hat, self.memory, self.model.n_states // 2)
+        if x is not res.x_hat:
+            res = dataclasses.replace(res, x_hat=x)
         self.x = res.x_hat
         return res
 
@@ -424,11 +473,15 @@ class TrackingEstimator:
         if valid.all():
             blocks, nu, R = self._blocks, z - hx, self.R                            # (3.21)
             lmax, vmask = self.lambda_max, self.model.v_channels
+            if self._polar:
+                wrap_angle_innovations(nu, self.model.theta_channels)
         else:
             H = H[valid]
             blocks = _row_blocks(H, self.block_size)
             nu, R = z[valid] - hx[valid], self.R[valid]
             lmax, vmask = self.lambda_max[valid], self.model.v_channels[valid]
+            if self._polar:
+                wrap_angle_innovations(nu, self.model.theta_channels[valid])
         HP = H @ P.T                                        # H P- (P- symmetric), C order
         rho2 = np.asarray(H.multiply(HP).sum(axis=1)).ravel() + R                   # (3.23)
         lam, flagged, replaced, disturbance = _bad_data(nu, rho2, lmax, vmask, self.disturbance_count)
@@ -465,9 +518,13 @@ class TrackingEstimator:
         if all_valid:
             nu = z - hx                                                             # (3.21)
             lmax, vmask = self.lambda_max, self.model.v_channels
+            if self._polar:
+                wrap_angle_innovations(nu, self.model.theta_channels)
         else:
             nu = z[valid] - hx[valid]
             lmax, vmask = self.lambda_max[valid], self.model.v_channels[valid]
+            if self._polar:
+                wrap_angle_innovations(nu, self.model.theta_channels[valid])
         lam = nu * inv_rho                                                          # (3.22)
         flagged = np.abs(lam) > lmax                                                # (3.24)
         if flagged.any():

@@ -189,6 +189,9 @@ class MeasurementModel:
         self.n_currents = len(rows)
         self.v_channels = np.zeros(self.n_measurements, bool)
         self.v_channels[len(pmu_pos):2 * len(pmu_pos)] = True
+        self.polar_state = True        # x = [theta; V]: the estimator keeps V > 0 and wraps angles
+        self.theta_channels = np.zeros(self.n_measurements, bool)     # angles: innovations wrap
+        self.theta_channels[:len(pmu_pos)] = True
         self.h_fun, self.jac_fun = self._build_functions()
         jsp = self.jac_fun.sparsity_out(0)
         r, c = jsp.get_triplet()

@@ -321,3 +321,42 @@ def test_metrics_closed_form():
         mape(v, v_hat[:1])
     with pytest.raises(ValueError, match="0 pu"):
         mape_k(np.zeros((1, 2)), np.zeros((1, 2)))
+
+
+def test_estimate_leaves_the_mirrored_phasor():
+    """A state on the mirror branch (V < 0, theta - pi) returns to the physical one.
+
+    The branch currents are identical at the mirror, so without the V > 0 rule the
+    EKF stays there (seen after the bolted fault at bus 7 of ieee50).
+    """
+    from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages
+    from analysis.estimator import TrackingEstimator, physical_branch, holt_init
+    from analysis.operating_point import operating_point
+    from cases.catalog import load_case
+    op = operating_point(load_case("kundur2"))
+    case = op.case
+    nb = case.buses.rows
+    buses = [int(b) for b in case.buses["number"]][:6]
+    model = MeasurementModel(case, PmuSet(tuple(buses)))
+    x0 = state_from_voltages(op.power_flow.v[None])[0]
+    i = 2
+    xm = x0.copy()
+    xm[nb + i] *= -1
+    xm[i] -= np.pi
+    assert np.allclose(model.h(xm)[~model.v_channels & ~model.theta_channels],
+                       model.h(x0)[~model.v_channels & ~model.theta_channels])
+    x_flip, _ = physical_branch(xm, holt_init(xm), nb)
+    assert np.allclose(np.exp(1j * x_flip[i]) * x_flip[nb + i], np.exp(1j * x0[i]) * x0[nb + i])
+    est = TrackingEstimator(model, xm, alpha=0.8, beta=0.1, P0=1e-6, Q=1e-6, R=1e-6)
+    z = model.h(x0)
+    for _ in range(80):
+        r = est.step(z)
+    assert abs(r.x_hat[nb + i] - x0[nb + i]) < 1e-3
+    assert abs(np.angle(np.exp(1j * (r.x_hat[i] - x0[i])))) < 1e-3
+
+
+def test_angle_innovations_wrap():
+    from analysis.estimator import wrap_angle_innovations
+    nu = np.array([2 * np.pi - 0.1, -2 * np.pi + 0.2, 0.5])
+    out = wrap_angle_innovations(nu.copy(), np.array([True, True, False]))
+    assert np.allclose(out, [-0.1, 0.2, 0.5])
