@@ -336,7 +336,7 @@ def test_estimate_leaves_the_mirrored_phasor():
     op = operating_point(load_case("kundur2"))
     case = op.case
     nb = case.buses.rows
-    buses = [int(b) for b in case.buses["number"]][:6]
+    buses = [int(b) for b in case.buses["number"]]
     model = MeasurementModel(case, PmuSet(tuple(buses)))
     x0 = state_from_voltages(op.power_flow.v[None])[0]
     i = 2
