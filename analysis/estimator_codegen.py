@@ -177,6 +177,12 @@ def generate_estimator_c(model: MeasurementModel, config: EstimatorConfig, out_d
     stamp = hashlib.sha256((str(h_fun) + h_fun.serialize() + j_fun.serialize() + repr(config)).encode()
                            ).hexdigest()
     num = model.bus_numbers
+    # the estimator's angle wrapping / V > 0 rule exists when the model says so
+    polar = int(bool(getattr(model, "polar_state", False)))
+    theta_mask = getattr(model, "theta_channels", None)
+    if theta_mask is None:
+        theta_mask = np.zeros(m, bool)
+        theta_mask[:len(model.pmu_pos)] = True
     state_names = [f"theta@{b}" for b in num] + [f"V@{b}" for b in num]
     P = name
     parts = [
@@ -201,6 +207,8 @@ def generate_estimator_c(model: MeasurementModel, config: EstimatorConfig, out_d
         _c_array("double", f"{P}_default_x0", config.x0),
         _c_array("double", f"{P}_default_p0", config.p0),
         _c_array("unsigned char", f"{P}_v_channel", model.v_channels.astype(int)),
+        _c_array("unsigned char", f"{P}_theta_channel", theta_mask.astype(int)),
+        f"const int {P}_polar_state = {polar};\n",
         _c_array("casadi_int", f"{P}_jac_colptr", model.jac_colptr),
         _c_array("casadi_int", f"{P}_jac_row", model.jac_rows),
         _c_strings(f"{P}_state_names", state_names),
@@ -248,8 +256,8 @@ def compile_estimator(paths: dict[str, Path], *, cc: str | None = None,
 
 @dataclass(frozen=True)
 class CEstimate:
-    """Output of the C driver: ``x_hat`` (T, n), ``flags`` (T, m; 0/1/2/-1), per-step
-    ``disturbance``, ``no_data``, ``refreshed`` (bool, T), ``step_us`` (T)."""
+    """Output of the C driver: ``x_hat`` (T, n), ``flags`` (T, m; 0/1/2/-1), ``lam`` (T, m),
+    per-step ``disturbance``, ``no_data``, ``refreshed`` (bool, T), ``step_us`` (T)."""
 
     x_hat: np.ndarray
     flags: np.ndarray
@@ -257,6 +265,7 @@ class CEstimate:
     no_data: np.ndarray
     refreshed: np.ndarray
     step_us: np.ndarray
+    lam: np.ndarray
 
 
 def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None) -> CEstimate:
@@ -268,8 +277,9 @@ def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None) -> C
     work = Path(work_dir)
     frames = np.asarray(frames, dtype=float)
     fin, fout, fflags = work / "frames.csv", work / "estimates.csv", work / "flags.csv"
+    flam = work / "lambda.csv"
     np.savetxt(fin, frames, delimiter=",", fmt="%.17g")
-    cmd = [str(exe), str(fin), str(fout), "--mode", mode, "--flags", str(fflags)]
+    cmd = [str(exe), str(fin), str(fout), "--mode", mode, "--flags", str(fflags), "--lambda", str(flam)]
     if x0 is not None:
         np.savetxt(work / "x0.txt", np.asarray(x0, dtype=float), fmt="%.17g")
         cmd += ["--x0", str(work / "x0.txt")]
@@ -281,4 +291,5 @@ def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None) -> C
     out = np.loadtxt(fout, delimiter=",", skiprows=1, ndmin=2)
     flags = np.loadtxt(fflags, delimiter=",", ndmin=2).astype(int)
     return CEstimate(x_hat=out[:, 7:], flags=flags, disturbance=out[:, 1] > 0, no_data=out[:, 2] > 0,
-                     refreshed=out[:, 3] > 0, step_us=out[:, 6])
+                     refreshed=out[:, 3] > 0, step_us=out[:, 6],
+                     lam=np.loadtxt(flam, delimiter=",", ndmin=2))

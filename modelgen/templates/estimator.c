@@ -19,6 +19,9 @@
  *   fast mode    after an exact step K = P H^T R^-1 and 1/rho are frozen; in between
  *                x = x~ + K nu with exact h(x~) (refresh rules: see PFX_step).
  *
+ * With PFX_polar_state (set when the Python model has polar_state): angle innovations are
+ * wrapped to (-pi, pi] and a bus whose estimated V turns negative is moved back to the
+ * physical branch, V e^{j theta} = (-V) e^{j (theta + pi)}, as analysis.estimator does.
  * Matrices are row-major; P is kept symmetric (lower triangle updated, then mirrored).
  * NaN in a frame marks a missing channel.
  */
@@ -26,6 +29,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include "PFX_.h"
+
+#define M_PI_VALUE 3.141592653589793
 
 struct PFX_state {
     PFX_config cfg;
@@ -241,6 +246,24 @@ static void load_jacobian(PFX_state *s, const double *x)
     for (p = 0; p < s->nnz; ++p) s->hval[p] = s->hnz[s->perm[p]];
 }
 
+/* PMU angles are reported modulo 2 pi: wrap the angle innovations to (-pi, pi] */
+static double wrap_angle(double v) { return atan2(sin(v), cos(v)); }
+
+/* V e^{j theta} = (-V) e^{j (theta + pi)}: move buses with V < 0 back to the physical branch,
+ * the estimate and the Holt memory alike (level, prediction, V trend) */
+static void physical_branch(PFX_state *s)
+{
+    const int nb = s->n / 2;
+    int i;
+    for (i = 0; i < nb; ++i) {
+        if (!(s->x[nb + i] < 0.0)) continue;
+        s->x[nb + i] = -s->x[nb + i]; s->x[i] += M_PI_VALUE;
+        s->xt_prev[nb + i] = -s->xt_prev[nb + i]; s->xt_prev[i] += M_PI_VALUE;
+        s->a[nb + i] = -s->a[nb + i]; s->a[i] += M_PI_VALUE;
+        s->b[nb + i] = -s->b[nb + i];
+    }
+}
+
 /* ------------------------------------------------------------------ exact step */
 static int exact_update(PFX_state *s, const double *z, PFX_step_info *info)
 {
@@ -269,6 +292,7 @@ static int exact_update(PFX_state *s, const double *z, PFX_step_info *info)
     for (jj = 0; jj < mv; ++jj) {
         j = s->vidx[jj];
         s->nu[jj] = z[j] - s->hx[j];                                        /* (3.21) */
+        if (PFX_polar_state && PFX_theta_channel[j]) s->nu[jj] = wrap_angle(s->nu[jj]);
         row_times_p(s, j, P, s->HP + (size_t)jj * n);
         s->rho2[jj] = row_dot(s, j, s->HP + (size_t)jj * n) + s->cfg.r[j]; /* (3.23) */
         s->lam[j] = s->nu[jj] / sqrt(s->rho2[jj]);                          /* (3.22) */
@@ -364,6 +388,7 @@ static int fast_update(PFX_state *s, const double *z, PFX_step_info *info)
         s->dropped[j] = !s->valid_ref[j];
         if (!s->valid_ref[j]) continue;
         s->nu[jj] = z[j] - s->hx[j];                                        /* (3.21) */
+        if (PFX_polar_state && PFX_theta_channel[j]) s->nu[jj] = wrap_angle(s->nu[jj]);
         s->lam[j] = s->nu[jj] * s->inv_rho[jj];                             /* (3.22) */
         s->flagged[j] = fabs(s->lam[j]) > s->cfg.lambda_max[j];             /* (3.24) */
         if (s->flagged[j] && PFX_v_channel[j]) nv_flag++;
@@ -412,6 +437,7 @@ int PFX_step(PFX_state *s, const double *z, PFX_step_info *info)
     rc = exact_update(s, z, info);
     if (rc) return rc;
 done:
+    if (PFX_polar_state) physical_branch(s);
     for (j = 0; j < m; ++j) {
         info->n_flagged += s->flagged[j];
         info->n_replaced += s->replaced[j];

@@ -56,7 +56,8 @@ extern const int PFX_default_disturbance_count, PFX_default_block_size, PFX_defa
 extern const int PFX_default_jacobian_check_every;
 extern const double PFX_default_q[], PFX_default_r[], PFX_default_lambda_max[];
 extern const double PFX_default_x0[], PFX_default_p0[];
-extern const unsigned char PFX_v_channel[];
+extern const unsigned char PFX_v_channel[], PFX_theta_channel[];
+extern const int PFX_polar_state;   /* 1: wrap angle innovations, keep V > 0 (as analysis.estimator) */
 extern const casadi_int PFX_jac_colptr[], PFX_jac_row[];
 extern const char *const PFX_state_names[], *const PFX_channel_names[];
 

@@ -1,6 +1,6 @@
 /* Command-line driver of the generated estimator (factsdse).
  *
- *   PFX_driver FRAMES.csv OUT.csv [--mode exact|fast] [--x0 FILE] [--flags FILE]
+ *   PFX_driver FRAMES.csv OUT.csv [--mode exact|fast] [--x0 FILE] [--flags FILE] [--lambda FILE]
  *
  * FRAMES.csv: one frame per line, PFX_N_MEAS comma-separated numbers in channel order;
  * "nan" or an empty field is a missing channel; lines starting with '#' are skipped.
@@ -9,6 +9,7 @@
  * --x0 FILE: PFX_N_STATES numbers (any whitespace or commas) instead of the built-in x0.
  * --flags FILE: per frame one line of PFX_N_MEAS codes: 0 ok, 1 flagged, 2 flagged and
  * replaced, -1 missing.
+ * --lambda FILE: per frame one line of PFX_N_MEAS normalised innovations (eq. 3.22; nan if missing).
  * Exit codes: 0 ok, 2 bad input (message names file, line and field), 3 numerical failure.
  */
 #define _POSIX_C_SOURCE 199309L
@@ -56,8 +57,8 @@ static int parse_line(char *line, double *z, int cap, int *bad_field)
 
 int main(int argc, char **argv)
 {
-    const char *frames_path, *out_path, *x0_path = NULL, *flags_path = NULL;
-    FILE *fin, *fout, *fflags = NULL;
+    const char *frames_path, *out_path, *x0_path = NULL, *flags_path = NULL, *lambda_path = NULL;
+    FILE *fin, *fout, *fflags = NULL, *flam = NULL;
     PFX_config cfg;
     PFX_state *s;
     PFX_step_info info;
@@ -66,7 +67,7 @@ int main(int argc, char **argv)
     size_t cap = 64 + 32 * (size_t)PFX_N_MEAS;
     int i, lineno = 0, frame = 0, rc;
     if (argc < 3) {
-        fprintf(stderr, "usage: %s FRAMES.csv OUT.csv [--mode exact|fast] [--x0 FILE] [--flags FILE]\n", argv[0]);
+        fprintf(stderr, "usage: %s FRAMES.csv OUT.csv [--mode exact|fast] [--x0 FILE] [--flags FILE] [--lambda FILE]\n", argv[0]);
         return 2;
     }
     frames_path = argv[1];
@@ -80,6 +81,7 @@ int main(int argc, char **argv)
             else { fprintf(stderr, "error: --mode %s, must be exact or fast\n", argv[i]); return 2; }
         } else if (!strcmp(argv[i], "--x0") && i + 1 < argc) x0_path = argv[++i];
         else if (!strcmp(argv[i], "--flags") && i + 1 < argc) flags_path = argv[++i];
+        else if (!strcmp(argv[i], "--lambda") && i + 1 < argc) lambda_path = argv[++i];
         else { fprintf(stderr, "error: unknown argument %s\n", argv[i]); return 2; }
     }
     z = malloc(sizeof(double) * PFX_N_MEAS);
@@ -110,6 +112,10 @@ int main(int argc, char **argv)
     if (!fout) { fprintf(stderr, "error: %s: cannot write\n", out_path); return 2; }
     if (flags_path && !(fflags = fopen(flags_path, "w"))) {
         fprintf(stderr, "error: %s: cannot write\n", flags_path);
+        return 2;
+    }
+    if (lambda_path && !(flam = fopen(lambda_path, "w"))) {
+        fprintf(stderr, "error: %s: cannot write\n", lambda_path);
         return 2;
     }
     fprintf(fout, "k,disturbance,no_data,refreshed,n_flagged,n_replaced,step_us");
@@ -160,10 +166,16 @@ int main(int argc, char **argv)
                 fprintf(fflags, i ? ",%d" : "%d", isnan(z[i]) ? -1 : (rp[i] ? 2 : (fl[i] ? 1 : 0)));
             fprintf(fflags, "\n");
         }
+        if (flam) {
+            const double *lam = PFX_lambda(s);
+            for (i = 0; i < PFX_N_MEAS; ++i) fprintf(flam, i ? ",%.17g" : "%.17g", lam[i]);
+            fprintf(flam, "\n");
+        }
     }
     fclose(fin);
     fclose(fout);
     if (fflags) fclose(fflags);
+    if (flam) fclose(flam);
     PFX_free(s);
     free(z); free(x0); free(line);
     return 0;
