@@ -104,7 +104,7 @@ def test_driver_rejects_bad_frames(tmp_path):
         _run_raw(exe, bad / "frames_src.csv", bad)
     z = frames.copy()
     z[1, 7] = np.inf
-    with pytest.raises(ValueError, match=r"line 2: channel 5 \(V@10\) is infinite; use nan"):
+    with pytest.raises(ValueError, match=r"line 2: channel 8 \(V@20\) is infinite; use nan"):
         run_c_estimator(exe, z, tmp_path, mode="exact")
     assert m == 48
     out = run_c_estimator(exe, np.full((2, m), np.nan), tmp_path)          # NaN-only frames: predict
