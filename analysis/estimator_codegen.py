@@ -122,7 +122,7 @@ class EstimatorConfig:
                 ok = np.isfinite(a)
             if not ok.all():
                 i = int(np.flatnonzero(~ok)[0])
-                raise ValueError(f"EstimatorConfig: {name}[{i}] = {a[i]!r}, must be finite"
+                raise ValueError(f"EstimatorConfig: {name}[{i}] = {float(a[i])!r}, must be finite"
                                  f"{' and > 0' if name != 'x0' else ''}")
             return a
 
