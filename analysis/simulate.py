@@ -195,14 +195,25 @@ class Simulator:
         self.z[:] = z
         self._discontinuity()
 
-    def set_input(self, name: str, value: float) -> None:
-        """Change an exogenous input between steps (``"SVC44.Vsup"``, ``"AVR93.Vref"``...)."""
+    def set_input(self, name: str, value: float, *, continuous: bool = False) -> None:
+        """Change an exogenous input between steps (``"SVC44.Vsup"``, ``"AVR93.Vref"``...).
+
+        ``continuous=True`` is for a signal updated every frame by a controller (small
+        changes): the algebraic variables are re-solved with the last algebraic
+        factorization (refactored only if that does not converge) and the iteration
+        matrix is kept; otherwise the change is a discontinuity like an event.
+        """
         s = self.system
         if name not in s.u_index:
             raise ValueError(f"unknown input {name!r}; inputs include "
                              f"{[n for n in s.u_names if 'SVC' in n or 'Vref' in n][:6]}")
         self.u[s.u_index[name]] = float(value)
-        self._discontinuity()
+        if continuous:
+            self._consistent(reuse=True)
+            self._R0 = self._residual(self.z)
+            self._history = []
+        else:
+            self._discontinuity()
 
     def add_event(self, event) -> None:
         """Schedule an event of :mod:`analysis.events` (checked against the case now)."""
@@ -330,9 +341,24 @@ class Simulator:
         k = int(np.argmax(np.abs(res)))
         return f"{self.system.z_names[k]} (residual {res[k]:.3g})"
 
-    def _consistent(self) -> None:
-        """Newton on the algebraic rows with the states fixed (full Newton: events are rare)."""
+    def _consistent(self, reuse: bool = False) -> None:
+        """Newton on the algebraic rows with the states fixed.
+
+        Full Newton after events (they are rare); with ``reuse`` the last algebraic
+        factorization is tried first for a few iterations (small input changes).
+        """
         d = self._dmask != 0
+        if reuse and getattr(self, "_lu_alg", None) is not None:
+            z_start = self.z.copy()
+            for it in range(4):
+                g = np.where(d, 0.0, self._residual(self.z))
+                if float(np.max(np.abs(g))) < 1e-10:
+                    return
+                self.z[:] = self.z - self._lu_alg.solve(g)
+                self.stats["newton_iterations"] += 1
+            if float(np.max(np.abs(np.where(d, 0.0, self._residual(self.z))))) < 1e-10:
+                return
+            self.z[:] = z_start                  # did not converge: full Newton below
         diag = np.zeros(len(self.sf.indices))
         diag[self.sf.diag_pos] = self._dmask
         for it in range(self.max_iter):
@@ -342,7 +368,7 @@ class Simulator:
             if gn < 1e-10:
                 return
             data = np.where(self._diff_rows_data, 0.0, self._jacobian_data()) + diag
-            lu = self._factor(data, "algebraic Jacobian")
+            lu = self._lu_alg = self._factor(data, "algebraic Jacobian")
             step = lu.solve(g)
             self.z[:] = self.z - step
             self.stats["newton_iterations"] += 1

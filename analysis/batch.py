@@ -1,0 +1,84 @@
+"""Batch studies through Dask: scenarios x cases x noise seeds -> one table (CSV).
+
+``run_batch(tasks, out_csv, scheduler=None)`` submits every task of
+:mod:`analysis.case_studies` to a ``dask.distributed`` cluster (a local one with
+one single-threaded worker process per core by default, or the scheduler at the
+given address), writes each row to the CSV as soon as it arrives, and skips tasks
+whose row is already there -- so an interrupted batch keeps what it computed and a
+rerun only does the rest.  A task that fails is recorded with its error, not lost.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import os
+from pathlib import Path
+
+__all__ = ["run_batch", "task_key", "completed_keys"]
+
+log = logging.getLogger(__name__)
+
+FIELDS = ["scenario", "kind", "op_mw", "noise", "noise_type", "seed", "remote_lost_at", "case", "f_target_hz",
+          "damping", "freq_hz", "peak_deg", "settling_s", "effort", "mape_percent", "mae_rad",
+          "step_ms_median", "wall_s", "error", "task"]
+
+
+def task_key(task: dict) -> str:
+    return json.dumps(task, sort_keys=True, default=str)
+
+
+def completed_keys(out_csv: Path) -> set[str]:
+    if not Path(out_csv).exists():
+        return set()
+    with open(out_csv, newline="") as fh:
+        return {row["task"] for row in csv.DictReader(fh) if row.get("task") and not row.get("error")}
+
+
+def _run_one(task: dict) -> dict:
+    # executed on a worker: one BLAS thread per worker process keeps 2 workers on 2 cores honest
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from analysis.case_studies import run_task
+    try:
+        return run_task(task)
+    except Exception as exc:          # recorded, so the batch goes on and the failure is visible
+        return {"scenario": task.get("scenario"), "kind": task.get("kind"), "error": f"{type(exc).__name__}: {exc}",
+                "task": task_key(task)}
+
+
+def run_batch(tasks: list[dict], out_csv, *, scheduler: str | None = None, n_workers: int = 2,
+              progress=None) -> Path:
+    """Run ``tasks`` (skipping those already in ``out_csv``) and append their rows."""
+    from dask.distributed import Client, LocalCluster, as_completed
+    out_csv = Path(out_csv)
+    done = completed_keys(out_csv)
+    todo = [t for t in tasks if task_key(t) not in done]
+    log.info("batch: %d tasks, %d already done, %d to run", len(tasks), len(tasks) - len(todo), len(todo))
+    if not todo:
+        return out_csv
+    new_file = not out_csv.exists()
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futures = [client.submit(_run_one, t, pure=False) for t in todo]
+        with open(out_csv, "a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=FIELDS, extrasaction="ignore")
+            if new_file:
+                w.writeheader()
+            for k, fut in enumerate(as_completed(futures), 1):
+                row = fut.result()
+                w.writerow(row)
+                fh.flush()
+                if progress is not None:
+                    progress(f"batch {k}/{len(todo)}: {row.get('scenario')} case {row.get('kind')} "
+                             f"{'error' if row.get('error') else 'done'}")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return out_csv

@@ -1,0 +1,121 @@
+"""The thesis's case studies (Chapter 4) as runnable tasks, and their metrics.
+
+A *task* is a plain dict (so it can travel to a Dask worker and into a CSV row):
+``{"scenario": "fault-bus7", "kind": "C", "noise": 0.001, "noise_type": "white",
+"seed": 0, "remote_signal": ..., "controller": path, "conventional": path,
+"remote_lost_at": None, "t_end": 20.0}``.  :func:`run_task` turns it into one
+closed-loop run and a row of metrics:
+
+* ``damping``, ``freq_hz``: the post-fault inter-area oscillation identified by
+  the matrix pencil from the G93-G145 rotor-angle difference, from 1 s after the
+  last event to the end (the identified mode nearest the critical mode's
+  frequency, within +-35 %);
+* ``peak_deg``: the largest deviation of that angle from its pre-fault value;
+* ``settling_s``: time after the last event until the deviation stays within
+  10 % of its peak;
+* ``effort``: RMS of V_sup (pu);
+* ``mape_percent``, ``mae_rad``: estimator accuracy (case C), eq. 3.26 and 3.28.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_task", "oscillation_metrics", "critical_frequency", "load_loop_config"]
+
+log = logging.getLogger(__name__)
+
+REFERENCE = "G145"
+MONITORED = "G93"
+
+
+def oscillation_metrics(t: np.ndarray, y: np.ndarray, t_last_event: float, f_target: float,
+                        order: int = 16) -> dict:
+    """Metrics of a post-disturbance angle trace (module docstring)."""
+    from analysis.identification import matrix_pencil
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    pre = y[t < t_last_event - 0.2]
+    y0 = float(pre.mean()) if pre.size else float(y[0])
+    dev = y - y0
+    after = t >= t_last_event
+    peak = float(np.max(np.abs(dev[after]))) if after.any() else 0.0
+    band = np.abs(dev) > 0.1 * peak
+    idx = np.flatnonzero(band & after)
+    settling = float(t[idx[-1]] - t_last_event) if idx.size else 0.0
+    win = t >= t_last_event + 1.0
+    out = {"peak_deg": math.degrees(peak), "settling_s": settling, "damping": math.nan, "freq_hz": math.nan}
+    ts = float(t[1] - t[0])
+    step = max(1, int(round(0.05 / ts)))          # 20 samples/s are plenty for a 0.1-2 Hz mode
+    if win.sum() > 3 * order * step:
+        ts = ts * step
+        seg = y[win][::step] - y[win][::step].mean()
+        modes = [m for m in matrix_pencil(seg, ts, order) if m.eigenvalue.imag > 0
+                 and abs(m.freq_hz - f_target) <= 0.35 * f_target]
+        if modes:
+            best = max(modes, key=lambda m: m.energy)       # the most energetic one near the target
+            out["damping"], out["freq_hz"] = float(best.damping), float(best.freq_hz)
+    return out
+
+
+def critical_frequency(op) -> tuple[float, float]:
+    """(frequency Hz, damping) of the thesis's critical inter-area mode at ``op`` (open loop)."""
+    from analysis.cli_demo import thesis_mode
+    from analysis.linearize import linearize
+    from analysis.modal import modal_analysis
+    m = thesis_mode(modal_analysis(linearize(op)))
+    return m.freq_hz, m.damping
+
+
+def load_loop_config(task: dict):
+    from analysis.closed_loop import load_controller
+    from analysis.cosim import LoopConfig
+    kind = task["kind"]
+    K = None
+    meta: dict = {}
+    if kind in ("B", "C"):
+        K, meta = load_controller(task["controller"])
+    elif kind == "D":
+        K, meta = load_controller(task["conventional"])
+    return LoopConfig(kind, K, remote_inputs=tuple(meta.get("remote_inputs", ())),
+                      vsup_limits=tuple(meta.get("vsup_limits", (-0.1, 0.1))),
+                      delay_s=float(task.get("delay_s", meta.get("delay_s", 0.1))),
+                      noise_sigma=float(task.get("noise", 0.001)), noise=task.get("noise_type", "white"),
+                      seed=int(task.get("seed", 0)), remote_lost_at=task.get("remote_lost_at"),
+                      remote_lost_mode=task.get("remote_lost_mode", "hold"),
+                      lambda_max=float(task.get("lambda_max", math.inf)),
+                      fast_estimator=bool(task.get("fast_estimator", False)))
+
+
+def run_task(task: dict, *, keep_run: bool = False):
+    """One closed-loop run; returns a row dict (and the run when ``keep_run``)."""
+    from analysis.cosim import run_closed_loop
+    from analysis.events import load_scenario
+    from analysis.operating_point import operating_point
+    from cases.catalog import load_case
+    sc = load_scenario(task["scenario"])
+    case = load_case(sc.case)
+    op_mw = task.get("op_mw", sc.op_mw)
+    cfg = load_loop_config(task)
+    op = operating_point(case, op_mw)
+    f_target = float(task.get("f_target") or critical_frequency(op)[0])
+    t_end = float(task.get("t_end", sc.t_end))
+    run = run_closed_loop(op, sc.events, cfg, t_end=t_end)
+    tr = run.trajectory
+    delta, _ = tr.channel(f"{MONITORED}.delta_rel")
+    t_events = [a.t for e in sc.events for a in e.actions()]
+    t_last = max(t_events) if t_events else 0.0
+    row = {k: task.get(k) for k in ("scenario", "kind", "noise", "noise_type", "seed", "remote_lost_at")}
+    row.update({"op_mw": op_mw, "case": case.name, "f_target_hz": f_target})
+    row.update(oscillation_metrics(tr.t, delta, t_last, f_target))
+    row["effort"] = float(np.sqrt(np.mean(run.signals["Vsup"] ** 2)))
+    row["mape_percent"] = float(np.mean(run.mape_k)) if run.mape_k is not None else math.nan
+    row["mae_rad"] = float(np.mean(run.mae_k)) if run.mae_k is not None else math.nan
+    row["step_ms_median"] = float(np.median(run.step_ms)) if run.step_ms is not None else math.nan
+    row["wall_s"] = run.wall_s
+    row["task"] = json.dumps(task, sort_keys=True, default=str)
+    return (row, run) if keep_run else row
