@@ -166,7 +166,8 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, loca
     op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
     rk = rank_signals(op_mid)
     remote = remote or rk.best(local=False, kind="current").name
-    local = local or rk.best(local=True, kind="current").name
+    svc_bus = int(case.svcs["bus"][0])
+    local = local or rk.best(local=True, kind="current", measured_at=svc_bus).name   # the SVC bus PMU
     sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
     t1 = time.perf_counter()
     plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,

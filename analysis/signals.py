@@ -72,11 +72,15 @@ class SignalRanking:
     candidates: list[SignalCandidate]          # sorted by |residue|, largest first
     notes: list[str] = field(default_factory=list)
 
-    def best(self, local: bool, kind: str | None = None) -> SignalCandidate:
+    def best(self, local: bool, kind: str | None = None, measured_at: int | None = None) -> SignalCandidate:
+        """Highest-ranked candidate; ``measured_at=bus`` keeps only branch currents leaving that
+        bus (what the PMU at the SVC bus measures: the thesis's local signal is I44-45)."""
         for c in self.candidates:
-            if c.local == local and (kind is None or c.kind == kind):
+            if c.local == local and (kind is None or c.kind == kind) and \
+                    (measured_at is None or c.name.startswith(f"I{measured_at}-")):
                 return c
-        raise ValueError(f"no {'local' if local else 'remote'} candidate of kind {kind}")
+        raise ValueError(f"no {'local' if local else 'remote'} candidate of kind {kind}"
+                         + (f" measured at bus {measured_at}" if measured_at is not None else ""))
 
     def get(self, name: str) -> SignalCandidate:
         for c in self.candidates:

@@ -1,0 +1,320 @@
+"""Stages of ``factsdse demo`` after the open-loop modes (see :mod:`analysis.cli_demo`).
+
+Each stage takes ``(case, out, summary, say, results)``, writes its pictures and
+CSVs into ``out`` and its numbers into ``summary`` (the schema is in the README):
+
+* ``signals``  -- residue/observability ranking (thesis Table 2.2);
+* ``design``   -- conventional SDC (Table 4.1) and the robust TISO SDC with its
+  closed-loop modes per operating point, remote signal present and lost
+  (Tables 2.3/2.4); designs are cached on disk by a hash of their inputs;
+* ``estimator`` -- the tracking estimator on the thesis scenario (Table 3.1,
+  Figs. 3.2-3.5, 3.13);
+* ``cases``    -- case studies A-D over the thesis's scenarios through the Dask
+  batch runner (Figs. 4.1-4.21), with the figures of the two main scenarios.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["STAGES"]
+
+THESIS_TABLE_2_3 = {1600: (0.0413, 0.0800, 0.1709), 1700: (0.0115, 0.0493, 0.1968),
+                    1800: (-0.0301, 0.0011, 0.1573)}   # no SDC, remote lost, both signals
+THESIS_TABLE_4_1_CONVENTIONAL = (0.0964, 0.26)
+DESIGN_OPS = (1600, 1700, 1800)
+
+
+# ------------------------------------------------------------------------ signals
+def stage_signals(case, out: Path, summary: dict, say, results) -> None:
+    from analysis.operating_point import operating_point
+    from analysis.report import write_csv
+    from analysis.signals import rank_signals
+    from modelgen.outputs import angle_combination
+    op = operating_point(case, 1700)
+    thesis_angle = angle_combination({93: 1, 110: 1, 137: -1, 140: -1})       # eq. 2.26
+    rk = rank_signals(op, extra=[(thesis_angle, "angle", (93, 110, 137, 140))])
+    svc_bus = int(case.svcs["bus"][0])
+    best_remote = rk.best(local=False, kind="current")
+    best_local = rk.best(local=True, kind="current", measured_at=svc_bus)
+    rows = []
+    for rank, c in enumerate(rk.candidates, 1):
+        rows.append([rank, c.name, c.kind, c.local, c.residue.real, c.residue.imag, abs(c.residue),
+                     abs(c.observability)])
+    write_csv(out / "table_2_2_signals.csv", ["rank", "signal", "kind", "local", "residue_re", "residue_im",
+                                              "residue_abs", "observability_abs"], rows)
+
+    def entry(name):
+        for rank, c in enumerate(rk.candidates, 1):
+            if c.name == name:
+                return {"rank": rank, "residue": [c.residue.real, c.residue.imag],
+                        "observability_abs": abs(c.observability), "local": c.local}
+        return None
+    thesis = ["I63-66", "I61-63", "I1-6", "I44-45", "I44-42", "th93+th110-th137-th140"]
+    summary["signals"] = {"op_mw": 1700, "mode": {"freq_hz": rk.mode.freq_hz, "damping": rk.mode.damping},
+                          "best_remote": best_remote.name, "best_local_at_svc_bus": best_local.name,
+                          "mode_shape_signal": rk.best(local=False, kind="mode-shape").name,
+                          "thesis_signals": {n: entry(n) for n in thesis},
+                          "top_remote": [c.name for c in rk.candidates if not c.local][:8]}
+    say(f"signals: best remote {best_remote.name}, best local at the SVC bus {best_local.name}; "
+        f"thesis I63-66 ranks {summary['signals']['thesis_signals']['I63-66']['rank']}")
+
+
+# ------------------------------------------------------------------------- design
+def _design_key(case, remote, local, zeta) -> str:
+    h = hashlib.sha256()
+    for t in (case.buses, case.branches, case.machines, case.exciters, case.stabilizers, case.svcs):
+        for k in t:
+            h.update(np.asarray(t[k]).tobytes())
+    for mod in ("analysis/design.py", "optim/fixed_order.py", "optim/lmi.py", "analysis/conventional_sdc.py",
+                "modelgen/devices/svc_type1.py"):
+        p = Path(__file__).resolve().parent.parent / mod
+        if p.exists():
+            h.update(p.read_bytes())
+    h.update(f"{remote}|{local}|{zeta}|{DESIGN_OPS}".encode())
+    return h.hexdigest()[:16]
+
+
+def _cached_design(case, remote, local, zeta, out_json: Path, say) -> dict:
+    from analysis.design import design_tiso
+    from modelgen.codegen import cache_dir
+    key = _design_key(case, remote, local, zeta)
+    cached = cache_dir() / "designs" / f"tiso_{key}.json"
+    if cached.exists():
+        shutil.copy(cached, out_json)
+        say(f"design: reusing the cached design {cached.name}")
+        return json.loads(cached.read_text())["factsdse"]
+    res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json)
+    cached.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(out_json, cached)
+    meta = json.loads(out_json.read_text())["factsdse"]
+    meta["timing"] = res.timing
+    say(f"design: {res.signals[0]} + {res.signals[1]}, {res.timing['total_s']:.0f} s")
+    return meta
+
+
+def stage_design(case, out: Path, summary: dict, say, results) -> None:
+    from analysis.closed_loop import closed_loop_linear, save_controller
+    from analysis.conventional_sdc import tune_conventional_sdc
+    from analysis.linearize import linearize
+    from analysis.modal import modal_analysis
+    from analysis.operating_point import operating_point
+    from analysis.report import eigenvalue_plot, write_csv
+    from analysis.cli_demo import thesis_mode
+    sig = summary.get("signals", {})
+    remote = sig.get("best_remote", "I63-66")
+    local = sig.get("best_local_at_svc_bus", "I44-45")
+    op18 = operating_point(case, 1800)
+    sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local)
+    conv_path = out / "conventional_sdc.json"
+    save_controller(sdc.controller(), conv_path, remote_inputs=[], extra={"design": "residue-angle lead-lag"})
+    summary["conventional_sdc"] = {"signal": local, "K": sdc.K, "Tw": sdc.Tw, "T1": sdc.T1, "T2": sdc.T2,
+                                   "stages": sdc.stages, "op_mw": 1800,
+                                   "open_loop": {"damping": rep["open_loop_damping"]},
+                                   "closed_loop": {"damping": rep["closed_loop_damping"],
+                                                   "freq_hz": rep["closed_loop_freq_hz"]},
+                                   "thesis_table_4_1": {"damping": THESIS_TABLE_4_1_CONVENTIONAL[0],
+                                                        "freq_hz": THESIS_TABLE_4_1_CONVENTIONAL[1]}}
+    say(f"conventional SDC on {local}: {100 * rep['closed_loop_damping']:.2f} % at 2x1800 MW "
+        f"(thesis 9.64 %)")
+    ctrl_path = out / "tiso_sdc.json"
+    try:
+        meta = _cached_design(case, remote, local, 0.10, ctrl_path, say)
+    except (ArithmeticError, RuntimeError, ValueError) as exc:
+        say(f"design FAILED: {exc}")
+        summary["tiso_design"] = {"error": str(exc)}
+        return
+    rows, eig = [], {}
+    for mw in DESIGN_OPS:
+        op = operating_point(case, mw)
+        open_mode = thesis_mode(modal_analysis(linearize(op)))
+        entry = {"op_mw": mw, "open_loop": {"damping": open_mode.damping, "freq_hz": open_mode.freq_hz}}
+        for lost in (False, True):
+            res = modal_analysis(closed_loop_linear(op, ctrl_path, remote_lost=lost))
+            m = thesis_mode(res)
+            em = res.electromechanical()
+            key = "remote_lost" if lost else "both_signals"
+            entry[key] = {"damping": m.damping, "freq_hz": m.freq_hz,
+                          "min_electromechanical_damping": min(x.damping for x in em),
+                          "min_inter_area_damping": min((x.damping for x in em if x.kind == "inter-area"),
+                                                        default=math.nan),
+                          "max_real": float(res.eigenvalues.real.max())}
+            if mw == 1800:
+                eig[f"closed loop{' (remote lost)' if lost else ''}"] = res.eigenvalues
+        th = THESIS_TABLE_2_3[mw]
+        entry["thesis"] = {"no_sdc": th[0], "remote_lost": th[1], "both_signals": th[2]}
+        rows.append(entry)
+        say(f"closed loop 2x{mw} MW: both {100 * entry['both_signals']['damping']:.2f} %, remote lost "
+            f"{100 * entry['remote_lost']['damping']:.2f} % (thesis {100 * th[2]:.2f} / {100 * th[1]:.2f} %)")
+    eig["open loop"] = results[1800][1].eigenvalues if 1800 in results else None
+    eig = {k: v for k, v in eig.items() if v is not None}
+    eigenvalue_plot(out / "eigenvalues_closed_loop.png", eig, f"{case.name} 2x1800 MW: open and closed loop")
+    write_csv(out / "table_2_3_closed_loop.csv",
+              ["op_mw", "open_loop_damping", "remote_lost_damping", "both_damping", "thesis_no_sdc",
+               "thesis_remote_lost", "thesis_both"],
+              [[r["op_mw"], r["open_loop"]["damping"], r["remote_lost"]["damping"], r["both_signals"]["damping"],
+                *THESIS_TABLE_2_3[r["op_mw"]]] for r in rows])
+    summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": local,
+                              "zeta_min": 0.10, "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
+                                                                                  if k != "verification"}}
+    summary["_controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
+
+
+# ---------------------------------------------------------------------- estimator
+def stage_estimator(case, out: Path, summary: dict, say, results) -> None:
+    from analysis.cosim import THESIS_PMUS
+    from analysis.estimator import TrackingEstimator
+    from analysis.events import load_scenario
+    from analysis.metrics import mae, mae_k, mape, mape_k
+    from analysis.operating_point import operating_point
+    from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
+    from analysis.report import time_plot, write_csv
+    from analysis.simulate import simulate
+    sc = load_scenario("fault-bus7")
+    op = operating_point(case, sc.op_mw)
+    traj = simulate(op, sc, sample_rate=100)
+    v = traj.v
+    model = MeasurementModel(case, PmuSet(THESIS_PMUS))
+    z, _ = synthesize_measurements(model, v, 0.001, seed=0)
+    x_true = state_from_voltages(v)
+    nb = case.buses.rows
+    table = []
+    best = None
+    t_all = traj.t[1:]
+    fault_on = np.zeros(len(t_all), bool)
+    for e in sc.events:
+        acts = sorted(a.t for a in e.actions())
+        if len(acts) >= 2:
+            fault_on |= (t_all >= acts[0]) & (t_all < acts[-1] + 0.011)
+    keep = ~fault_on
+    for k, (alpha, beta) in enumerate(((0.8, 0.1), (0.9, 0.9), (0.5, 0.5), (0.1, 0.1), (0.1, 0.9))):
+        # the thesis's best pair with the exact EKF; the other rows of the grid in fast mode
+        est = TrackingEstimator(model, x_true[0], alpha=alpha, beta=beta, P0=1e-6, Q=1e-6, R=1e-6, fast=k > 0)
+        xh = est.run(z[1:]).x_hat
+        vt = np.abs(v[1:])
+        row = (alpha, beta, mape(vt, xh[:, nb:]), mae(np.angle(v[1:]), xh[:, :nb]),
+               mape(vt[keep], xh[keep, nb:]), mae(np.angle(v[1:])[keep], xh[keep, :nb]), "exact" if k == 0 else "fast")
+        table.append(row)
+        if best is None:
+            best = xh
+    thesis_31 = {(0.8, 0.1): (0.0601, 0.0012), (0.9, 0.9): (0.0723, 0.0019), (0.5, 0.5): (0.0994, 0.0059),
+                 (0.1, 0.1): (0.7245, 0.0460), (0.1, 0.9): (6.39, 0.1934)}
+    write_csv(out / "table_3_1_estimator.csv", ["alpha", "beta", "mape_percent", "mae_rad",
+                                                "mape_percent_fault_off", "mae_rad_fault_off", "mode",
+                                                "thesis_mape_percent", "thesis_mae_rad"],
+              [[*r, *thesis_31[(r[0], r[1])]] for r in table])
+    t = traj.t[1:]
+    mk, ak = mape_k(np.abs(v[1:]), best[:, nb:]), mae_k(np.angle(v[1:]), best[:, :nb])
+    time_plot(out / "mape_k.png", t, {"MAPE(k)": mk}, "MAPE(k) (%)", "estimator: voltage magnitude error (eq. 3.25)")
+    time_plot(out / "mae_k.png", t, {"MAE(k)": ak}, "MAE(k) (rad)", "estimator: voltage angle error (eq. 3.27)")
+    i6 = case.bus_index()[6]
+    time_plot(out / "bus6_angle.png", t, {"true": np.degrees(np.angle(v[1:, i6])),
+                                          "estimated": np.degrees(best[:, i6])}, "angle (deg)",
+              "bus 6 voltage angle, true and estimated")
+    time_plot(out / "bus6_magnitude.png", t, {"true": np.abs(v[1:, i6]), "estimated": best[:, nb + i6]},
+              "|V| (pu)", "bus 6 voltage magnitude, true and estimated")
+    write_csv(out / "estimator_time_series.csv", ["t", "mape_k", "mae_k", "theta6_true", "theta6_est",
+                                                  "v6_true", "v6_est"],
+              zip(t, mk, ak, np.angle(v[1:, i6]), best[:, i6], np.abs(v[1:, i6]), best[:, nb + i6]))
+    summary["estimator"] = {"scenario": "fault-bus7", "sigma": 0.001, "P0": 1e-6, "Q": 1e-6,
+                            "n_states": model.n_states, "n_measurements": model.n_measurements,
+                            "fault_on_frames": int(fault_on.sum()),
+                            "table_3_1": [{"alpha": a, "beta": b, "mape_percent": m1, "mae_rad": m2,
+                                           "mape_percent_fault_off": m3, "mae_rad_fault_off": m4, "mode": mode,
+                                           "thesis_mape_percent": thesis_31[(a, b)][0],
+                                           "thesis_mae_rad": thesis_31[(a, b)][1]}
+                                          for a, b, m1, m2, m3, m4, mode in table]}
+    a, b, m1, m2, m3, m4, _ = table[0]
+    say(f"estimator (alpha 0.8, beta 0.1): MAPE {m1:.4f} % ({m3:.4f} % outside the {int(fault_on.sum())} "
+        f"fault-on frames, where the faulted bus is at ~0 V), MAE {m2:.4f} rad; thesis 0.0601 %, 0.0012 rad")
+
+
+# -------------------------------------------------------------------------- cases
+MAIN_SCENARIOS = ("fault-bus7", "fault-bus33")
+
+
+def case_tasks(controllers: dict) -> list[dict]:
+    tiso, conv = controllers["tiso"], controllers["conventional"]
+    base = {"controller": tiso, "conventional": conv, "noise": 0.001, "noise_type": "white", "seed": 0}
+    tasks = []
+    for sc in ("fault-bus7", "fault-bus33", "fault-bus67", "fault-bus142"):
+        for kind in "ABCD":
+            tasks.append({**base, "scenario": sc, "kind": kind})
+    for sigma, kind in ((0.01, "white"), (0.05, "white"), (0.01, "pink")):
+        tasks.append({**base, "scenario": "fault-bus33", "kind": "C", "noise": sigma, "noise_type": kind})
+    tasks.append({**base, "scenario": "fault-bus33", "kind": "C", "remote_lost_at": 6.0})
+    tasks.append({**base, "scenario": "fault-bus33", "kind": "B", "remote_lost_at": 6.0})
+    return tasks
+
+
+def stage_cases(case, out: Path, summary: dict, say, results) -> None:
+    from analysis.batch import run_batch
+    from analysis.case_studies import run_task
+    from analysis.report import time_plot, write_csv
+    ctrls = summary.get("_controllers")
+    if not ctrls:
+        say("case studies skipped: no controller")
+        return
+    csv_path = out / "case_studies.csv"
+    tasks = case_tasks(ctrls)
+    run_batch(tasks, csv_path, progress=say)
+    import csv
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    summary["case_studies"] = [{k: _num(r[k]) for k in ("scenario", "kind", "op_mw", "noise", "noise_type",
+                                                        "remote_lost_at", "damping", "freq_hz", "peak_deg",
+                                                        "settling_s", "effort", "mape_percent", "mae_rad",
+                                                        "error")} for r in rows]
+    # figures of the two main scenarios (local runs: the batch keeps rows, not trajectories)
+    for sc in MAIN_SCENARIOS:
+        runs = {}
+        for kind in "ABCD":
+            row, run = run_task({"scenario": sc, "kind": kind, "controller": ctrls["tiso"],
+                                 "conventional": ctrls["conventional"], "noise": 0.001, "seed": 0}, keep_run=True)
+            runs[kind] = run
+        tr = runs["A"].trajectory
+        labels = {"A": "A: no SDC", "B": "B: true signal", "C": "C: estimated signal", "D": "D: conventional"}
+        ch = {}
+        for name, unit, conv in (("G93.delta_rel", "deg", np.degrees), ("G139.P", "MW", lambda x: x),
+                                 ("V44.mag", "pu", lambda x: x)):
+            curves = {labels[k]: conv(r.trajectory.channel(name)[0]) for k, r in runs.items()}
+            ch[name] = curves
+            time_plot(out / f"{sc}_{name.replace('.', '_')}.png", tr.t, curves,
+                      f"{name} ({unit})", f"{sc}: {name}, cases A-D")
+        time_plot(out / f"{sc}_vsup.png", runs["B"].t, {labels[k]: runs[k].signals["Vsup"] for k in "BCD"},
+                  "V_sup (pu)", f"{sc}: SDC output")
+        remote = [n for n in runs["C"].config.remote_inputs][:1]
+        if remote:
+            n = remote[0]
+            time_plot(out / f"{sc}_remote_signal.png", runs["C"].t,
+                      {"true": runs["C"].signals[f"{n}.true"], "estimated (before delay)":
+                       _undelay(runs["C"].signals[f"{n}.used"], runs["C"].config.delay_s, 0.01)},
+                      f"|{n}| (pu)", f"{sc}: wide-area signal, true and estimated")
+        write_csv(out / f"{sc}_curves.csv", ["t"] + [f"{name}|{lab}" for name, c in ch.items() for lab in c],
+                  zip(tr.t, *[v for c in ch.values() for v in c.values()]))
+        say(f"figures for {sc} written")
+
+
+def _undelay(y: np.ndarray, delay_s: float, ts: float) -> np.ndarray:
+    k = int(round(delay_s / ts))
+    return np.concatenate([y[k:], np.full(k, np.nan)]) if k else y
+
+
+def _num(x):
+    if x in (None, ""):
+        return None
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return x
+
+
+STAGES = [("signal ranking (Table 2.2)", stage_signals),
+          ("controller design (Tables 2.3, 2.4, 4.1)", stage_design),
+          ("tracking estimator (Table 3.1, Figs 3.2-3.5)", stage_estimator),
+          ("case studies A-D (Figs 4.1-4.21)", stage_cases)]
