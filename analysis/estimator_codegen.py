@@ -268,7 +268,8 @@ class CEstimate:
     lam: np.ndarray
 
 
-def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None) -> CEstimate:
+def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None, alpha=None,
+                    beta=None) -> CEstimate:
     """Write ``frames`` (T, m) as CSV, run the driver, read its CSV outputs.
 
     A driver error (exit 2: bad input, 3: numerical failure) raises ``ValueError`` or
@@ -283,6 +284,9 @@ def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None) -> C
     if x0 is not None:
         np.savetxt(work / "x0.txt", np.asarray(x0, dtype=float), fmt="%.17g")
         cmd += ["--x0", str(work / "x0.txt")]
+    for flag, val in (("--alpha", alpha), ("--beta", beta)):
+        if val is not None:
+            cmd += [flag, repr(float(val))]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode == 2:
         raise ValueError(res.stderr.strip())

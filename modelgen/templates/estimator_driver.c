@@ -9,6 +9,7 @@
  * --x0 FILE: PFX_N_STATES numbers (any whitespace or commas) instead of the built-in x0.
  * --flags FILE: per frame one line of PFX_N_MEAS codes: 0 ok, 1 flagged, 2 flagged and
  * replaced, -1 missing.
+ * --alpha A, --beta B: Holt parameters instead of the built-in ones.
  * --lambda FILE: per frame one line of PFX_N_MEAS normalised innovations (eq. 3.22; nan if missing).
  * Exit codes: 0 ok, 2 bad input (message names file, line and field), 3 numerical failure.
  */
@@ -82,6 +83,8 @@ int main(int argc, char **argv)
         } else if (!strcmp(argv[i], "--x0") && i + 1 < argc) x0_path = argv[++i];
         else if (!strcmp(argv[i], "--flags") && i + 1 < argc) flags_path = argv[++i];
         else if (!strcmp(argv[i], "--lambda") && i + 1 < argc) lambda_path = argv[++i];
+        else if (!strcmp(argv[i], "--alpha") && i + 1 < argc) cfg.alpha = atof(argv[++i]);
+        else if (!strcmp(argv[i], "--beta") && i + 1 < argc) cfg.beta = atof(argv[++i]);
         else { fprintf(stderr, "error: unknown argument %s\n", argv[i]); return 2; }
     }
     z = malloc(sizeof(double) * PFX_N_MEAS);

@@ -1,0 +1,221 @@
+"""``factsdse estimate`` and ``factsdse codegen estimator``.
+
+``factsdse estimate CASE --scenario NAME|FILE [--pmus FILE] [--noise SIGMA] [--pink] [--seed S]
+[--mode exact|fast] [--alpha A --beta B] [--lambda-max L] [--q Q] [--p0 P0]
+[--bad-datum CH@T=SIZE] [--drop-frames K,K] [--frames FILE] [--engine python|c] [--tune] [--json]``
+
+simulates the scenario, synthesizes PMU frames (thesis placement by default on ieee50, else
+``--pmus FILE``: one bus number per line), runs the tracking estimator and prints MAPE/MAE
+(eqs. 3.26, 3.28), the bad-data flags and the per-step time.  ``--frames FILE`` replaces the
+synthesized frames by a CSV (one frame per line, the channel order of
+:class:`analysis.pmu.MeasurementModel`, ``nan`` for a missing channel); the truth is still the
+simulation.  ``--tune`` runs the Table 3.1 pairs and a coarse grid.
+
+``factsdse codegen estimator CASE [--pmus FILE] --out DIR [--alpha ...]`` writes the C
+estimator (:mod:`analysis.estimator_codegen`) and, with ``--compile``, builds its driver.
+"""
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["register", "cmd_estimate", "cmd_codegen_estimator", "load_frames"]
+
+log = logging.getLogger(__name__)
+
+
+def load_frames(path, m: int) -> np.ndarray:
+    """Frames CSV -> (T, m); errors name the file, line and width."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise ValueError(f"frames file {path}: cannot read ({exc.strerror})") from None
+    rows = []
+    for no, line in enumerate(lines, start=1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        fields = line.split(",")
+        if len(fields) != m:
+            raise ValueError(f"frames file {path} line {no}: frame has {len(fields)} fields, expected "
+                             f"{m} channels (MeasurementModel.n_measurements)")
+        try:
+            row = [float(f) if f.strip() else np.nan for f in fields]
+        except ValueError:
+            raise ValueError(f"frames file {path} line {no}: a field is not a number (use nan for a "
+                             f"missing channel)") from None
+        if np.any(np.isinf(row)):
+            raise ValueError(f"frames file {path} line {no}: infinite value; use nan for a missing channel")
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"frames file {path}: no frames")
+    return np.array(rows)
+
+
+def _setup(args):
+    from analysis.cli import _load
+    from analysis.estimation_study import default_pmus, true_trajectory
+    from analysis.estimator_codegen import read_pmu_file
+    from analysis.events import load_scenario
+    from analysis.pmu import MeasurementModel, state_from_voltages
+    case = _load(args)
+    pmus = read_pmu_file(args.pmus, case) if args.pmus else default_pmus(case)
+    model = MeasurementModel(case, pmus)
+    scenario = load_scenario(args.scenario)
+    if scenario.case != case.name:
+        log.warning("scenario %s was written for case %s; running it on %s", scenario.name, scenario.case, case.name)
+    op_mw = args.op if args.op is not None else (scenario.op_mw if case.sweep else None)
+    t, v, _ = true_trajectory(case, scenario, op_mw=op_mw, t_end=getattr(args, "t_end", None))
+    model.check_observable(state_from_voltages(v[0]))
+    return case, model, scenario, t, v
+
+
+def _estimator_kwargs(args, model, t):
+    from analysis.estimation_study import parse_bad_datum
+    kw = dict(sigma=args.noise, noise="pink" if args.pink else "white", seed=args.seed, mode=args.mode,
+              Q=args.q if args.q is not None else args.noise ** 2,
+              P0=args.p0 if args.p0 is not None else args.noise ** 2,
+              lambda_max=args.lambda_max if args.lambda_max is not None else np.inf,
+              engine=args.engine)
+    kw["bad_data"] = tuple(parse_bad_datum(s, model, t) for s in (args.bad_datum or []))
+    if args.drop_frames:
+        try:
+            kw["dropped"] = tuple(int(s) for s in args.drop_frames.split(","))
+        except ValueError:
+            raise ValueError(f"--drop-frames {args.drop_frames!r}: expected comma-separated frame numbers") from None
+    if args.frames:
+        kw["frames"] = load_frames(args.frames, model.n_measurements)
+        if len(kw["frames"]) != len(t):
+            raise ValueError(f"frames file {args.frames}: {len(kw['frames'])} frames, the simulation has "
+                             f"{len(t)} (t = {t[0]:g}..{t[-1]:g} s at {1 / (t[1] - t[0]):g} frames/s)")
+    return kw
+
+
+def cmd_estimate(args) -> int:
+    from analysis.estimation_study import THESIS_TABLE_3_1, TUNE_GRID, run_estimation, tune
+    case, model, scenario, t, v = _setup(args)
+    kw = _estimator_kwargs(args, model, t)
+    head = {"case": case.name, "scenario": scenario.name, "pmus": list(model.pmu_set.buses),
+            "n_states": model.n_states, "n_measurements": model.n_measurements, "frames": len(t),
+            "noise": kw["noise"], "sigma": args.noise, "seed": args.seed, "mode": args.mode, "engine": args.engine}
+    if args.tune:
+        pairs = list(dict.fromkeys([(a, b) for a, b, _, _ in THESIS_TABLE_3_1] + list(TUNE_GRID)))
+        rows = tune(model, t, v, pairs, **kw)
+        if args.json:
+            print(json.dumps({**head, "table": rows}))
+            return 0
+        print(f"{case.name}: {scenario.name}, {len(model.pmu_set.buses)} PMUs, n = {model.n_states}, "
+              f"m = {model.n_measurements}, {len(t)} frames, {kw['noise']} noise sigma = {args.noise:g}")
+        print(f"{'alpha':>6s} {'beta':>5s} {'MAPE (%)':>10s} {'MAE (rad)':>10s}   thesis MAPE / MAE")
+        for r in rows:
+            th = (f"{r['thesis_mape_percent']:.4g} / {r['thesis_mae_rad']:.4g}"
+                  if r["thesis_mape_percent"] is not None else "")
+            print(f"{r['alpha']:6.2f} {r['beta']:5.2f} {r['mape_percent']:10.4f} {r['mae_rad']:10.5f}   {th}")
+        return 0
+    run = run_estimation(model, t, v, alpha=args.alpha, beta=args.beta, **kw)
+    flagged_channels = sorted({model.channels[j] for j in np.flatnonzero(run.flagged.any(axis=0))})
+    out = {**head, "alpha": args.alpha, "beta": args.beta, "mape_percent": run.mape, "mae_rad": run.mae,
+           "step_ms_median": 1e3 * float(np.median(run.step_s)), "step_ms_max": 1e3 * float(np.max(run.step_s)),
+           "flagged": int(run.flagged.sum()), "replaced": int(run.replaced.sum()),
+           "flagged_channels": flagged_channels,
+           "disturbance_t": [round(float(x), 4) for x in run.t[run.disturbance]],
+           "no_data_t": [round(float(x), 4) for x in run.t[run.no_data]],
+           "bad_data": [{"channel": b.channel, "t": float(run.t[b.step]), "size": b.size,
+                         "lambda": float(run.lam[b.step, model.channel_index(b.channel)]),
+                         "flagged": bool(run.flagged[b.step, model.channel_index(b.channel)])}
+                        for b in kw["bad_data"]]}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{case.name}: {scenario.name}, {len(model.pmu_set.buses)} PMUs, n_states = {model.n_states}, "
+          f"n_measurements = {model.n_measurements}, {len(t)} frames")
+    print(f"  {kw['noise']} noise sigma = {args.noise:g} pu (seed {args.seed}); {args.mode} mode, "
+          f"{args.engine} engine; alpha = {args.alpha:g}, beta = {args.beta:g}")
+    print(f"  MAPE = {run.mape:.4f} %   MAE = {run.mae:.5f} rad")
+    print(f"  per-step time: median {out['step_ms_median']:.3f} ms, max {out['step_ms_max']:.3f} ms")
+    print(f"  bad data: {out['flagged']} flagged channel-steps ({out['replaced']} replaced) on "
+          f"{len(flagged_channels)} channel(s)")
+    for b in out["bad_data"]:
+        print(f"    {b['channel']} at t = {b['t']:g} s (+{b['size']:g}): lambda = {b['lambda']:.2f}, "
+              f"{'flagged' if b['flagged'] else 'NOT flagged'}")
+    if out["disturbance_t"]:
+        d = out["disturbance_t"]
+        print(f"  large disturbance declared in {len(d)} step(s), t = {d[0]:g} .. {d[-1]:g} s")
+    for tk in out["no_data_t"]:
+        print(f"  frame at t = {tk:g} s has no valid channel: prediction only")
+    return 0
+
+
+def cmd_codegen_estimator(args) -> int:
+    from analysis.cli import _load
+    from analysis.estimation_study import default_pmus
+    from analysis.estimator_codegen import EstimatorConfig, compile_estimator, generate_estimator_c, read_pmu_file
+    from analysis.pmu import MeasurementModel
+    from analysis.powerflow import solve_power_flow
+    from analysis.pmu import state_from_voltages
+    case = _load(args)
+    pmus = read_pmu_file(args.pmus, case) if args.pmus else default_pmus(case)
+    model = MeasurementModel(case, pmus)
+    x0 = state_from_voltages(solve_power_flow(case).v)
+    model.check_observable(x0)
+    cfg = EstimatorConfig.build(model, x0, Q=args.q if args.q is not None else args.noise ** 2,
+                                R=args.noise ** 2, P0=args.p0 if args.p0 is not None else args.noise ** 2,
+                                lambda_max=args.lambda_max if args.lambda_max is not None else np.inf,
+                                alpha=args.alpha, beta=args.beta, block_size=args.block_size)
+    paths = generate_estimator_c(model, cfg, args.out, name=args.name)
+    exe = compile_estimator(paths) if args.compile else None
+    info = {"case": case.name, "n_states": model.n_states, "n_measurements": model.n_measurements,
+            **{k: str(p) for k, p in paths.items()}, "driver_exe": str(exe) if exe else None}
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"{case.name}: C estimator for {len(pmus.buses)} PMUs (n = {model.n_states}, "
+              f"m = {model.n_measurements}) written to {args.out}")
+        for k, p in paths.items():
+            print(f"  {k}: {p}")
+        if exe:
+            print(f"  driver: {exe}  (usage: {exe.name} FRAMES.csv OUT.csv [--mode exact|fast])")
+    return 0
+
+
+def _common(sp) -> None:
+    sp.add_argument("--pmus", help="PMU file: one bus number per line (default: thesis placement on ieee50)")
+    sp.add_argument("--noise", type=float, default=1e-3, help="noise standard deviation sigma in pu (also R = sigma^2)")
+    sp.add_argument("--alpha", type=float, default=0.8, help="Holt alpha (eq. 3.4)")
+    sp.add_argument("--beta", type=float, default=0.1, help="Holt beta (eq. 3.5)")
+    sp.add_argument("--lambda-max", type=float, help="bad-data threshold on every channel (eq. 3.24; default off)")
+    sp.add_argument("--q", type=float, help="process variance, Q = q I (default sigma^2)")
+    sp.add_argument("--p0", type=float, help="initial variance, P0 = p0 I (default sigma^2)")
+
+
+def register(subparsers, case_args) -> None:
+    sp = subparsers.add_parser("estimate", help="tracking state estimation on simulated PMU frames")
+    case_args(sp)
+    _common(sp)
+    sp.add_argument("--scenario", required=True, help="built-in scenario (e.g. fault-bus7) or a .toml file")
+    sp.add_argument("--t-end", type=float, help="simulated time in s (default: the scenario's)")
+    sp.add_argument("--pink", action="store_true", help="pink (1/f) instead of white noise")
+    sp.add_argument("--seed", type=int, default=1)
+    sp.add_argument("--mode", choices=("exact", "fast"), default="exact")
+    sp.add_argument("--engine", choices=("python", "c"), default="python",
+                    help="Python estimator or the generated C (needs a C compiler)")
+    sp.add_argument("--bad-datum", action="append", metavar="CH@T=SIZE",
+                    help="gross error, e.g. Ir@69-63@20=0.01 (repeatable)")
+    sp.add_argument("--drop-frames", help="comma-separated frame numbers replaced by NaN")
+    sp.add_argument("--frames", help="CSV of measured frames instead of synthesized ones")
+    sp.add_argument("--tune", action="store_true", help="Table 3.1: thesis (alpha, beta) pairs and a coarse grid")
+    sp.set_defaults(func=cmd_estimate)
+
+    cg = subparsers.add_parser("codegen", help="generate C code")
+    cgs = cg.add_subparsers(dest="target", required=True)
+    est = cgs.add_parser("estimator", help="self-contained C99 tracking estimator + CSV driver")
+    case_args(est)
+    _common(est)
+    est.add_argument("--out", required=True, help="output directory (never the source tree)")
+    est.add_argument("--name", default="factsdse_est", help="C prefix and file stem")
+    est.add_argument("--block-size", type=int, default=64, help="channels per sequential block (0: full S)")
+    est.add_argument("--compile", action="store_true", help="also build the driver with the system compiler")
+    est.set_defaults(func=cmd_codegen_estimator)
