@@ -1,55 +1,50 @@
-"""Multi-plant fixed-order synthesis by iterative convex overbounding (ICO).
+"""Multi-plant fixed-order synthesis by a sequence of convex LMI problems.
 
 One controller :math:`K` of given order :math:`n_k` must, for *every* plant
 :math:`P_i` of a set (operating points, lost-signal variants), place the
 closed-loop poles in an LMI region (damping :math:`\\ge\\zeta_{min}`,
-:math:`\\mathrm{Re}\\,s \\le -\\alpha`) and keep an H-infinity channel small.
-
+:math:`\\mathrm{Re}\\,s \\le -\\alpha`, optionally :math:`|s|\\le r_{max}`) with
+one Lyapunov certificate :math:`P_i` per plant, and minimise a common bound
+:math:`\\gamma` on the closed-loop H-infinity norms of the ``w -> z`` channels.
 With :math:`\\Theta = \\begin{bmatrix} D_k & C_k \\\\ B_k & A_k \\end{bmatrix}` the
-closed loop is affine in :math:`\\Theta`:
+closed loop is affine in :math:`\\Theta` and the conditions are bilinear in
+:math:`(P_i, \\Theta)`; each step solves their convex inner approximation
+(iterative convex overbounding, Sebe [1]_, Warner & Scruggs [2]_; the
+psd-convex over-estimate of Dinh et al. [3]_), see :mod:`optim.ico`.
 
-.. math::
+Numerics (why it moves where a naive ICO creeps):
 
-    A_{cl} = \\bar A + \\bar B \\Theta \\bar C,\\quad
-    B_{cl} = \\bar B_1 + \\bar B\\Theta\\bar D_{21},\\quad
-    C_{cl} = \\bar C_1 + \\bar D_{12}\\Theta\\bar C,\\quad
-    D_{cl} = D_{11} + \\bar D_{12}\\Theta\\bar D_{21},
+* control inputs and measurements are scaled to unit largest column / row
+  norm over the plants (the controller is scaled back at the end);
+* each closed loop is first balanced (diagonal similarity), and before every
+  step re-expressed in the coordinates where its current certificate is
+  :math:`P_i = I`; the conditions are congruence invariant, so the point
+  stays feasible and :math:`\\Delta P_i` is measured in the metric of the
+  certificate (no conditioning drift of the certificates);
+* moderate certificate bounds per step, :math:`\\mu I\\preceq P_i\\preceq\\kappa I`,
+  a small proximal term :math:`\\rho(\\|\\Delta\\Theta\\|^2 + \\sum\\|\\Delta P_i\\|^2)`
+  (Dinh et al.), and Young weights :math:`w_i` set from the previous step;
+* a solver failure is retried from the last feasible point with a larger
+  proximal weight instead of stopping.
 
-with :math:`\\bar A = \\mathrm{diag}(A, 0)`, :math:`\\bar B = \\mathrm{diag}(B_2, I)`,
-:math:`\\bar C = \\mathrm{diag}(C_2, I)`.  The region and H-infinity
-conditions (Chilali & Gahinet 1996; bounded-real lemma) with one Lyapunov
-matrix :math:`P_i` per plant for the region and one :math:`Q_i` per plant for
-the norm are bilinear in :math:`(P_i, \\Theta)`.  Around the current point
-:math:`(P_0, \\Theta_0)`, write :math:`P = P_0 + \\Delta P`,
-:math:`\\Theta = \\Theta_0 + \\Delta\\Theta`; the only non-convex term is
-:math:`\\mathrm{He}(\\Delta P \\bar B\\, \\Delta\\Theta \\bar C)`, which is
-over-bounded by Young's inequality
+Stages:
 
-.. math::
+1. *Region*: minimise the slack :math:`t` of
+   :math:`\\mathcal M_D(P_i, A_{cl,i}) \\preceq t I`, :math:`P_i \\succeq I`
+   (current coordinates).  Its value at the start of a step is the
+   congruence-invariant measure :math:`\\max_i\\lambda_{max}(\\mathcal M_D, I\\otimes P_i)`
+   (:func:`optim.ico.region_measure`), which decreases monotonically while
+   positive; the stage ends when it is :math:`\\le -\\delta`.
+2. *Performance*: minimise :math:`\\gamma` subject to the region LMIs with
+   margin :math:`\\delta\\,I\\otimes P_i` and the bounded-real LMI, both with
+   the same :math:`P_i`.  Every iterate is feasible, :math:`\\gamma` is
+   non-increasing.
 
-    \\mathrm{He}(U V) \\preceq w\\, U U^T + w^{-1} V^T V
-    \\quad(U = \\Delta P\\bar B,\\; V = \\Delta\\Theta\\bar C,\\; w > 0)
-
-and turned into an LMI by a Schur complement.  The over-bounded problem is
-convex, its feasible set lies inside the true one, and it contains
-:math:`(\\Delta P, \\Delta\\Theta) = 0`, so the iterates stay feasible and the
-objective decreases monotonically.  This is the iterative convex
-overbounding of Sebe [1]_ in the form of Warner & Scruggs [2]_.
-
-Two stages:
-
-1. *Region* (needed when the start controller misses the region):
-   (a) a derivative-free search on the closed-loop eigenvalues maximising the
-   worst region margin over the plants (HIFOO-like, pragmatic; ICO alone
-   was found to creep when the Lyapunov matrices must change a lot);
-   (b) an LMI certificate, then, if still needed, ICO iterations minimising a
-   slack :math:`t` with :math:`\\mathcal M_D(P_i, A_{cl,i}) \\preceq t I`,
-   :math:`P_i \\succeq I`, until :math:`t \\le -\\delta`.
-2. *Performance*: minimise :math:`\\gamma` (common to all plants) with the
-   region kept at :math:`\\preceq -\\delta/2\\, I`.
-
-Every iterate is re-checked by closed-loop eigenvalues and, at the end, by
-an independent H-infinity norm per plant.
+An optional eigenvalue search (``warm_start=True``; HIFOO-like Nelder-Mead
+on the worst region margin, *not* an LMI method) may precede stage 1.  The
+returned controller always comes out of the LMI sequence, and is verified
+independently: closed-loop eigenvalues of every original plant against the
+region and H-infinity norms by Hamiltonian iteration against :math:`\\gamma`.
 
 References
 ----------
@@ -59,7 +54,11 @@ References
 .. [2] E. C. Warner and J. T. Scruggs, "Iterative convex overbounding
    algorithms for BMI optimization problems," *IFAC-PapersOnLine* 50(1)
    (2017) 10449-10455.
-.. [3] M. Chilali and P. Gahinet, "H-infinity design with pole placement
+.. [3] Q. Tran Dinh, S. Gumussoy, W. Michiels and M. Diehl, "Combining
+   convex-concave decompositions and linearization approaches for solving
+   BMIs, with application to static output feedback," *IEEE TAC* 57(6)
+   (2012) 1377-1390.
+.. [4] M. Chilali and P. Gahinet, "H-infinity design with pole placement
    constraints: an LMI approach," *IEEE TAC* 41(3) (1996) 358-367.
 """
 
@@ -77,6 +76,7 @@ import numpy as np
 from .controller import Controller, closed_loop
 from .lmi import PoleRegion, SynthesisError, closed_loop_performance, partition, region_margin
 from .norms import hinf_norm
+from .ico import Frame, active_subspace, brl_lmi, region_blocks, region_lmis, region_measure
 from .plant import Plant
 
 __all__ = ["FixedOrderReport", "fixed_order_synthesis", "with_output_filter"]
@@ -91,10 +91,16 @@ class FixedOrderReport:
     Attributes
     ----------
     iterations_region, iterations_performance : int
-        Convex solves in stage 1 and stage 2 (analysis solves excluded).
+        Accepted convex steps in stage 1 and stage 2 (analysis solves and
+        retries excluded).
     solve_times_s : tuple of float
-        Wall time of every LMI solve (analysis solves included), s.
-    slack_history, gamma_history : tuple of float
+        Wall time of every LMI solve (analysis solves and retries included,
+        problem construction excluded), s.
+    slack_history : tuple of float
+        Stage 1: region measure :math:`\max_i\lambda_{max}(\mathcal M_D, I\otimes P_i)`
+        at the start and after every step (``<= -delta``: region reached).
+    gamma_history : tuple of float
+        Stage 2: LMI bound after the analysis solve and after every step.
     min_damping, max_real : tuple of float
         Per plant, from closed-loop eigenvalues of the returned controller.
     region_margin : tuple of float
@@ -105,6 +111,12 @@ class FixedOrderReport:
     gamma : float
         LMI bound on ``max(hinf)``.
     stop_reason : str
+    warm_start_evaluations : int
+        Closed-loop evaluations of the optional eigenvalue search (0: unused).
+    solver_retries : int
+        Steps re-solved with a larger proximal weight after a solver failure.
+    build_times_s : tuple of float
+        cvxpy problem construction and compilation time per solve, s.
     """
 
     iterations_region: int
@@ -118,6 +130,9 @@ class FixedOrderReport:
     hinf: tuple[float, ...]
     gamma: float
     stop_reason: str
+    warm_start_evaluations: int = 0
+    solver_retries: int = 0
+    build_times_s: tuple[float, ...] = ()
 
 
 def with_output_filter(plant: Plant, filt: Plant, n_u: int) -> Plant:
@@ -151,32 +166,6 @@ def with_output_filter(plant: Plant, filt: Plant, n_u: int) -> Plant:
                  plant.state_names + tuple(f"filt{i}" for i in range(nf)))
 
 
-@dataclasses.dataclass
-class _Data:
-    Ab: np.ndarray
-    Bb: np.ndarray
-    Cb: np.ndarray
-    B1: np.ndarray
-    D21: np.ndarray
-    C1: np.ndarray
-    D12: np.ndarray
-    D11: np.ndarray
-
-
-def _data(plant: Plant, n_u: int, n_y: int, nk: int) -> _Data:
-    P = partition(plant, n_u, n_y)
-    if np.any(P.D22 != 0):
-        raise ValueError("fixed_order_synthesis: D22 (y/u feed-through) must be zero")
-    n = P.A.shape[0]
-    z = np.zeros
-    Ab = np.block([[P.A, z((n, nk))], [z((nk, n)), z((nk, nk))]])
-    Bb = np.block([[P.B2, z((n, nk))], [z((nk, n_u)), np.eye(nk)]])
-    Cb = np.block([[P.C2, z((n_y, nk))], [z((nk, n)), np.eye(nk)]])
-    nw, nz = P.B1.shape[1], P.C1.shape[0]
-    return _Data(Ab, Bb, Cb, np.vstack([P.B1, z((nk, nw))]), np.vstack([P.D21, z((nk, nw))]),
-                 np.hstack([P.C1, z((nz, nk))]), np.hstack([P.D12, z((nz, nk))]), P.D11)
-
-
 def _theta(K: Controller) -> np.ndarray:
     return np.block([[K.D, K.C], [K.B, K.A]])
 
@@ -185,88 +174,239 @@ def _controller(theta: np.ndarray, n_u: int, n_y: int) -> Controller:
     return Controller(theta[n_u:, n_y:], theta[n_u:, :n_y], theta[:n_u, n_y:], theta[:n_u, :n_y])
 
 
-def _sym(M):
-    return 0.5 * (M + M.T)
+def _io_scales(plants: Sequence[Plant], n_u: int, n_y: int) -> tuple[np.ndarray, np.ndarray]:
+    """Common input / measurement scales: unit largest column norm of ``B2``, row norm of ``C2``."""
+    parts = [partition(p, n_u, n_y) for p in plants]
+    bu = np.max([np.linalg.norm(P.B2, axis=0) for P in parts], axis=0)
+    cy = np.max([np.linalg.norm(P.C2, axis=1) for P in parts], axis=0)
+    return np.where(bu > 0, 1.0 / np.where(bu > 0, bu, 1.0), 1.0), \
+        np.where(cy > 0, 1.0 / np.where(cy > 0, cy, 1.0), 1.0)
 
 
-def _overbound(F, U, V, w: float):
-    """LMI [[F, U, V^T], [U^T, -I/w, 0], [V, 0, -w I]] (<= 0 bounds F + He(UV))."""
-    nu_, nv = U.shape[1], V.shape[0]
-    return cp.bmat([[F, U, V.T],
-                    [U.T, -np.eye(nu_) / w, np.zeros((nu_, nv))],
-                    [V, np.zeros((nv, nu_)), -w * np.eye(nv)]])
+def _frame(plant: Plant, n_u: int, n_y: int, nk: int, su: np.ndarray, sy: np.ndarray) -> Frame:
+    """Augmented data :math:`\\bar A = \\mathrm{diag}(A, 0)`, :math:`\\bar B = \\mathrm{diag}(B_2, I)`, ...
+
+    with ``u = diag(su) u_s`` and ``y_s = diag(sy) y``.
+    """
+    P = partition(plant, n_u, n_y)
+    if np.any(P.D22 != 0):
+        raise ValueError("fixed_order_synthesis: D22 (y/u feed-through) must be zero")
+    n = P.A.shape[0]
+    z = np.zeros
+    B2, C2 = P.B2 * su, sy[:, None] * P.C2
+    Ab = np.block([[P.A, z((n, nk))], [z((nk, n)), z((nk, nk))]])
+    Bb = np.block([[B2, z((n, nk))], [z((nk, n_u)), np.eye(nk)]])
+    Cb = np.block([[C2, z((n_y, nk))], [z((nk, n)), np.eye(nk)]])
+    nw, nz = P.B1.shape[1], P.C1.shape[0]
+    return Frame(Ab, Bb, Cb, np.vstack([P.B1, z((nk, nw))]), np.hstack([P.C1, z((nz, nk))]),
+                 np.hstack([P.D12 * su, z((nz, nk))]), np.vstack([sy[:, None] * P.D21, z((nk, nw))]),
+                 P.D11)
 
 
-_W_SCALE = [1.0]
+def _scale_theta(theta, su, sy, nk, inverse=False):
+    lu, ry = np.concatenate([su, np.ones(nk)]), np.concatenate([sy, np.ones(nk)])
+    if inverse:  # scaled -> physical
+        return lu[:, None] * theta * ry[None, :]
+    return theta / lu[:, None] / ry[None, :]
 
 
-def _weight(P0: np.ndarray, d: _Data, theta0: np.ndarray) -> float:
-    return _W_SCALE[0] * (np.linalg.norm(d.Cb, 2) * max(np.linalg.norm(theta0, 2), 1.0)
-            / (max(np.linalg.norm(P0, 2), 1.0) * np.linalg.norm(d.Bb, 2)))
+def _balance(frames: list[Frame], theta: np.ndarray) -> None:
+    from scipy.linalg import matrix_balance
+
+    for f in frames:
+        _, (sca, _) = matrix_balance(f.closed(theta)[0], permute=False, separate=True)
+        f.transform(np.diag(sca), np.diag(1.0 / sca))
 
 
-def _region_lmis(d: _Data, region: PoleRegion, P0, dP, th0, th, dth, S, linear_only: bool):
-    """Region constraints for one plant; ``S`` is the right-hand side (scalar expr)."""
-    P = P0 + dP
-    N = d.Ab.shape[0]
-    L = P @ d.Ab + P0 @ d.Bb @ th @ d.Cb + dP @ d.Bb @ th0 @ d.Cb
-    U, V = dP @ d.Bb, dth @ d.Cb
-    w = _weight(P0, d, th0)
-    cons = []
-    alpha = region.alpha if region.alpha is not None else (0.0 if region.zeta_min is None else None)
-    if alpha is not None:
-        F = L + L.T + 2 * alpha * P - S * np.eye(N)
-        if linear_only:
-            cons.append(_sym(F) << 0)
-        else:
-            cons.append(_sym(_overbound(F, U, V, w)) << 0)
-    if region.zeta_min is not None:
-        th_ = math.acos(region.zeta_min)
-        Mc = np.array([[math.sin(th_), math.cos(th_)], [-math.cos(th_), math.sin(th_)]])
-        KL = cp.kron(Mc, L)
-        F = KL + KL.T - S * np.eye(2 * N)
-        if linear_only:
-            cons.append(_sym(F) << 0)
-        else:
-            cons.append(_sym(_overbound(F, cp.kron(Mc, U), cp.kron(np.eye(2), V), w)) << 0)
-    cons.append(_sym(P) >> np.eye(N))
-    return cons
+# the iterates are re-checked exactly (Cholesky of the certificates, eigenvalues),
+# so moderate interior-point tolerances suffice
+_CLARABEL = dict(tol_gap_abs=1e-7, tol_gap_rel=1e-6, tol_feas=1e-7, max_iter=100,
+                 direct_solve_method="faer", max_threads=1)
 
 
-def _perf_lmi(d: _Data, Q0, dQ, th0, th, dth, g, eps: float, linear_only: bool):
-    Q = Q0 + dQ
-    N, nw, nz = d.Ab.shape[0], d.B1.shape[1], d.C1.shape[0]
-    LQ = Q @ d.Ab + Q0 @ d.Bb @ th @ d.Cb + dQ @ d.Bb @ th0 @ d.Cb
-    QB = Q @ d.B1 + Q0 @ d.Bb @ th @ d.D21 + dQ @ d.Bb @ th0 @ d.D21
-    Ccl = d.C1 + d.D12 @ th @ d.Cb
-    Dcl = d.D11 + d.D12 @ th @ d.D21
-    H = cp.bmat([[LQ + LQ.T + eps * np.eye(N), QB, Ccl.T],
-                 [QB.T, -g * np.eye(nw) + eps * np.eye(nw), Dcl.T],
-                 [Ccl, Dcl, -g * np.eye(nz) + eps * np.eye(nz)]])
-    cons = [_sym(Q) >> eps * np.eye(N)]
-    if linear_only:
-        cons.append(_sym(H) << 0)
-    else:
-        m = d.Bb.shape[1]
-        U = cp.vstack([dQ @ d.Bb, np.zeros((nw + nz, m))])
-        V = cp.hstack([dth @ d.Cb, dth @ d.D21, np.zeros((m, nz))])
-        cons.append(_sym(_overbound(H, U, V, _weight(Q0, d, th0))) << 0)
-    return cons
-
-
-def _solve(cons, obj, times: list) -> str:
-    prob = cp.Problem(obj, cons)
+def _solve(cons, obj, times: list, btimes: list):
+    """Solve with Clarabel; records solver time and construction (cvxpy) time separately."""
     t0 = time.perf_counter()
+    prob = cp.Problem(obj, cons)
+    solver_s = None
     try:
-        prob.solve(solver=cp.CLARABEL)
+        prob.solve(solver=cp.CLARABEL, **_CLARABEL)
+        status = prob.status
+        solver_s = prob.solver_stats.solve_time if prob.solver_stats else None
     except cp.error.SolverError:
-        times.append(time.perf_counter() - t0)
-        return "solver_error"
-    times.append(time.perf_counter() - t0)
-    return prob.status
+        status = "solver_error"
+    total = time.perf_counter() - t0
+    solver_s = total if solver_s is None else min(float(solver_s), total)
+    times.append(solver_s)
+    btimes.append(total - solver_s)
+    return status
 
 
 _OK = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+
+def _measure(frames: list[Frame], theta: np.ndarray, region: PoleRegion) -> float:
+    """Region measure in the current coordinates (certificate ``I`` for every plant)."""
+    return max(region_measure(region, f.closed(theta)[0], np.eye(f.N)) for f in frames)
+
+
+def _analysis(frames, theta, region, perf, delta, eps, bounds, times, btimes):
+    """Certificates at fixed ``theta``: region (min slack ``t``) or bounded-real (min ``gamma``)."""
+    dPs = [cp.Variable((f.N, f.N), symmetric=True) for f in frames]
+    s = cp.Variable()
+    cons = [s >= -2 * delta] if not perf else []
+    for f, dP in zip(frames, dPs):
+        I = np.eye(f.N)
+        if perf:  # certificate Q_i of the bounded-real lemma alone
+            cons += brl_lmi(f, theta, dP, None, s, 1.0, eps)
+        else:
+            cons += region_lmis(f, region, theta, dP, None, 1.0, s, 0.0)
+        cons += [dP >> (bounds[0] - 1.0) * I, dP << (bounds[1] - 1.0) * I]
+    reg = sum(cp.trace(dP) / f.N for f, dP in zip(frames, dPs)) * 1e-6
+    status = _solve(cons, cp.Minimize(s + reg), times, btimes)
+    if status not in _OK:
+        return status, None, None
+    return status, float(s.value), [np.eye(f.N) + dP.value for f, dP in zip(frames, dPs)]
+
+
+def _dtheta(theta, mask):
+    V = cp.Variable(theta.shape)
+    return V, [V[i, j] == 0 for i, j in zip(*np.nonzero(mask == 0))]
+
+
+def _prox(V, theta, dPs=(), frames=()):
+    return cp.sum_squares(V) / (1.0 + float(np.sum(theta ** 2))) \
+        + sum(cp.sum_squares(dP) / f.N for f, dP in zip(frames, dPs))
+
+
+def _step_region(rframes, theta, mask, region, delta, rho, times, btimes):
+    """Stage-1 step: min ``t`` with :math:`\\mathcal M_D(I, A_{cl}(\\Theta_0+\\Delta\\Theta)) \\preceq tI`.
+
+    The certificate is fixed (``I`` in each frame, the modal one where well
+    conditioned), so the LMI is exact in :math:`\\Delta\\Theta`.
+    """
+    V, cons = _dtheta(theta, mask)
+    t = cp.Variable()
+    cons.append(t >= -2.0 * delta)
+    for f in rframes:
+        cons += region_lmis(f, region, theta, None, V, 1.0, t, 0.0)
+    status = _solve(cons, cp.Minimize(t + rho * _prox(V, theta)), times, btimes)
+    if status not in _OK or V.value is None:
+        return status, None, None
+    return status, float(t.value), V.value * (mask > 0)
+
+
+def _step_region_joint(rframes, theta, mask, region, m, delta, kappa, n_c, rho, ratios,
+                       times, btimes):
+    """Stage-1 step moving the certificate on the active modal blocks too.
+
+    Dinkelbach-type: min ``tau`` with :math:`\\mathcal M_D(P, A_{cl}) - m\\,I\\otimes P
+    \\preceq \\tau I`, :math:`P = I + E_c\\Delta P_c E_c^T`, :math:`0 \\preceq \\Delta P_c
+    \\preceq (\\kappa - 1) I` (over-bounded, see :func:`optim.ico.region_lmis`).
+    """
+    V, cons = _dtheta(theta, mask)
+    tau = cp.Variable()
+    cons.append(tau >= -10.0 * kappa * (abs(m) + delta))
+    dPs, Ecs = [], []
+    for k, f in enumerate(rframes):
+        Ec = np.eye(f.N) if n_c is None else active_subspace(f, theta, region, n_c)
+        Ecs.append(None if n_c is None else Ec)
+        # Young weight ||V|| / ||U||: last step, else from norms
+        if n_c is None:  # U = dP B, V = dTheta C
+            w = np.linalg.norm(f.C, 2) * max(np.linalg.norm(theta, 2), 1.0) / max(
+                np.linalg.norm(f.B, 2), 1e-12)
+        else:  # U = Ec dPc, V = Ec^T B dTheta C
+            w = np.linalg.norm(Ec.T @ f.B, 2) * np.linalg.norm(f.C, 2) * max(
+                np.linalg.norm(theta, 2), 1.0) if Ec.shape[1] else 1.0
+        if ratios and ratios[k]:
+            w = float(np.clip(ratios[k], 1e-4 * w, 1e2 * w))
+        w = max(w, 1e-8)
+        if Ec.shape[1] == 0:
+            dPs.append(None)
+            cons += region_lmis(f, region, theta, None, V, 1.0, tau, -m)
+            continue
+        dP = cp.Variable((Ec.shape[1], Ec.shape[1]), symmetric=True)
+        dPs.append(dP)
+        cons += region_lmis(f, region, theta, dP, V, w, tau, -m, Ecs[-1])
+        cons += [dP >> 0, dP << (kappa - 1.0) * np.eye(Ec.shape[1])]
+    status = _solve(cons, cp.Minimize(tau + rho * _prox(V, theta)), times, btimes)
+    if status not in _OK or V.value is None:
+        return status, None, None, None
+    dth = V.value * (mask > 0)
+    Ps, new_ratios = [], []
+    for f, dP, Ec in zip(rframes, dPs, Ecs):
+        if dP is None:
+            Ps.append(np.eye(f.N))
+            new_ratios.append(None)
+            continue
+        if Ec is None:
+            Ps.append(np.eye(f.N) + dP.value)
+            u, v = np.linalg.norm(dP.value @ f.B, 2), np.linalg.norm(dth @ f.C, 2)
+        else:
+            Ps.append(np.eye(f.N) + Ec @ dP.value @ Ec.T)
+            u, v = np.linalg.norm(dP.value, 2), np.linalg.norm(Ec.T @ f.B @ dth @ f.C, 2)
+        new_ratios.append(v / u if u > 1e-12 and v > 1e-12 else None)
+    return status, float(tau.value), dth, (Ps, new_ratios)
+
+
+def _step_perf(rframes, hframes, theta, mask, region, opts, ws, rho, times, btimes):
+    """Stage-2 step: region LMIs (fixed certificates, margin delta) + over-bounded BRL."""
+    V, cons = _dtheta(theta, mask)
+    g = cp.Variable()
+    dQs = [cp.Variable((f.N, f.N), symmetric=True) for f in hframes]
+    for f in rframes:
+        cons += region_lmis(f, region, theta, None, V, 1.0, 0.0, opts["delta"])
+    for f, dQ, w in zip(hframes, dQs, ws):
+        I = np.eye(f.N)
+        cons += brl_lmi(f, theta, dQ, V, g, w, opts["eps"])
+        cons += [dQ >> (opts["mu"] - 1.0) * I, dQ << (opts["kappa"] - 1.0) * I]
+    status = _solve(cons, cp.Minimize(g + rho * _prox(V, theta, dQs, hframes)), times, btimes)
+    if status not in _OK or V.value is None:
+        return status, None, None, None
+    return status, float(g.value), V.value * (mask > 0), \
+        [np.eye(f.N) + dQ.value for f, dQ in zip(hframes, dQs)]
+
+
+def _weights(frames, theta, prev=None):
+    """Young weights: ``||V|| / ||U||`` of the previous step, else a norm ratio."""
+    out = []
+    for k, f in enumerate(frames):
+        w0 = np.linalg.norm(f.C, 2) * max(np.linalg.norm(theta, 2), 1.0) / max(
+            np.linalg.norm(f.B, 2), 1e-12)
+        w = w0
+        if prev is not None and prev[k] is not None:
+            w = float(np.clip(prev[k], 1e-3 * w0, 1e3 * w0))
+        out.append(w)
+    return out
+
+
+def _ratios(frames, dth, Ps):
+    out = []
+    for f, P in zip(frames, Ps):
+        u = np.linalg.norm((P - np.eye(f.N)) @ f.B, 2)
+        v = np.linalg.norm(dth @ f.C, 2)
+        out.append(v / u if u > 1e-12 and v > 1e-12 else None)
+    return out
+
+
+def _modal(frames, theta, max_cond):
+    """Frames in modal coordinates where well conditioned (exact eigenvalue measure), else as is."""
+    out = []
+    for f in frames:
+        g = dataclasses.replace(f)
+        out.append(g if g.to_modal(theta, max_cond) else f)
+    return out
+
+
+def _renormalised(frames, Ps):
+    """Copies of ``frames`` in the coordinates where ``Ps`` become ``I`` (or None)."""
+    new = [dataclasses.replace(f) for f in frames]
+    try:
+        for f, P in zip(new, Ps):
+            f.renormalise(P)
+    except ArithmeticError:
+        return None
+    return new
 
 
 def _check(plants, K, region):
@@ -321,7 +461,10 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                           region: PoleRegion, *, delta: float = 1e-3, max_iter: int = 30,
                           rel_tol: float = 1e-3, strictly_proper: bool = False,
                           performance: bool = True, eps: float = 1e-7,
-                          target_margin: float = 0.005) -> tuple[Controller, FixedOrderReport]:
+                          target_margin: float = 0.005, warm_start: bool = False,
+                          max_iter_region: int | None = None, kappa: float = 10.0,
+                          mu: float = 0.1, rho: float = 1e-4, max_cond: float = 1e4,
+                          n_active: int | None = None, kappa_region: float = 10.0) -> tuple[Controller, FixedOrderReport]:
     """One fixed-order controller for all ``plants``: pole region + min H-inf.
 
     Parameters
@@ -333,20 +476,32 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
     initial : Controller
         Start point (order ``n_k`` fixed by it), e.g. a lead-lag design.
     region : PoleRegion
-        Target region (damping cone and/or strip) for every plant.
+        Target region (damping cone, strip, disc) for every plant.
     delta : float
-        Strictness of the region LMIs.
+        Region margin: stage 1 stops at region measure ``<= -delta``; stage 2
+        keeps the region LMIs ``<= -delta I (x) P_i``.
     max_iter : int
-        Max convex solves per stage.
+        Max steps of stage 2.
     rel_tol : float
         Stage 2 stops when gamma decreases by less than this fraction.
     strictly_proper : bool
         Fix ``D_k = 0``.
     performance : bool
         Run stage 2 (needs ``w``/``z`` channels in every plant).
+    eps : float
+        Strictness of the bounded-real LMI (``eps diag(P, I, I)``).
     target_margin : float
-        Region margin (damping units / 1/s) sought by the eigenvalue search of
-        stage 1a when the initial controller misses the region.
+        Region margin sought by the optional eigenvalue search.
+    warm_start : bool
+        Run the derivative-free eigenvalue search (HIFOO-like, not an LMI
+        method) before stage 1; off by default.
+    max_iter_region : int, optional
+        Max steps of stage 1 (default ``max(100, max_iter)``).
+    kappa, mu : float
+        Per-step certificate bounds ``mu I <= P_i <= kappa I`` in the current
+        coordinates (stage 1 uses ``I <= P_i``).
+    rho : float
+        Proximal weight (relative to the current objective value).
 
     Returns
     -------
@@ -355,8 +510,9 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
     Raises
     ------
     SynthesisError
-        If the region cannot be reached (stage 1 stalls or its solver fails),
-        or the final controller fails the eigenvalue check.
+        If the region is not reached (stage 1 stalls, hits ``max_iter_region``
+        or its solver fails after retries), or the final controller fails the
+        eigenvalue / H-infinity verification.
     """
     plants = list(plants)
     if not plants:
@@ -365,112 +521,142 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
     if initial.D.shape != (n_u, n_y):
         raise ValueError(f"fixed_order_synthesis: initial controller is {initial.D.shape} "
                          f"(outputs x inputs), expected ({n_u}, {n_y})")
-    data = [_data(p, n_u, n_y, nk) for p in plants]
-    perf = performance and all(d.B1.shape[1] and d.C1.shape[0] for d in data)
+    if not (delta > 0 and kappa > 1 and 0 < mu < 1 and rho >= 0):
+        raise ValueError(f"fixed_order_synthesis: delta = {delta}, kappa = {kappa}, mu = {mu}, "
+                         f"rho = {rho}; need delta > 0, kappa > 1, 0 < mu < 1, rho >= 0")
+    max_iter_region = max(100, max_iter) if max_iter_region is None else max_iter_region
+    su, sy = _io_scales(plants, n_u, n_y)
+    frames = [_frame(p, n_u, n_y, nk, su, sy) for p in plants]
+    perf = performance and all(f.B1.shape[1] and f.C1.shape[0] for f in frames)
     mask = np.ones((n_u + nk, n_y + nk))
     if strictly_proper:
         mask[:n_u, :n_y] = 0.0
-    th0 = _theta(initial) * np.where(mask > 0, 1.0, 0.0)
+    th_phys = _theta(initial) * mask
+    n_eval = 0
+    if warm_start:  # optional, not an LMI method: only moves the start point
+        th_phys, n_eval = _region_search(plants, th_phys, mask, n_u, n_y, region, target_margin)
+    theta = _scale_theta(th_phys, su, sy, nk)
     times: list[float] = []
-    Ns = [d.Ab.shape[0] for d in data]
+    btimes: list[float] = []
 
-    # ---- stage 1a: eigenvalue-based region search (only if the start misses it) ----
-    th0, n_eval = _region_search(plants, th0, mask, n_u, n_y, region, target_margin)
-    # ---- stage 1b: region certificate and ICO slack iterations ---------------------
-    Ps = [cp.Variable((N, N), symmetric=True) for N in Ns]
-    t = cp.Variable()
-    cons = [t >= -delta]
-    zero_th = np.zeros_like(th0)
-    for d, P in zip(data, Ps):
-        cons += _region_lmis(d, region, np.zeros_like(d.Ab), P, th0, th0, zero_th, t, True)
-    # small trace term: once t hits -delta, keep the certificates well scaled
-    reg_tr = sum(cp.trace(P) / N for P, N in zip(Ps, Ns)) * 1e-6
-    status = _solve(cons, cp.Minimize(t + reg_tr), times)
-    if status not in _OK:
-        raise SynthesisError(f"fixed_order_synthesis: region analysis LMI at the initial "
-                             f"controller failed (status '{status}')")
-    P0s = [P.value for P in Ps]
-    t_val = float(t.value)
-    slack = [t_val]
-    it1 = 0
-    while t_val > -0.999 * delta:
-        if it1 >= max_iter:
+    # ---- stage 1: region (certificate P_i fixed per step: modal where well conditioned) ----
+    _balance(frames, theta)
+    hframes = [dataclasses.replace(f) for f in frames]  # balanced; for the BRL certificates
+    if not all(dataclasses.replace(f).to_modal(theta, max_cond) for f in frames):
+        status, _, Ps = _analysis(frames, theta, region, False, delta, eps, (1.0, 1e3),
+                                  times, btimes)
+        if Ps is None or (new := _renormalised(frames, Ps)) is None:
+            raise SynthesisError(f"fixed_order_synthesis: region analysis LMI at the initial "
+                                 f"controller failed (status '{status}')")
+        frames = new
+    rframes = _modal(frames, theta, max_cond)
+    m = _measure(rframes, theta, region)
+    slack = [m]
+    it1, stall, retries, ratios = 0, 0, 0, None
+    while m > -delta:
+        if it1 >= max_iter_region:
             raise SynthesisError(f"fixed_order_synthesis: pole-region LMI not reached after "
-                                 f"{it1} iterations (slack t = {t_val:.3g} > 0)")
-        dth = cp.multiply(mask, cp.Variable(th0.shape))
-        dPs = [cp.Variable((N, N), symmetric=True) for N in Ns]
-        t = cp.Variable()
-        cons = [t >= -delta]
-        for d, P0, dP in zip(data, P0s, dPs):
-            cons += _region_lmis(d, region, P0, dP, th0, th0 + dth, dth, t, False)
-        status = _solve(cons, cp.Minimize(t), times)
+                                 f"{it1} steps (region measure {m:.4g} > -delta = {-delta:g})")
+        r = rho * max(abs(m), delta)
+        for _ in range(3):
+            if n_active is None or n_active > 0:
+                status, t_val, dth, out = _step_region_joint(rframes, theta, mask, region, m,
+                                                             delta, kappa_region, n_active, r,
+                                                             ratios, times, btimes)
+                cand = None if out is None else _renormalised(rframes, out[0])
+                if cand is not None:
+                    ratios = out[1]
+                    break
+            else:
+                status, t_val, dth = _step_region(rframes, theta, mask, region, delta, r,
+                                                  times, btimes)
+                cand = rframes
+                if dth is not None:
+                    break
+            ratios = None
+            retries += 1
+            r *= 10.0
+            _log.info("region step: %s; re-solving with proximal weight %.3g", status, r)
+        else:
+            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI (stage 1, step "
+                                 f"{it1 + 1}) failed with status '{status}' after retries, "
+                                 f"at region measure {m:.4g}")
+        th_new = theta + dth
+        m_cert = _measure(cand, th_new, region)  # the step's certificates, new controller
+        if m_cert > m + 1e-9 * max(1.0, abs(m)):
+            raise SynthesisError(f"fixed_order_synthesis: region step {it1 + 1} did not keep "
+                                 f"its certificate (measure {m_cert:.4g} > {m:.4g}); "
+                                 f"solver inaccuracy")
+        new = _modal(cand, th_new, max_cond)
+        m_new = _measure(new, th_new, region)
         it1 += 1
-        if status not in _OK:
-            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI (stage 1, iteration "
-                                 f"{it1}) solver status '{status}' at slack t = {t_val:.3g}")
-        th0 = th0 + dth.value
-        P0s = [P0 + dP.value for P0, dP in zip(P0s, dPs)]
-        improvement = t_val - float(t.value)
-        t_val = float(t.value)
-        slack.append(t_val)
-        _log.info("stage 1 iteration %d: slack %.4g", it1, t_val)
-        if improvement < 1e-6 * max(1.0, abs(t_val)) and t_val > -0.999 * delta:
-            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI stalled at slack "
-                                 f"t = {t_val:.3g} after {it1} iterations")
+        stall = stall + 1 if m - m_new < 1e-4 * max(abs(m), delta) else 0
+        theta, rframes, m = th_new, new, m_new
+        slack.append(m)
+        _log.info("stage 1 step %d: region measure %.5g", it1, m)
+        if stall >= 5:
+            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI stalled at region "
+                                 f"measure {m:.4g} after {it1} steps")
 
-    # ---- stage 2: performance -----------------------------------------------------
+    # ---- stage 2: performance (BRL certificates Q_i by ICO, region kept) ----------
     gammas: list[float] = []
     it2 = 0
     stop = "region only" if not perf else ""
     if perf:
-        Qs = [cp.Variable((N, N), symmetric=True) for N in Ns]
-        g = cp.Variable(nonneg=True)
-        cons = []
-        for d, Q in zip(data, Qs):
-            cons += _perf_lmi(d, np.zeros_like(d.Ab), Q, th0, th0, zero_th, g, eps, True)
-        status = _solve(cons, cp.Minimize(g), times)
-        if status not in _OK:
+        status, g_val, Qs = _analysis(hframes, theta, region, True, delta, eps, (1e-3, 1e3),
+                                      times, btimes)
+        if Qs is None or (new := _renormalised(hframes, Qs)) is None:
             raise SynthesisError(f"fixed_order_synthesis: H-inf bound LMI analysis failed "
                                  f"(status '{status}')")
-        Q0s, g_val = [Q.value for Q in Qs], float(g.value)
+        hframes = new
         gammas.append(g_val)
+        ratios = None
+        opts = dict(delta=delta, eps=eps, kappa=kappa, mu=mu)
         while it2 < max_iter:
-            dth = cp.multiply(mask, cp.Variable(th0.shape))
-            dPs = [cp.Variable((N, N), symmetric=True) for N in Ns]
-            dQs = [cp.Variable((N, N), symmetric=True) for N in Ns]
-            g = cp.Variable(nonneg=True)
-            cons = []
-            for d, P0, dP, Q0, dQ in zip(data, P0s, dPs, Q0s, dQs):
-                cons += _region_lmis(d, region, P0, dP, th0, th0 + dth, dth, -0.5 * delta, False)
-                cons += _perf_lmi(d, Q0, dQ, th0, th0 + dth, dth, g, eps, False)
-            status = _solve(cons, cp.Minimize(g), times)
+            r = rho * g_val
+            for _ in range(3):
+                ws = _weights(hframes, theta, ratios)
+                status, g_new, dth, Qs = _step_perf(rframes, hframes, theta, mask, region, opts,
+                                                    ws, r, times, btimes)
+                new_h = None if Qs is None else _renormalised(hframes, Qs)
+                if new_h is not None:
+                    break
+                retries += 1
+                r *= 10.0
+                ratios = None
+                _log.info("performance step: %s; re-solving from the last feasible point "
+                          "with proximal weight %.3g", status, r)
+            if new_h is None:
+                stop = f"solver status '{status}' at step {it2 + 1} after retries; " \
+                       f"last feasible point kept"
+                break
+            th_new = theta + dth
+            K_new = _controller(_scale_theta(th_new, su, sy, nk, inverse=True), n_u, n_y)
+            if (min(_check(plants, K_new, region)[0]) < -1e-6 or g_new > g_val * (1 + 1e-6)
+                    or _measure(rframes, th_new, region) > -delta * (1 - 1e-3)):
+                stop = f"step {it2 + 1} failed the eigenvalue / certificate / monotonicity " \
+                       f"check; last point kept"
+                break
+            ratios = _ratios(hframes, dth, Qs)
             it2 += 1
-            if status not in _OK:
-                stop = f"solver status '{status}' at iteration {it2}; last feasible point kept"
+            theta, hframes = th_new, new_h
+            rframes = _modal(rframes, theta, max_cond)
+            gammas.append(g_new)
+            _log.info("stage 2 step %d: gamma %.6g", it2, g_new)
+            if g_val - g_new < rel_tol * g_val:
+                g_val = g_new
+                stop = f"gamma decrease below rel_tol after {it2} steps"
                 break
-            th_new = th0 + dth.value
-            margins, _, _ = _check(plants, _controller(th_new, n_u, n_y), region)
-            if min(margins) < -1e-6:
-                stop = f"iteration {it2} left the region by eigenvalue check; last point kept"
-                break
-            th0 = th_new
-            P0s = [P0 + dP.value for P0, dP in zip(P0s, dPs)]
-            Q0s = [Q0 + dQ.value for Q0, dQ in zip(Q0s, dQs)]
-            new = float(g.value)
-            gammas.append(new)
-            _log.info("stage 2 iteration %d: gamma %.6g", it2, new)
-            if g_val - new < rel_tol * g_val:
-                g_val = new
-                stop = f"gamma decrease below rel_tol after {it2} iterations"
-                break
-            g_val = new
+            g_val = g_new
         else:
             stop = f"max_iter = {max_iter} reached"
 
-    K = _controller(th0, n_u, n_y)
+    # ---- independent verification on the original plants -----------------------------
+    K = _controller(_scale_theta(theta, su, sy, nk, inverse=True), n_u, n_y)
     K = dataclasses.replace(K, input_names=plants[0].output_names[-n_y:],
                             output_names=plants[0].input_names[-n_u:],
-                            notes=f"fixed-order ICO design, {len(plants)} plants")
+                            notes=f"fixed-order ICO LMI design, {len(plants)} plants"
+                                  + (", eigenvalue-search warm start" if warm_start else ""))
     margins, zetas, reals = _check(plants, K, region)
     if min(margins) < -1e-6 or max(reals) >= 0:
         raise SynthesisError(f"fixed_order_synthesis: verification failed, per-plant region "
@@ -482,5 +668,6 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                              f"{max(hinf):.6g} exceeds the LMI bound {gammas[-1]:.6g}")
     report = FixedOrderReport(it1, it2, tuple(times), tuple(slack), tuple(gammas), tuple(zetas),
                               tuple(reals), tuple(margins), tuple(hinf),
-                              gammas[-1] if gammas else float("nan"), stop)
+                              gammas[-1] if gammas else float("nan"), stop, n_eval,
+                              retries, tuple(btimes))
     return K, report

@@ -39,7 +39,9 @@ result is a guaranteed bound, not the optimum under the region):
   :math:`\\mathcal A + \\mathcal A^T + 2\\alpha\\mathcal X \\prec 0`;
 * damping cone :math:`\\zeta \\ge \\zeta_{min} = \\cos\\theta`:
   :math:`\\begin{bmatrix} \\sin\\theta(\\mathcal A+\\mathcal A^T) & \\cos\\theta(\\mathcal A-\\mathcal A^T)\\\\
-  \\cos\\theta(\\mathcal A^T-\\mathcal A) & \\sin\\theta(\\mathcal A+\\mathcal A^T)\\end{bmatrix}\\prec 0`.
+  \\cos\\theta(\\mathcal A^T-\\mathcal A) & \\sin\\theta(\\mathcal A+\\mathcal A^T)\\end{bmatrix}\\prec 0`;
+* disc :math:`|s| \\le r` (caps the pole speed):
+  :math:`\\begin{bmatrix} -r\\mathcal X & \\mathcal A \\\\ \\mathcal A^T & -r\\mathcal X\\end{bmatrix}\\prec 0`.
 
 The controller is recovered with :math:`M = I`, :math:`N = I - YX`
 ([2]_ eq. 3.10).  Every result is re-checked independently: closed-loop
@@ -83,16 +85,24 @@ class SynthesisError(RuntimeError):
 
 @dataclasses.dataclass(frozen=True)
 class PoleRegion:
-    """LMI region: damping ratio >= ``zeta_min`` and real part <= ``-alpha`` (1/s)."""
+    """LMI region: damping ratio >= ``zeta_min``, real part <= ``-alpha`` (1/s)
+    and modulus :math:`|s| \\le` ``r_max`` (rad/s, a disc about the origin that
+    caps the natural frequency, i.e. the speed of the closed-loop poles)."""
 
     zeta_min: float | None = None
     alpha: float | None = None
+    r_max: float | None = None
 
     def __post_init__(self):
         if self.zeta_min is not None and not 0.0 <= self.zeta_min < 1.0:
             raise ValueError(f"PoleRegion: zeta_min = {self.zeta_min}, must be in [0, 1)")
         if self.alpha is not None and not math.isfinite(self.alpha):
             raise ValueError(f"PoleRegion: alpha = {self.alpha}, must be finite")
+        if self.r_max is not None and not (math.isfinite(self.r_max) and self.r_max > 0):
+            raise ValueError(f"PoleRegion: r_max = {self.r_max}, must be finite and > 0 rad/s")
+        if (self.r_max is not None and self.alpha is not None and self.alpha >= self.r_max):
+            raise ValueError(f"PoleRegion: alpha = {self.alpha} >= r_max = {self.r_max}, "
+                             f"the region is empty")
 
     def contains(self, eigs: np.ndarray, tol: float = 1e-7) -> bool:
         return region_margin(self, eigs) >= -tol
@@ -102,7 +112,8 @@ def region_margin(region: PoleRegion, eigs: np.ndarray) -> float:
     """Smallest margin of the eigenvalues to the region (>= 0 means inside).
 
     Margin of one eigenvalue is ``min(zeta - zeta_min, -Re - alpha)`` over the
-    constraints present (dimensionless for the cone, 1/s for the strip).
+    constraints present (dimensionless for the cone, 1/s for the strip,
+    ``r_max - |s|`` in rad/s for the disc).
     """
     eigs = np.asarray(eigs)
     m = np.inf
@@ -114,6 +125,8 @@ def region_margin(region: PoleRegion, eigs: np.ndarray) -> float:
         m = min(m, float(np.min(zeta - region.zeta_min)))
     if region.alpha is not None:
         m = min(m, float(np.min(-eigs.real - region.alpha)))
+    if region.r_max is not None:
+        m = min(m, float(np.min(region.r_max - np.abs(eigs))))
     if region.zeta_min is None and region.alpha is None:
         m = min(m, float(np.min(-eigs.real)))
     return m
@@ -220,6 +233,9 @@ def _build(P: _Parts, region: PoleRegion, families: set[str], gamma_fixed: float
         s, c = math.sin(th), math.cos(th)
         cone = cp.bmat([[s * (Ac + Ac.T), c * (Ac - Ac.T)], [c * (Ac.T - Ac), s * (Ac + Ac.T)]])
         cons.append(_sym(cone) << -eps * np.eye(4 * n))
+    if "pole-region (disc) LMI" in families and region.r_max is not None:
+        disc = cp.bmat([[-region.r_max * Xc, Ac], [Ac.T, -region.r_max * Xc]])
+        cons.append(_sym(disc) << -eps * np.eye(4 * n))
     if bound is not None:
         # keep the change of variables well conditioned (see module notes)
         cons += [X << bound * np.eye(n), Y << bound * np.eye(n),
@@ -237,6 +253,8 @@ def _families(P: _Parts, region: PoleRegion) -> list[str]:
         fam.append("pole-region (damping cone) LMI")
     if region.alpha is not None:
         fam.append("pole-region (strip) LMI")
+    if region.r_max is not None:
+        fam.append("pole-region (disc) LMI")
     return fam
 
 
@@ -348,7 +366,8 @@ def hinf_synthesis(plant: Plant, n_u: int, n_y: int, *, region: PoleRegion | Non
     if not np.all(eigs.real < 0):
         raise SynthesisError(f"hinf_synthesis: verification failed, closed loop unstable "
                              f"(max Re = {eigs.real.max():.3g} 1/s)")
-    if (region.zeta_min is not None or region.alpha is not None) and not region.contains(eigs, 1e-6):
+    if (region.zeta_min is not None or region.alpha is not None or region.r_max is not None) \
+            and not region.contains(eigs, 1e-6):
         raise SynthesisError(f"hinf_synthesis: verification failed, closed-loop poles outside "
                              f"the region (margin {region_margin(region, eigs):.3g})")
     gamma = float("nan")

@@ -7,7 +7,8 @@ control = pytest.importorskip("control")
 
 from optim.controller import Controller
 from optim.fixed_order import fixed_order_synthesis, with_output_filter
-from optim.lmi import PoleRegion
+from optim.ico import modal_basis
+from optim.lmi import PoleRegion, closed_loop_performance
 from optim.plant import Plant, pade, series, washout
 
 
@@ -30,16 +31,19 @@ def _plant(f1, z1, lost):
     return Plant(Aa, np.hstack([B2, B2]), C, D, ["w", "u"], ["z_mode", "z_u", "y_r", "y_l"])
 
 
-def test_one_controller_damps_six_plants():
-    ops = [(0.30, 0.04), (0.28, 0.01), (0.26, -0.03)]  # one unstable operating point
-    plants = [_plant(f, z, lost) for f, z in ops for lost in (False, True)]
+_OPS = [(0.30, 0.04), (0.28, 0.01), (0.26, -0.03)]  # one unstable operating point
+_REGION = PoleRegion(zeta_min=0.10, alpha=0.05)
+
+
+def _design_set():
+    plants = [_plant(f, z, lost) for f, z in _OPS for lost in (False, True)]
     wo = washout(5.0)
-    design = [with_output_filter(p, wo, 1) for p in plants]
     K0 = Controller(np.diag([-5.0, -5.0]), np.eye(2), np.zeros((1, 2)), np.zeros((1, 2)))
-    region = PoleRegion(zeta_min=0.10, alpha=0.05)
-    K, rep = fixed_order_synthesis(design, 1, 2, K0, region, max_iter=5)
-    # independent check: controller with its washout, on the ORIGINAL plants,
-    # loop closed by python-control
+    return plants, wo, [with_output_filter(p, wo, 1) for p in plants], K0
+
+
+def _check_with_python_control(plants, K, wo, region):
+    """Controller with its washout on the ORIGINAL plants, loop closed by python-control."""
     Kfull = series(K.as_plant(), wo)
     for p in plants:
         G = control.ss(p.A, p.B[:, 1:], p.C[2:], p.D[2:, 1:])
@@ -48,5 +52,50 @@ def test_one_controller_damps_six_plants():
         zeta = -e.real / np.abs(e)
         assert zeta.min() >= 0.10 - 1e-9
         assert e.real.max() <= -0.05 + 1e-9
+
+
+def test_one_controller_damps_six_plants():
+    plants, wo, design, K0 = _design_set()
+    # the start misses the region (unstable plant); labelled eigenvalue-search warm start,
+    # then the LMI stages certify and lower gamma
+    K, rep = fixed_order_synthesis(design, 1, 2, K0, _REGION, max_iter=5, warm_start=True)
+    _check_with_python_control(plants, K, wo, _REGION)
     assert min(rep.min_damping) >= 0.10
+    assert rep.warm_start_evaluations > 0
     assert len(rep.hinf) == 6 and max(rep.hinf) <= rep.gamma * 1.02
+
+
+@pytest.mark.slow
+def test_lmi_stages_alone_reach_region_and_lower_gamma():
+    plants, wo, design, K0 = _design_set()
+    K, rep = fixed_order_synthesis(design, 1, 2, K0, _REGION, max_iter=6, warm_start=False)
+    assert rep.warm_start_evaluations == 0
+    assert rep.slack_history[0] > 0.5  # the initial controller is far outside the region
+    assert rep.iterations_region >= 1 and rep.slack_history[-1] <= -1e-3
+    # region measure (an eigenvalue-based upper bound) decreases at every accepted step
+    assert np.all(np.diff(rep.slack_history) < 0)
+    _check_with_python_control(plants, K, wo, _REGION)
+    g = np.array(rep.gamma_history)
+    assert rep.iterations_performance >= 3 and np.all(np.diff(g) <= 1e-9 * g[:-1])
+    assert g[-1] < 0.8 * g[0]
+    # the bound holds for the norms recomputed here by slycot (ab13dd), not the report
+    for p in design:
+        T = closed_loop_performance(p, K, 1, 2)
+        n = control.linfnorm(control.ss(T.A, T.B, T.C, T.D))[0]
+        assert n <= rep.gamma * (1 + 1e-6)
+
+
+def test_modal_basis_gives_normal_blocks():
+    # companion form of (s + 1)(s^2 + 0.4 s + 4.04): poles -1, -0.2 +- 2j
+    A = np.array([[0, 1, 0], [0, 0, 1], [-4.04, -4.44, -1.4]])
+    T, cond, blocks = modal_basis(A)
+    J = np.linalg.solve(T, A @ T)
+    assert sorted(len(b) for b in blocks) == [1, 2]
+    b2 = next(b for b in blocks if len(b) == 2)
+    b1 = next(b for b in blocks if len(b) == 1)
+    np.testing.assert_allclose(J[np.ix_(b2, b2)], [[-0.2, 2.0], [-2.0, -0.2]], atol=1e-9)
+    np.testing.assert_allclose(J[b1[0], b1[0]], -1.0, atol=1e-9)
+    off = J.copy()
+    off[np.ix_(b2, b2)] = 0
+    off[b1[0], b1[0]] = 0
+    assert np.abs(off).max() < 1e-9 and np.isfinite(cond)

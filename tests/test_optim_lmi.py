@@ -6,7 +6,8 @@ import pytest
 control = pytest.importorskip("control")
 
 from optim.controller import closed_loop, damping_table
-from optim.lmi import PoleRegion, SynthesisError, closed_loop_performance, hinf_synthesis
+from optim.lmi import (PoleRegion, SynthesisError, closed_loop_performance, hinf_synthesis,
+                       region_margin)
 from optim.norms import hinf_norm
 from optim.plant import Plant
 
@@ -57,6 +58,29 @@ def test_pole_region_respected_by_eigenvalues():
     assert eigs.real.max() <= -0.05 + 1e-9
     assert r.gamma >= r0.gamma * (1 - 1e-3)  # a constraint cannot lower the optimum
     assert r.gamma <= r.gamma_lmi * 1.02
+
+
+def test_disc_region_caps_pole_speed():
+    plant = _two_mass_spring()
+    free = hinf_synthesis(plant, 1, 1, region=PoleRegion(zeta_min=0.3, alpha=0.05))
+    # without a disc the full-order design has a pole far outside the electromechanical band
+    assert np.abs(free.eigenvalues).max() > 1e3
+    r_cap = 5.0  # rad/s
+    r = hinf_synthesis(plant, 1, 1, region=PoleRegion(zeta_min=0.3, alpha=0.05, r_max=r_cap))
+    _, eigs = closed_loop(plant, r.controller)
+    assert np.abs(eigs).max() <= r_cap * (1 + 1e-6)
+    assert damping_table(eigs)["damping"].min() >= 0.3 - 1e-6
+    assert r.gamma >= free.gamma * (1 - 1e-3)  # a tighter region cannot lower the optimum
+
+
+def test_region_margin_disc_closed_form():
+    eigs = np.array([-1 + 2j, -1 - 2j, -3.0])
+    # |s| = sqrt(5), 3 -> margin r - 3; zeta = 1/sqrt(5) -> 0.4472 - 0.2
+    assert region_margin(PoleRegion(r_max=4.0), eigs) == pytest.approx(1.0)
+    assert region_margin(PoleRegion(zeta_min=0.2, r_max=10.0), eigs) == pytest.approx(
+        1 / np.sqrt(5) - 0.2)
+    with pytest.raises(ValueError, match="r_max"):
+        PoleRegion(r_max=-1.0)
 
 
 def test_infeasible_strip_names_the_failing_family(mixsyn_plant):
