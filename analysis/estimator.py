@@ -215,9 +215,9 @@ def wrap_angle_innovations(nu: np.ndarray, theta_mask: np.ndarray) -> np.ndarray
 
 
 def physical_branch(x: np.ndarray, memory: HoltMemory, n_bus: int) -> tuple[np.ndarray, HoltMemory]:
-    """Map buses with :math:`\hat V < 0` to the same phasor with :math:`\hat V > 0`.
+    """Map buses with :math:`\\hat V < 0` to the same phasor with :math:`\\hat V > 0`.
 
-    :math:`V e^{j\theta} = (-V) e^{j(\theta + \pi)}`: the polar state has a mirror
+    :math:`V e^{j\\theta} = (-V) e^{j(\\theta + \\pi)}`: the polar state has a mirror
     solution that the branch currents cannot tell apart.  After a voltage collapse
     (a bolted fault drives V to 0 and its angle to noise) the EKF can settle on the
     mirror, which the two direct channels of that bus do not pull it out of.  The
