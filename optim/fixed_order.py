@@ -66,7 +66,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import time
 from typing import Sequence
 
@@ -76,7 +75,7 @@ import numpy as np
 from .controller import Controller, closed_loop
 from .lmi import PoleRegion, SynthesisError, closed_loop_performance, partition, region_margin
 from .norms import hinf_norm
-from .ico import Frame, active_subspace, brl_lmi, region_blocks, region_lmis, region_measure
+from .ico import Frame, brl_lmi, region_lmis, region_measure
 from .plant import Plant
 
 __all__ = ["FixedOrderReport", "fixed_order_synthesis", "with_output_filter"]
@@ -279,74 +278,29 @@ def _prox(V, theta, dPs=(), frames=()):
         + sum(cp.sum_squares(dP) / f.N for f, dP in zip(frames, dPs))
 
 
-def _step_region(rframes, theta, mask, region, delta, rho, times, btimes):
-    """Stage-1 step: min ``t`` with :math:`\\mathcal M_D(I, A_{cl}(\\Theta_0+\\Delta\\Theta)) \\preceq tI`.
+def _step_region(rframes, theta, mask, region, m, delta, kappa, rho, ratios, times, btimes):
+    """Stage-1 step around ``(P_i = I, theta)`` (modal coordinates where well conditioned).
 
-    The certificate is fixed (``I`` in each frame, the modal one where well
-    conditioned), so the LMI is exact in :math:`\\Delta\\Theta`.
-    """
-    V, cons = _dtheta(theta, mask)
-    t = cp.Variable()
-    cons.append(t >= -2.0 * delta)
-    for f in rframes:
-        cons += region_lmis(f, region, theta, None, V, 1.0, t, 0.0)
-    status = _solve(cons, cp.Minimize(t + rho * _prox(V, theta)), times, btimes)
-    if status not in _OK or V.value is None:
-        return status, None, None
-    return status, float(t.value), V.value * (mask > 0)
-
-
-def _step_region_joint(rframes, theta, mask, region, m, delta, kappa, n_c, rho, ratios,
-                       times, btimes):
-    """Stage-1 step moving the certificate on the active modal blocks too.
-
-    Dinkelbach-type: min ``tau`` with :math:`\\mathcal M_D(P, A_{cl}) - m\\,I\\otimes P
-    \\preceq \\tau I`, :math:`P = I + E_c\\Delta P_c E_c^T`, :math:`0 \\preceq \\Delta P_c
-    \\preceq (\\kappa - 1) I` (over-bounded, see :func:`optim.ico.region_lmis`).
+    Dinkelbach-type: min ``tau`` with :math:`\\mathcal M_D(P_i, A_{cl,i}) - m\\,I\\otimes P_i
+    \\preceq \\tau I`, :math:`P_i = I + \\Delta P_i`, :math:`0 \\preceq \\Delta P_i
+    \\preceq (\\kappa - 1) I`, bilinear rest over-bounded (:func:`optim.ico.region_lmis`);
+    ``m`` is the current region measure, so ``tau < 0`` certifies a decrease.
     """
     V, cons = _dtheta(theta, mask)
     tau = cp.Variable()
     cons.append(tau >= -10.0 * kappa * (abs(m) + delta))
-    dPs, Ecs = [], []
-    for k, f in enumerate(rframes):
-        Ec = np.eye(f.N) if n_c is None else active_subspace(f, theta, region, n_c)
-        Ecs.append(None if n_c is None else Ec)
-        # Young weight ||V|| / ||U||: last step, else from norms
-        if n_c is None:  # U = dP B, V = dTheta C
-            w = np.linalg.norm(f.C, 2) * max(np.linalg.norm(theta, 2), 1.0) / max(
-                np.linalg.norm(f.B, 2), 1e-12)
-        else:  # U = Ec dPc, V = Ec^T B dTheta C
-            w = np.linalg.norm(Ec.T @ f.B, 2) * np.linalg.norm(f.C, 2) * max(
-                np.linalg.norm(theta, 2), 1.0) if Ec.shape[1] else 1.0
-        if ratios and ratios[k]:
-            w = float(np.clip(ratios[k], 1e-4 * w, 1e2 * w))
-        w = max(w, 1e-8)
-        if Ec.shape[1] == 0:
-            dPs.append(None)
-            cons += region_lmis(f, region, theta, None, V, 1.0, tau, -m)
-            continue
-        dP = cp.Variable((Ec.shape[1], Ec.shape[1]), symmetric=True)
+    dPs = []
+    for f, w in zip(rframes, _weights(rframes, theta, ratios)):
+        dP = cp.Variable((f.N, f.N), symmetric=True)
         dPs.append(dP)
-        cons += region_lmis(f, region, theta, dP, V, w, tau, -m, Ecs[-1])
-        cons += [dP >> 0, dP << (kappa - 1.0) * np.eye(Ec.shape[1])]
+        cons += region_lmis(f, region, theta, dP, V, w, tau, -m)
+        cons += [dP >> 0, dP << (kappa - 1.0) * np.eye(f.N)]
     status = _solve(cons, cp.Minimize(tau + rho * _prox(V, theta)), times, btimes)
     if status not in _OK or V.value is None:
         return status, None, None, None
     dth = V.value * (mask > 0)
-    Ps, new_ratios = [], []
-    for f, dP, Ec in zip(rframes, dPs, Ecs):
-        if dP is None:
-            Ps.append(np.eye(f.N))
-            new_ratios.append(None)
-            continue
-        if Ec is None:
-            Ps.append(np.eye(f.N) + dP.value)
-            u, v = np.linalg.norm(dP.value @ f.B, 2), np.linalg.norm(dth @ f.C, 2)
-        else:
-            Ps.append(np.eye(f.N) + Ec @ dP.value @ Ec.T)
-            u, v = np.linalg.norm(dP.value, 2), np.linalg.norm(Ec.T @ f.B @ dth @ f.C, 2)
-        new_ratios.append(v / u if u > 1e-12 and v > 1e-12 else None)
-    return status, float(tau.value), dth, (Ps, new_ratios)
+    Ps = [np.eye(f.N) + dP.value for f, dP in zip(rframes, dPs)]
+    return status, float(tau.value), dth, Ps
 
 
 def _step_perf(rframes, hframes, theta, mask, region, opts, ws, rho, times, btimes):
@@ -462,9 +416,9 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                           rel_tol: float = 1e-3, strictly_proper: bool = False,
                           performance: bool = True, eps: float = 1e-7,
                           target_margin: float = 0.005, warm_start: bool = False,
-                          max_iter_region: int | None = None, kappa: float = 10.0,
-                          mu: float = 0.1, rho: float = 1e-4, max_cond: float = 1e4,
-                          n_active: int | None = None, kappa_region: float = 10.0) -> tuple[Controller, FixedOrderReport]:
+                          max_iter_region: int | None = None, kappa: float = 100.0,
+                          mu: float = 0.01, rho: float = 1e-4, max_cond: float = 1e4,
+                          kappa_region: float = 10.0) -> tuple[Controller, FixedOrderReport]:
     """One fixed-order controller for all ``plants``: pole region + min H-inf.
 
     Parameters
@@ -498,10 +452,16 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
     max_iter_region : int, optional
         Max steps of stage 1 (default ``max(100, max_iter)``).
     kappa, mu : float
-        Per-step certificate bounds ``mu I <= P_i <= kappa I`` in the current
-        coordinates (stage 1 uses ``I <= P_i``).
+        Per-step bounds ``mu I <= Q_i <= kappa I`` of the bounded-real
+        certificates in their current coordinates (stage 2).
+    kappa_region : float
+        Per-step bound ``I <= P_i <= kappa_region I`` of the region
+        certificates (stage 1).
     rho : float
         Proximal weight (relative to the current objective value).
+    max_cond : float
+        Largest condition number of a modal basis used as certificate
+        coordinates; beyond it the step's own certificate is kept.
 
     Returns
     -------
@@ -559,20 +519,12 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                                  f"{it1} steps (region measure {m:.4g} > -delta = {-delta:g})")
         r = rho * max(abs(m), delta)
         for _ in range(3):
-            if n_active is None or n_active > 0:
-                status, t_val, dth, out = _step_region_joint(rframes, theta, mask, region, m,
-                                                             delta, kappa_region, n_active, r,
-                                                             ratios, times, btimes)
-                cand = None if out is None else _renormalised(rframes, out[0])
-                if cand is not None:
-                    ratios = out[1]
-                    break
-            else:
-                status, t_val, dth = _step_region(rframes, theta, mask, region, delta, r,
-                                                  times, btimes)
-                cand = rframes
-                if dth is not None:
-                    break
+            status, _, dth, Ps = _step_region(rframes, theta, mask, region, m, delta,
+                                              kappa_region, r, ratios, times, btimes)
+            cand = None if Ps is None else _renormalised(rframes, Ps)
+            if cand is not None:
+                ratios = _ratios(rframes, dth, Ps)
+                break
             ratios = None
             retries += 1
             r *= 10.0

@@ -83,7 +83,7 @@ import numpy as np
 
 from .lmi import PoleRegion
 
-__all__ = ["Frame", "modal_basis", "active_subspace", "region_blocks", "region_lmis", "brl_lmi", "region_measure"]
+__all__ = ["Frame", "modal_basis", "region_blocks", "region_lmis", "brl_lmi", "region_measure"]
 
 
 @dataclasses.dataclass
@@ -183,39 +183,6 @@ def modal_basis(A: np.ndarray) -> tuple[np.ndarray, float, list]:
     return T, float(np.linalg.cond(T)), blocks
 
 
-def active_subspace(f: Frame, theta: np.ndarray, region: PoleRegion, n_max: int) -> np.ndarray:
-    """Columns of ``I`` spanning the modal blocks with the largest region measure.
-
-    At most ``n_max`` states; empty when the frame is not modal.
-    """
-    if not f.blocks:
-        return np.zeros((f.N, 0))
-    A = f.closed(theta)[0]
-    score = []
-    for b in f.blocks:
-        lam = A[b[0], b[0]] + (1j * abs(A[b[0], b[1]]) if len(b) == 2 else 0.0)
-        score.append(_eig_measure(region, lam))
-    idx: list[int] = []
-    for k in np.argsort(score)[::-1]:
-        if len(idx) + len(f.blocks[k]) > n_max:
-            break
-        idx += f.blocks[k]
-    return np.eye(f.N)[:, sorted(idx)]
-
-
-def _eig_measure(region: PoleRegion, lam: complex) -> float:
-    """Region measure of one eigenvalue (value of the 1x1 / 2x2 LMI blocks)."""
-    out = []
-    if _has_strip(region):
-        out.append(2 * (lam.real + (region.alpha or 0.0)))
-    if region.zeta_min is not None:
-        th = math.acos(region.zeta_min)
-        out.append(2 * (math.sin(th) * lam.real + math.cos(th) * abs(lam.imag)))
-    if region.r_max is not None:
-        out.append(abs(lam) - region.r_max)
-    return max(out)
-
-
 def _sym(M):
     return 0.5 * (M + M.T)
 
@@ -282,33 +249,25 @@ def region_measure(region: PoleRegion, A_cl: np.ndarray, P: np.ndarray) -> float
 
 
 def region_lmis(f: Frame, region: PoleRegion, theta0: np.ndarray, dP, dth, w: float,
-                rhs, margin: float, Ec: np.ndarray | None = None):
+                rhs, margin: float):
     """Over-bounded region LMIs around ``(P = I, theta0)`` in the frame ``f``.
 
     ``dth = None`` fixes :math:`\\Theta = \\Theta_0` (exact analysis LMI in ``dP``);
     ``dP = None`` fixes the certificate :math:`P = I` (exact LMI in ``dth``).
-    With ``Ec`` (``N x n_c``, orthonormal columns) the certificate moves only
-    on a subspace, :math:`P = I + E_c \\Delta P_c E_c^T`, and the bilinear rest
-    :math:`\\mathrm{He}(E_c\\Delta P_c\\cdot E_c^T\\bar B\\Delta\\Theta\\bar C)` is over-bounded
-    with only :math:`n_c` extra rows per factor.
     Imposes :math:`\\mathcal M_D(I+\\Delta P, A_{cl}) + \\delta\\,I\\otimes(I+\\Delta P)
     \\preceq r I` with ``rhs = r`` (a cvxpy scalar or number) and ``margin = delta``.
     """
     N = f.N
     A0, _, _, _ = f.closed(theta0)
     I = np.eye(N)
-    dPf = None if dP is None else (dP if Ec is None else Ec @ dP @ Ec.T)
-    P = I if dP is None else I + dPf
+    P = I if dP is None else I + dP
     if dth is None:  # analysis at fixed theta0: exact LMI in P
-        X = A0 + dPf @ A0
+        X = A0 + dP @ A0
     elif dP is None:  # fixed certificate: exact LMI in theta
         X = A0 + f.B @ dth @ f.C
     else:
-        X = A0 + dPf @ A0 + f.B @ dth @ f.C  # linear part of P A_cl
-        if Ec is None:
-            U, V = dP @ f.B, dth @ f.C
-        else:
-            U, V = Ec @ dP, (Ec.T @ f.B) @ dth @ f.C
+        X = A0 + dP @ A0 + f.B @ dth @ f.C  # linear part of P A_cl
+        U, V = dP @ f.B, dth @ f.C
     cons = []
     blocks = region_blocks(region, X, P, N)
     kinds = []
