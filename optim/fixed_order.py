@@ -4,7 +4,8 @@ One controller :math:`K` of given order :math:`n_k` must, for *every* plant
 :math:`P_i` of a set (operating points, lost-signal variants), place the
 closed-loop poles in an LMI region (damping :math:`\\ge\\zeta_{min}`,
 :math:`\\mathrm{Re}\\,s \\le -\\alpha`, optionally :math:`|s|\\le r_{max}`) with
-one Lyapunov certificate :math:`P_i` per plant, and minimise a common bound
+one Lyapunov certificate :math:`P_i` per plant (a second one, :math:`Q_i`,
+for the bounded-real lemma), and minimise a common bound
 :math:`\\gamma` on the closed-loop H-infinity norms of the ``w -> z`` channels.
 With :math:`\\Theta = \\begin{bmatrix} D_k & C_k \\\\ B_k & A_k \\end{bmatrix}` the
 closed loop is affine in :math:`\\Theta` and the conditions are bilinear in
@@ -16,29 +17,35 @@ Numerics (why it moves where a naive ICO creeps):
 
 * control inputs and measurements are scaled to unit largest column / row
   norm over the plants (the controller is scaled back at the end);
-* each closed loop is first balanced (diagonal similarity), and before every
-  step re-expressed in the coordinates where its current certificate is
-  :math:`P_i = I`; the conditions are congruence invariant, so the point
-  stays feasible and :math:`\\Delta P_i` is measured in the metric of the
-  certificate (no conditioning drift of the certificates);
-* moderate certificate bounds per step, :math:`\\mu I\\preceq P_i\\preceq\\kappa I`,
-  a small proximal term :math:`\\rho(\\|\\Delta\\Theta\\|^2 + \\sum\\|\\Delta P_i\\|^2)`
-  (Dinh et al.), and Young weights :math:`w_i` set from the previous step;
-* a solver failure is retried from the last feasible point with a larger
-  proximal weight instead of stopping.
+* each closed loop is first balanced (diagonal similarity), then expressed in
+  the real modal coordinates of its current closed loop (:func:`optim.ico.modal_basis`,
+  used while the basis has condition number ``<= max_cond``).  There
+  :math:`P_i = I` is the least conservative region certificate: the LMI
+  margin equals the eigenvalue margin.  The conditions are congruence
+  invariant, so the point stays feasible under these changes of coordinates
+  and :math:`\\Delta P_i` is measured in the metric of the certificate;
+* moderate certificate bounds per step, a small proximal term
+  :math:`\\rho(\\|\\Delta\\Theta\\|^2 + \\sum\\|\\Delta Q_i\\|^2)` (Dinh et al.), and
+  Young weights :math:`w_i` set from the previous step;
+* a solver failure is retried from the last feasible point with a tenfold
+  proximal weight (twice) instead of stopping.
 
 Stages:
 
-1. *Region*: minimise the slack :math:`t` of
-   :math:`\\mathcal M_D(P_i, A_{cl,i}) \\preceq t I`, :math:`P_i \\succeq I`
-   (current coordinates).  Its value at the start of a step is the
-   congruence-invariant measure :math:`\\max_i\\lambda_{max}(\\mathcal M_D, I\\otimes P_i)`
-   (:func:`optim.ico.region_measure`), which decreases monotonically while
-   positive; the stage ends when it is :math:`\\le -\\delta`.
+1. *Region*: from :math:`(P_i = I, \\Theta_0)` in modal coordinates, minimise
+   :math:`\\tau` with :math:`\\mathcal M_D(P_i, A_{cl,i}) - m_k\\, I\\otimes P_i \\preceq \\tau I`,
+   :math:`I \\preceq P_i \\preceq \\kappa_r I` (a Dinkelbach-type step on the
+   generalised eigenvalue), where :math:`m_k = \\max_i \\lambda_{max}(\\mathcal M_D, I\\otimes P_i)`
+   is the region measure (:func:`optim.ico.region_measure`).  The measure
+   after the step, with the step's own certificates, is checked to be
+   :math:`\\le m_k`; it is then recomputed in the new modal coordinates
+   (never larger).  The stage ends at :math:`m_k \\le -\\delta`.
 2. *Performance*: minimise :math:`\\gamma` subject to the region LMIs with
-   margin :math:`\\delta\\,I\\otimes P_i` and the bounded-real LMI, both with
-   the same :math:`P_i`.  Every iterate is feasible, :math:`\\gamma` is
-   non-increasing.
+   the region certificates :math:`P_i` fixed (modal, margin
+   :math:`\\delta\\,I\\otimes P_i`, exact LMIs in :math:`\\Delta\\Theta`) and the
+   over-bounded bounded-real LMI with its own certificate :math:`Q_i`
+   (coordinates with :math:`Q_i = I`, :math:`\\mu I \\preceq Q_i \\preceq \\kappa I` per
+   step).  Every iterate is feasible and :math:`\\gamma` is non-increasing.
 
 An optional eigenvalue search (``warm_start=True``; HIFOO-like Nelder-Mead
 on the worst region margin, *not* an LMI method) may precede stage 1.  The

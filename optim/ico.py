@@ -53,8 +53,9 @@ real axis):
   :math:`M_c = \\begin{bmatrix}\\sin\\theta & \\cos\\theta\\\\ -\\cos\\theta & \\sin\\theta\\end{bmatrix}`;
 * disc :math:`|s|\\le r`: :math:`\\begin{bmatrix} -rP & PA \\\\ A^TP & -rP\\end{bmatrix}`;
 
-and the bounded-real lemma ([4]_ eq. 2.4, one certificate shared with the
-region, as in [4]_ section 4):
+and the bounded-real lemma ([4]_ eq. 2.4; :func:`optim.fixed_order.fixed_order_synthesis`
+gives it its own certificate :math:`Q`, less conservative than sharing the
+region's):
 :math:`\\begin{bmatrix}\\mathrm{He}(PA) & PB & C^T\\\\ B^TP & -\\gamma I & D^T\\\\
 C & D & -\\gamma I\\end{bmatrix} \\prec 0`.
 
