@@ -162,7 +162,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": local,
                               "zeta_min": 0.10, "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
-    summary["_controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
+    summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
 
 
 # ---------------------------------------------------------------------- estimator
@@ -256,7 +256,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     from analysis.batch import run_batch
     from analysis.case_studies import run_task
     from analysis.report import time_plot, write_csv
-    ctrls = summary.get("_controllers")
+    ctrls = summary.get("controllers")
     if not ctrls:
         say("case studies skipped: no controller")
         return
