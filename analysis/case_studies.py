@@ -7,7 +7,8 @@ A *task* is a plain dict (so it can travel to a Dask worker and into a CSV row):
 closed-loop run and a row of metrics:
 
 * ``damping``, ``freq_hz``: the post-fault inter-area oscillation identified by
-  the matrix pencil from the G93-G145 rotor-angle difference, from 1 s after the
+  the matrix pencil from the G93-G145 rotor-angle difference (``task["monitor"]``
+  names another machine; the reference is G145, else the first machine), from 1 s after the
   last event to the end (the identified mode nearest the critical mode's
   frequency, within +-35 %);
 * ``peak_deg``: the largest deviation of that angle from its pre-fault value;
@@ -106,7 +107,7 @@ def run_task(task: dict, *, keep_run: bool = False):
     t_end = float(task.get("t_end", sc.t_end))
     run = run_closed_loop(op, sc.events, cfg, t_end=t_end)
     tr = run.trajectory
-    delta, _ = tr.channel(f"{MONITORED}.delta_rel")
+    delta, _ = tr.channel(f"{task.get('monitor', MONITORED)}.delta_rel")
     t_events = [a.t for e in sc.events for a in e.actions()]
     t_last = max(t_events) if t_events else 0.0
     row = {k: task.get(k) for k in ("scenario", "kind", "noise", "noise_type", "seed", "remote_lost_at")}

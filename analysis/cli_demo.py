@@ -136,8 +136,46 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_batch(args) -> int:
+    from analysis.batch import run_batch
+    from analysis.events import load_scenario
+    for path in (args.controller, args.conventional):
+        if path and not Path(path).is_file():
+            raise ValueError(f"controller file {path!r} does not exist")
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    for sc in scenarios:
+        load_scenario(sc)                     # unknown scenario / case / branch: fails before any run
+    kinds = list(args.cases)
+    bad = [k for k in kinds if k not in "ABCD"]
+    if bad:
+        raise ValueError(f"--cases {args.cases!r}: unknown case(s) {bad}; use letters from ABCD")
+    if any(k in "BC" for k in kinds) and not args.controller:
+        raise ValueError("cases B and C need --controller (a TISO SDC file from 'factsdse design')")
+    if "D" in kinds and not args.conventional:
+        raise ValueError("case D needs --conventional (a conventional SDC file)")
+    tasks = [{"scenario": sc, "kind": k, "controller": args.controller, "conventional": args.conventional,
+              "noise": float(nz), "noise_type": args.noise_type, "seed": int(seed)}
+             for sc in scenarios for k in kinds for nz in args.noise.split(",")
+             for seed in (args.seeds.split(",") if k == "C" else ["0"])]
+    out = run_batch(tasks, args.out, scheduler=args.scheduler, n_workers=args.workers, progress=Progress())
+    print(f"{len(tasks)} tasks; results in {out}")
+    return 0
+
+
 def register(sub, case_args):
     sp = sub.add_parser("demo", help="the whole study on ieee50 with a report folder")
     sp.add_argument("case", nargs="?", default="ieee50")
     sp.add_argument("--out", default="report", help="report folder (default ./report)")
     sp.set_defaults(func=cmd_demo)
+    sp = sub.add_parser("batch", help="scenarios x cases x noise seeds through Dask, into one CSV")
+    sp.add_argument("--scenarios", default="fault-bus7,fault-bus33", help="comma-separated scenario names/files")
+    sp.add_argument("--cases", default="ABCD", help="letters of the cases to run (A-D)")
+    sp.add_argument("--controller", help="TISO SDC JSON (cases B, C)")
+    sp.add_argument("--conventional", help="conventional SDC JSON (case D)")
+    sp.add_argument("--noise", default="0.001", help="comma-separated noise sigmas (pu)")
+    sp.add_argument("--noise-type", default="white", choices=("white", "pink"))
+    sp.add_argument("--seeds", default="0", help="comma-separated seeds for case C")
+    sp.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    sp.add_argument("--workers", type=int, default=2, help="local cluster worker processes")
+    sp.add_argument("--out", default="batch.csv", help="result table (CSV); rerunning skips finished rows")
+    sp.set_defaults(func=cmd_batch)

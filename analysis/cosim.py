@@ -139,7 +139,7 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
     if abs(round(ts / dt) * dt - ts) > 1e-12:
         raise ValueError(f"the step dt = {dt} s must divide the PMU period {ts} s")
     vsup_name = f"{cfg.svc}.Vsup"
-    if vsup_name not in op.system.u_index:
+    if cfg.kind != "A" and vsup_name not in op.system.u_index:
         raise ValueError(f"{case.name}: no input {vsup_name!r} (is there an SVC at that bus?)")
     sim = Simulator(op, dt=dt, compiled=compiled, sample_rate=1.0 / ts)
     for ev in events:
