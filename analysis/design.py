@@ -159,7 +159,7 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
 
 def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, local=None, order=16,
                 Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=30,
-                residue_fraction=0.3) -> DesignResult:
+                residue_fraction=0.3, zeta_lost=None, max_iter_region=60) -> DesignResult:
     """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
     constraint family in the message) or ``ArithmeticError``, never returns an unverified controller."""
     t0 = time.perf_counter()
@@ -177,8 +177,12 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, loca
     wash = washout(Tw)
     design = [with_output_filter(p, wash, 1) for _, _, p in plants]
     K0 = initial_tiso(sdc, remote)
-    K, rep = fixed_order_synthesis(design, 1, 2, K0, PoleRegion(zeta_min=zeta), performance=False,
-                                   max_iter=max_iter)
+    # one region per plant: zeta for the plants with both signals, zeta_lost for those that lost
+    # the remote signal (only the local signal acts there, so a lower target is reachable)
+    zeta_lost = zeta if zeta_lost is None else zeta_lost
+    regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta) for _, lost, _ in plants]
+    K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=False,
+                                   max_iter=max_iter, max_iter_region=max_iter_region)
     t3 = time.perf_counter()
     total = Controller.from_plant(series(K.as_plant(), wash),
                                   notes=f"TISO SDC: fixed-order ICO design on {len(plants)} reduced plants, "
@@ -199,6 +203,6 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, loca
               "verification_s": t4 - t3, "total_s": t4 - t0}
     if out is not None:
         save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
-                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "zeta_min": zeta,
+                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
                                             "verification": ver})
     return DesignResult(total, K, (remote, local), ver, red_info, synth, timing)

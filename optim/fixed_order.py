@@ -251,9 +251,20 @@ def _solve(cons, obj, times: list, btimes: list):
 _OK = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
 
-def _measure(frames: list[Frame], theta: np.ndarray, region: PoleRegion) -> float:
+def _regions(region, n: int) -> list[PoleRegion]:
+    """One region per plant: a single :class:`PoleRegion` is shared by all."""
+    if isinstance(region, PoleRegion):
+        return [region] * n
+    regions = list(region)
+    if len(regions) != n or not all(isinstance(r, PoleRegion) for r in regions):
+        raise ValueError(f"region: give one PoleRegion or {n} of them (one per plant), got {len(regions)}")
+    return regions
+
+
+def _measure(frames: list[Frame], theta: np.ndarray, region) -> float:
     """Region measure in the current coordinates (certificate ``I`` for every plant)."""
-    return max(region_measure(region, f.closed(theta)[0], np.eye(f.N)) for f in frames)
+    return max(region_measure(r, f.closed(theta)[0], np.eye(f.N))
+               for f, r in zip(frames, _regions(region, len(frames))))
 
 
 def _analysis(frames, theta, region, perf, delta, eps, bounds, times, btimes):
@@ -261,12 +272,12 @@ def _analysis(frames, theta, region, perf, delta, eps, bounds, times, btimes):
     dPs = [cp.Variable((f.N, f.N), symmetric=True) for f in frames]
     s = cp.Variable()
     cons = [s >= -2 * delta] if not perf else []
-    for f, dP in zip(frames, dPs):
+    for f, dP, reg_i in zip(frames, dPs, _regions(region, len(frames))):
         I = np.eye(f.N)
         if perf:  # certificate Q_i of the bounded-real lemma alone
             cons += brl_lmi(f, theta, dP, None, s, 1.0, eps)
         else:
-            cons += region_lmis(f, region, theta, dP, None, 1.0, s, 0.0)
+            cons += region_lmis(f, reg_i, theta, dP, None, 1.0, s, 0.0)
         cons += [dP >> (bounds[0] - 1.0) * I, dP << (bounds[1] - 1.0) * I]
     reg = sum(cp.trace(dP) / f.N for f, dP in zip(frames, dPs)) * 1e-6
     status = _solve(cons, cp.Minimize(s + reg), times, btimes)
@@ -297,10 +308,10 @@ def _step_region(rframes, theta, mask, region, m, delta, kappa, rho, ratios, tim
     tau = cp.Variable()
     cons.append(tau >= -10.0 * kappa * (abs(m) + delta))
     dPs = []
-    for f, w in zip(rframes, _weights(rframes, theta, ratios)):
+    for f, w, reg_i in zip(rframes, _weights(rframes, theta, ratios), _regions(region, len(rframes))):
         dP = cp.Variable((f.N, f.N), symmetric=True)
         dPs.append(dP)
-        cons += region_lmis(f, region, theta, dP, V, w, tau, -m)
+        cons += region_lmis(f, reg_i, theta, dP, V, w, tau, -m)
         cons += [dP >> 0, dP << (kappa - 1.0) * np.eye(f.N)]
     status = _solve(cons, cp.Minimize(tau + rho * _prox(V, theta)), times, btimes)
     if status not in _OK or V.value is None:
@@ -315,8 +326,8 @@ def _step_perf(rframes, hframes, theta, mask, region, opts, ws, rho, times, btim
     V, cons = _dtheta(theta, mask)
     g = cp.Variable()
     dQs = [cp.Variable((f.N, f.N), symmetric=True) for f in hframes]
-    for f in rframes:
-        cons += region_lmis(f, region, theta, None, V, 1.0, 0.0, opts["delta"])
+    for f, reg_i in zip(rframes, _regions(region, len(rframes))):
+        cons += region_lmis(f, reg_i, theta, None, V, 1.0, 0.0, opts["delta"])
     for f, dQ, w in zip(hframes, dQs, ws):
         I = np.eye(f.N)
         cons += brl_lmi(f, theta, dQ, V, g, w, opts["eps"])
@@ -372,9 +383,9 @@ def _renormalised(frames, Ps):
 
 def _check(plants, K, region):
     margins, zetas, reals = [], [], []
-    for p in plants:
+    for p, reg_i in zip(plants, _regions(region, len(plants))):
         _, e = closed_loop(p, K)
-        margins.append(region_margin(region, e))
+        margins.append(region_margin(reg_i, e))
         wn = np.abs(e)
         zetas.append(float(np.min(np.where(wn > 0, -e.real / np.where(wn > 0, wn, 1), 0.0))))
         reals.append(float(e.real.max()))
@@ -436,8 +447,9 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         fixed series block (washout) in with :func:`with_output_filter`.
     initial : Controller
         Start point (order ``n_k`` fixed by it), e.g. a lead-lag design.
-    region : PoleRegion
-        Target region (damping cone, strip, disc) for every plant.
+    region : PoleRegion or sequence of PoleRegion
+        Target region (damping cone, strip, disc) for every plant, or one per plant
+        (e.g. a lower damping target for the plants that lost the remote signal).
     delta : float
         Region margin: stage 1 stops at region measure ``<= -delta``; stage 2
         keeps the region LMIs ``<= -delta I (x) P_i``.

@@ -99,3 +99,13 @@ def test_modal_basis_gives_normal_blocks():
     off[np.ix_(b2, b2)] = 0
     off[b1[0], b1[0]] = 0
     assert np.abs(off).max() < 1e-9 and np.isfinite(cond)
+
+
+def test_one_region_per_plant_is_accepted_and_checked():
+    from optim.fixed_order import _regions
+    from optim.lmi import PoleRegion
+    a, b = PoleRegion(zeta_min=0.1), PoleRegion(zeta_min=0.05)
+    assert _regions(a, 3) == [a, a, a]
+    assert _regions([a, b, a], 3) == [a, b, a]
+    with pytest.raises(ValueError, match="one per plant"):
+        _regions([a, b], 3)
