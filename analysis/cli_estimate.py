@@ -80,6 +80,9 @@ def _estimator_kwargs(args, model, t):
               P0=args.p0 if args.p0 is not None else args.noise ** 2,
               lambda_max=args.lambda_max if args.lambda_max is not None else np.inf,
               engine=args.engine)
+    if args.mode == "fast":
+        # the gain frozen before a fault must not outlive it: check the drift of H every step
+        kw["jacobian_check_every"] = args.jacobian_check_every
     kw["bad_data"] = tuple(parse_bad_datum(s, model, t) for s in (args.bad_datum or []))
     if args.drop_frames:
         try:
@@ -200,6 +203,8 @@ def register(subparsers, case_args) -> None:
     sp.add_argument("--pink", action="store_true", help="pink (1/f) instead of white noise")
     sp.add_argument("--seed", type=int, default=1)
     sp.add_argument("--mode", choices=("exact", "fast"), default="exact")
+    sp.add_argument("--jacobian-check-every", type=int, default=1,
+                    help="fast mode: check the drift of H every this many steps (default 1)")
     sp.add_argument("--engine", choices=("python", "c"), default="python",
                     help="Python estimator or the generated C (needs a C compiler)")
     sp.add_argument("--bad-datum", action="append", metavar="CH@T=SIZE",

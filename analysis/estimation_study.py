@@ -280,6 +280,9 @@ def bad_datum_monte_carlo(model, t, v_true, *, q: float, channel="Ir@69-63", t_b
             how = f"dask LocalCluster ({workers} workers)"
         except ImportError:
             log.warning("dask.distributed not available: plain loop")
+        except (RuntimeError, OSError) as exc:        # cluster could not start (e.g. no __main__ guard)
+            log.warning("Dask LocalCluster failed (%s): plain loop", exc)
+            results = None
     if results is None:
         results = [_mc_chunk(c) for c in chunks]
     wall = time.perf_counter() - t0
@@ -301,6 +304,7 @@ def bad_datum_monte_carlo(model, t, v_true, *, q: float, channel="Ir@69-63", t_b
             "false_alarm_worst_channel": model.channels[int(np.argmax(np.where(np.arange(fa_rate.size) == i,
                                                                                 -1, fa_rate)))],
             "false_alarm_rate_v_mean": float(fa_rate[v].mean()), "per_channel_false_alarm": fa_rate,
+            "lambda_runs": lam,
             "clean_steps_per_channel": steps, "wall_s": wall, "how": how}
 
 
@@ -347,9 +351,34 @@ def _plot(path, t, series, *, ylabel, title, xlim=None, logy=False):
         ax.set_yscale("log")
     if xlim:
         ax.set_xlim(*xlim)
+        seen = (t >= xlim[0]) & (t <= xlim[1])
+        lo = min(float(np.nanmin(y[seen])) for y, _, _ in series)
+        hi = max(float(np.nanmax(y[seen])) for y, _, _ in series)
+        pad = 0.08 * (hi - lo) if hi > lo else 1e-3
+        ax.set_ylim(lo - pad, hi + pad)
     ax.grid(alpha=0.3)
     if len(series) > 1:
         ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_lambda_runs(path, lam_runs: dict, n_runs: int, threshold: float = 2.0) -> None:
+    """lambda of the bad datum in every Monte Carlo run, one series per Q (cf. thesis Fig. 3.9)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
+    for (q, lam), mk in zip(lam_runs.items(), ("o", "s", "^")):
+        hit = np.mean(np.abs(lam) > threshold)
+        ax.plot(np.arange(1, lam.size + 1), lam, mk, ms=2.5, label=f"Q = {q:g} I: detected in {100 * hit:.1f} % of runs")
+    ax.axhline(threshold, color="k", ls="--", lw=1, label=f"lambda_max = {threshold:g}")
+    ax.set_xlabel("Monte Carlo run")
+    ax.set_ylabel("normalised innovation lambda (eq. 3.22)")
+    ax.set_title(f"bad datum +0.01 pu on Ir@69-63 at t = 20 s: lambda in {n_runs} seeded runs", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -431,12 +460,14 @@ def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None)
     ch = model.channel_index("Ir@69-63")
     _plot(out / "est_bad_datum_ir69_63.png", t, [(z_bad[:, ch], "measured Ir@69-63 (+0.01 pu at 20 s)", "-")],
           ylabel="Ir 69-63 (pu)", title="PMU channel Ir@69-63 with the bad datum", xlim=(19.5, 20.5))
-    res["mc"] = {}
+    res["mc"], lam_runs = {}, {}
     for q in (1e-6, 1e-8):
         res["window"] = res.get("window", {})
         res["window"][q] = window_check(model, t, v, q=q)
         mc = bad_datum_monte_carlo(model, t, v, q=q, n_runs=n_runs, workers=workers)
-        res["mc"][q] = {k: val for k, val in mc.items() if k != "per_channel_false_alarm"}
+        res["mc"][q] = {k: val for k, val in mc.items() if k not in ("per_channel_false_alarm", "lambda_runs")}
+        lam_runs[q] = mc["lambda_runs"]
+    plot_lambda_runs(out / "est_bad_datum_lambda_mc.png", lam_runs, n_runs)
     res["covariance"] = covariance_check(model, t, v)
     return res
 

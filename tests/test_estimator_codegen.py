@@ -78,6 +78,7 @@ def test_kundur2_c_reproduces_python_exact_and_fast(tmp_path):
     _compare(model, z, x0, kw, tmp_path / "batch", block_size=None)
 
 
+@pytest.mark.slow          # ~15 s unloaded: CasADi code of H for 498 channels takes 5 s to compile
 @needs_cc
 def test_ieee50_thesis_placement_c_reproduces_python(tmp_path):
     # frames 400..599 = t 4.00..5.99 s: the fault at bus 7 (5.0-5.1 s) falls inside
