@@ -156,9 +156,8 @@ def cmd_codegen_estimator(args) -> int:
     from analysis.cli import _load
     from analysis.estimation_study import default_pmus
     from analysis.estimator_codegen import EstimatorConfig, compile_estimator, generate_estimator_c, read_pmu_file
-    from analysis.pmu import MeasurementModel
+    from analysis.pmu import MeasurementModel, state_from_voltages
     from analysis.powerflow import solve_power_flow
-    from analysis.pmu import state_from_voltages
     case = _load(args)
     pmus = read_pmu_file(args.pmus, case) if args.pmus else default_pmus(case)
     model = MeasurementModel(case, pmus)
