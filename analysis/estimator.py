@@ -340,14 +340,16 @@ class TrackingEstimator:
     jacobian_tol : float or None
         Fast mode: refresh when the relative Frobenius change of H exceeds this.
     jacobian_check_every : int
-        Fast mode: evaluate H for that check on every this many fast steps.
+        Fast mode: evaluate H for that check on every this many fast steps (default 1:
+        checking less often let a gain frozen before a fault be reused while the faulted
+        bus sat near 0 V, and fast mode diverged on the thesis scenario).
     """
 
     def __init__(self, model: MeasurementModel, x0, *, alpha: float, beta: float, P0, Q, R,
                  lambda_max=np.inf, disturbance_count: int = 2, disturbance_variance: float = 0.0,
                  block_size: int | None = 64,
                  fast: bool = False, refresh_every: int = 100, jacobian_tol: float | None = 1e-2,
-                 jacobian_check_every: int = 10):
+                 jacobian_check_every: int = 1):
         n, m = model.n_states, model.n_measurements
         for name, v in (("alpha", alpha), ("beta", beta)):
             if not 0.0 <= v <= 1.0:
