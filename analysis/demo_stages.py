@@ -80,16 +80,27 @@ def _design_key(case, remote, local, zeta) -> str:
     return h.hexdigest()[:16]
 
 
-def _cached_design(case, remote, local, zeta, out_json: Path, say) -> dict:
-    from analysis.design import design_tiso
+def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str = "residue") -> dict:
+    """The TISO SDC, from the disk cache when the same inputs were designed before.
+
+    ``method="residue"`` (the demo's default): residue-angle lead-lags on both signals,
+    verified on the full model (:func:`analysis.design.residue_tiso`); ``"lmi"``: the
+    multi-plant fixed-order LMI design (:func:`analysis.design.design_tiso`).
+    """
+    from analysis.design import design_tiso, residue_tiso
     from modelgen.codegen import cache_dir
-    key = _design_key(case, remote, local, zeta)
+    key = _design_key(case, remote, local, f"{zeta}|{method}")
     cached = cache_dir() / "designs" / f"tiso_{key}.json"
     if cached.exists():
         shutil.copy(cached, out_json)
         say(f"design: reusing the cached design {cached.name}")
         return json.loads(cached.read_text())["factsdse"]
-    res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json)
+    if method == "lmi":
+        res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json,
+                          zeta_lost=zeta / 2)
+    else:
+        res = residue_tiso(case, DESIGN_OPS, remote=remote, local=local, out=out_json,
+                           reason="the LMI design is run with 'factsdse design'; see docs/validation.md")
     cached.parent.mkdir(parents=True, exist_ok=True)
     shutil.copy(out_json, cached)
     meta = json.loads(out_json.read_text())["factsdse"]
@@ -160,6 +171,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
               [[r["op_mw"], r["open_loop"]["damping"], r["remote_lost"]["damping"], r["both_signals"]["damping"],
                 *THESIS_TABLE_2_3[r["op_mw"]]] for r in rows])
     summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": local,
+                              "method": meta.get("design", "LMI fixed-order"),
                               "zeta_min": 0.10, "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
     summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}

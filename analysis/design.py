@@ -127,13 +127,30 @@ def _peak(G: Plant):
     return peak_gain(G, (0.1, 2.0))[0]
 
 
-def initial_tiso(sdc: LeadLagSDC, remote: str) -> Controller:
-    """The conventional SDC without its washout, as a TISO start (zero gain on the remote input)."""
+def _lead_lags(sdc: LeadLagSDC) -> Controller:
+    """The lead-lag stages of an SDC without its washout (the design adds one washout)."""
     k = LeadLagSDC(sdc.signal, sdc.K, 1e30, sdc.T1, sdc.T2, sdc.stages, sdc.svc).controller()
-    A, B, C, D = k.A[1:, 1:], k.B[1:], k.C[:, 1:], k.D
-    B2 = np.hstack([np.zeros_like(B), B])
-    D2 = np.hstack([np.zeros_like(D), D])
-    return Controller(A, B2, C, D2, [remote, sdc.signal], [f"{sdc.svc}.Vsup"], notes="TISO start")
+    return Controller(k.A[1:, 1:], k.B[1:], k.C[:, 1:], k.D, k.input_names, k.output_names)
+
+
+def initial_tiso(sdc: LeadLagSDC, remote: str, remote_sdc: LeadLagSDC | None = None) -> Controller:
+    """TISO start: the local SDC's lead-lags in parallel with a remote one (or zero remote gain).
+
+    :math:`K_0(s) = [K_r(s)\;\; K_l(s)]` acting on ``[remote, local]``; both without washout.
+    """
+    kl = _lead_lags(sdc)
+    if remote_sdc is None:
+        B2 = np.hstack([np.zeros_like(kl.B), kl.B])
+        D2 = np.hstack([np.zeros_like(kl.D), kl.D])
+        return Controller(kl.A, B2, kl.C, D2, [remote, sdc.signal], [f"{sdc.svc}.Vsup"], notes="TISO start")
+    kr = _lead_lags(remote_sdc)
+    nr, nl = kr.A.shape[0], kl.A.shape[0]
+    A = np.block([[kr.A, np.zeros((nr, nl))], [np.zeros((nl, nr)), kl.A]])
+    B = np.block([[kr.B, np.zeros((nr, 1))], [np.zeros((nl, 1)), kl.B]])
+    C = np.hstack([kr.C, kl.C])
+    D = np.hstack([kr.D, kl.D])
+    return Controller(A, B, C, D, [remote, sdc.signal], [f"{sdc.svc}.Vsup"],
+                      notes="TISO start: residue-angle lead-lags on the remote and the local signal")
 
 
 def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2):
@@ -159,7 +176,8 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
 
 def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, local=None, order=16,
                 Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=30,
-                residue_fraction=0.3, zeta_lost=None, max_iter_region=60) -> DesignResult:
+                residue_fraction=0.3, zeta_lost=None, max_iter_region=60,
+                warm_start: bool = False, remote_zeta: float | None = 0.25) -> DesignResult:
     """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
     constraint family in the message) or ``ArithmeticError``, never returns an unverified controller."""
     t0 = time.perf_counter()
@@ -176,13 +194,18 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, loca
     t2 = time.perf_counter()
     wash = washout(Tw)
     design = [with_output_filter(p, wash, 1) for _, _, p in plants]
-    K0 = initial_tiso(sdc, remote)
+    remote_sdc = None
+    if remote_zeta is not None:
+        # the wide-area path: a residue-angle lead-lag on the remote signal at the middle point
+        remote_sdc, _ = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw)
+    K0 = initial_tiso(sdc, remote, remote_sdc)
     # one region per plant: zeta for the plants with both signals, zeta_lost for those that lost
     # the remote signal (only the local signal acts there, so a lower target is reachable)
     zeta_lost = zeta if zeta_lost is None else zeta_lost
     regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta) for _, lost, _ in plants]
     K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=False,
-                                   max_iter=max_iter, max_iter_region=max_iter_region)
+                                   max_iter=max_iter, max_iter_region=max_iter_region,
+                                   warm_start=warm_start)
     t3 = time.perf_counter()
     total = Controller.from_plant(series(K.as_plant(), wash),
                                   notes=f"TISO SDC: fixed-order ICO design on {len(plants)} reduced plants, "
@@ -206,3 +229,41 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, loca
                         svc=sdc.svc, extra={"ops_mw": list(ops_mw), "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
                                             "verification": ver})
     return DesignResult(total, K, (remote, local), ver, red_info, synth, timing)
+
+
+def residue_tiso(case, ops_mw=(1600, 1700, 1800), *, remote=None, local=None, Tw=10.0, delay_s=0.1,
+                 pade_order=2, sdc_zeta=0.18, remote_zeta=0.20, out=None, reason: str = "") -> DesignResult:
+    """The TISO start of :func:`design_tiso` on its own: residue-angle lead-lags on the remote
+    and on the local signal plus one washout, verified on the full model at every operating
+    point with and without the remote signal (never the LMI-certified robust design).
+
+    Used when the LMI synthesis fails (``reason`` says why); an unstable verification raises.
+    """
+    t0 = time.perf_counter()
+    op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
+    rk = rank_signals(op_mid)
+    remote = remote or rk.best(local=False, kind="current").name
+    svc_bus = int(case.svcs["bus"][0])
+    local = local or rk.best(local=True, kind="current", measured_at=svc_bus).name
+    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
+    remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw)
+    K0 = initial_tiso(sdc, remote, remote_sdc)
+    notes = ("residue-angle TISO (lead-lags on the remote and the local signal, one washout), "
+             "verified on the full model; NOT the LMI-certified robust design"
+             + (f" (LMI synthesis failed: {reason})" if reason else ""))
+    total = Controller.from_plant(series(K0.as_plant(), washout(Tw)), notes=notes)
+    total = Controller(total.A, total.B, total.C, total.D, [remote, local], [f"{sdc.svc}.Vsup"], notes)
+    ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
+    bad = [v for v in ver if v["max_real"] > 1e-6]
+    if bad:
+        raise ArithmeticError(f"residue TISO: unstable on the full model at {bad[0]['op_mw']} MW "
+                              f"(remote lost: {bad[0]['remote_lost']}), max Re = {bad[0]['max_real']:.3g}")
+    timing = {"total_s": time.perf_counter() - t0}
+    if out is not None:
+        save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
+                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "design": "residue-angle TISO",
+                                            "lmi_synthesis_failed": reason, "verification": ver})
+    synth = {"method": "residue-angle", "remote": {"K": remote_sdc.K, "T1": remote_sdc.T1, "T2": remote_sdc.T2,
+                                                  "stages": remote_sdc.stages, "report": r_rep},
+             "local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages}}
+    return DesignResult(total, K0, (remote, local), ver, [], synth, timing, [notes])

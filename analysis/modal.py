@@ -24,6 +24,7 @@ forming A.
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +35,8 @@ import scipy.sparse.linalg as spla
 from analysis.linearize import LinearModel
 
 __all__ = ["Mode", "ModalResult", "modal_analysis", "eigs_near", "damping_ratio", "residues", "band_modal_analysis"]
+
+log = logging.getLogger(__name__)
 
 EM_BAND_HZ = (0.05, 3.0)
 EM_PARTICIPATION = 0.40
@@ -106,9 +109,16 @@ def modal_analysis(lin: LinearModel) -> ModalResult:
     V = V / np.linalg.norm(V, axis=0)
     Psi = W.conj().T                                  # rows are left eigenvectors
     scale = np.einsum("ij,ji->i", Psi, V)
-    if np.any(np.abs(scale) < 1e-13):
-        raise ArithmeticError(f"{lin.label}: defective eigenvalue (psi phi ~ 0); the state matrix "
-                              "has a repeated eigenvalue without a full eigenvector set")
+    defective = np.abs(scale) < 1e-10 * np.linalg.norm(Psi, axis=1)
+    if np.any(defective & (lam.imag > 1e-9)):
+        raise ArithmeticError(f"{lin.label}: defective oscillatory eigenvalue (psi phi ~ 0) at "
+                              f"{lam[defective & (lam.imag > 1e-9)][0]:.4g}")
+    if np.any(defective):
+        # a real eigenvalue of a Jordan block, e.g. cascaded identical lags of a controller path
+        # that nothing drives (remote signal lost): no psi with psi phi = 1 exists; keep |psi| = 1
+        log.info("%s: %d defective real eigenvalue(s) (Jordan blocks), e.g. %.4g", lin.label,
+                 int(defective.sum()), lam[defective][0].real)
+        scale = np.where(defective, 1.0, scale)
     Psi = Psi / scale[:, None]
     names = lin.state_names
     mach = [_machine_of(n) for n in names]
