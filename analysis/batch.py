@@ -21,6 +21,7 @@ log = logging.getLogger(__name__)
 
 FIELDS = ["scenario", "kind", "op_mw", "noise", "noise_type", "seed", "remote_lost_at", "case", "f_target_hz",
           "damping", "freq_hz", "peak_deg", "settling_s", "effort", "mape_percent", "mae_rad",
+          "mape_percent_fault_off", "mae_rad_fault_off",
           "step_ms_median", "wall_s", "error", "task"]
 
 
@@ -57,10 +58,13 @@ def run_batch(tasks: list[dict], out_csv, *, scheduler: str | None = None, n_wor
     if not todo:
         return out_csv
     new_file = not out_csv.exists()
+    for name in ("distributed", "distributed.scheduler", "distributed.nanny", "distributed.core",
+                 "distributed.worker", "distributed.http.proxy"):
+        logging.getLogger(name).setLevel(logging.WARNING)      # the cluster's chatter is not the user's
     cluster = None
     if scheduler is None:
         cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, silence_logs=logging.WARNING)
         client = Client(cluster)
     else:
         client = Client(scheduler)

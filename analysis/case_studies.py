@@ -15,7 +15,8 @@ closed-loop run and a row of metrics:
 * ``settling_s``: time after the last event until the deviation stays within
   10 % of its peak;
 * ``effort``: RMS of V_sup (pu);
-* ``mape_percent``, ``mae_rad``: estimator accuracy (case C), eq. 3.26 and 3.28.
+* ``mape_percent``, ``mae_rad``: estimator accuracy (case C), eq. 3.26 and 3.28, and the
+  same outside the fault-on frames (``*_fault_off``), where eq. 3.25 divides by ~0 V.
 """
 from __future__ import annotations
 
@@ -115,6 +116,12 @@ def run_task(task: dict, *, keep_run: bool = False):
     row.update(oscillation_metrics(tr.t, delta, t_last, f_target))
     row["effort"] = float(np.sqrt(np.mean(run.signals["Vsup"] ** 2)))
     row["mape_percent"] = float(np.mean(run.mape_k)) if run.mape_k is not None else math.nan
+    if run.mape_k is not None:
+        # eq. 3.25 divides by the true |V|: at a bolted fault's bus it is ~0 for the fault-on frames
+        on = run.meta.get("fault_on_frames")
+        keep = ~on if on is not None and on.size == run.mape_k.size else np.ones(run.mape_k.size, bool)
+        row["mape_percent_fault_off"] = float(np.mean(run.mape_k[keep]))
+        row["mae_rad_fault_off"] = float(np.mean(run.mae_k[keep]))
     row["mae_rad"] = float(np.mean(run.mae_k)) if run.mae_k is not None else math.nan
     row["step_ms_median"] = float(np.median(run.step_ms)) if run.step_ms is not None else math.nan
     row["wall_s"] = run.wall_s

@@ -197,7 +197,7 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
     rec["Vsup"] = np.zeros(n_frames + 1)
     for i, n in enumerate(inputs):
         rec[f"{n}.true"][0] = rec[f"{n}.used"][0] = w0[i]
-    mape_list, mae_list, step_ms = [], [], []
+    mape_list, mae_list, step_ms, fault_on = [], [], [], []
     flags = 0
     held = {}
     for k in range(1, n_frames + 1):
@@ -217,6 +217,7 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
             v_hat = res.x_hat[nb:] * np.exp(1j * res.x_hat[:nb])
             x_true = state_from_voltages(v[None, :])
             mape_list.append(mape_k(x_true[:, nb:], res.x_hat[None, nb:])[0])
+            fault_on.append(bool(np.any(sim.shunt != 0)))          # a fault shunt is applied
             mae_list.append(mae_k(x_true[:, :nb], res.x_hat[None, :nb])[0])
         w = np.empty(len(inputs))
         for i, name in enumerate(inputs):
@@ -250,4 +251,5 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
                         np.array(mape_list) if mape_list else None, np.array(mae_list) if mae_list else None,
                         np.array(step_ms) if step_ms else None, flags, time.perf_counter() - t_wall)
     out.meta.update(sim.stats)
+    out.meta["fault_on_frames"] = np.array(fault_on, bool)
     return out

@@ -281,6 +281,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     summary["case_studies"] = [{k: _num(r[k]) for k in ("scenario", "kind", "op_mw", "noise", "noise_type",
                                                         "remote_lost_at", "damping", "freq_hz", "peak_deg",
                                                         "settling_s", "effort", "mape_percent", "mae_rad",
+                                                        "mape_percent_fault_off", "mae_rad_fault_off",
                                                         "error")} for r in rows]
     # figures of the two main scenarios (local runs: the batch keeps rows, not trajectories)
     for sc in MAIN_SCENARIOS:

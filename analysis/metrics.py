@@ -7,6 +7,9 @@
     && (3.27) \\qquad \\mathrm{MAE} = \\frac{1}{T}\\sum_{k=1}^T \\mathrm{MAE}(k) \\quad (3.28)
 
 Magnitudes in pu, angles in rad; arrays are (T, N) (time by bus) or (N,) for one step.
+Angle errors are taken modulo :math:`2\pi` (wrapped to :math:`(-\pi, \pi]`): a PMU and a
+simulator report angles in that range, while the estimate is continuous, so a bus whose
+angle crosses :math:`\pm\pi` would otherwise count an error of :math:`2\pi` for the same phasor.
 """
 from __future__ import annotations
 
@@ -42,7 +45,7 @@ def mape(v_true, v_hat) -> float:
 def mae_k(theta_true, theta_hat) -> np.ndarray:
     """MAE(k) of voltage angles in rad, eq. 3.27; shape (T,)."""
     theta_true, theta_hat = _pair(theta_true, theta_hat, "mae_k")
-    return np.mean(np.abs(theta_true - theta_hat), axis=1)
+    return np.mean(np.abs(np.angle(np.exp(1j * (theta_true - theta_hat)))), axis=1)
 
 
 def mae(theta_true, theta_hat) -> float:

@@ -360,3 +360,10 @@ def test_angle_innovations_wrap():
     nu = np.array([2 * np.pi - 0.1, -2 * np.pi + 0.2, 0.5])
     out = wrap_angle_innovations(nu.copy(), np.array([True, True, False]))
     assert np.allclose(out, [-0.1, 0.2, 0.5])
+
+
+def test_mae_compares_angles_modulo_two_pi():
+    from analysis.metrics import mae_k
+    true = np.array([[np.pi - 0.01, 0.5]])
+    est = np.array([[-np.pi + 0.01, 0.4]])          # the same phasor angle as pi + 0.01
+    assert mae_k(true, est)[0] == pytest.approx((0.02 + 0.1) / 2)
