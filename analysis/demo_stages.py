@@ -175,6 +175,12 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                               "zeta_min": 0.10, "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
     summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
+    lines = summary.setdefault("terminal_lines", [])
+    lines += ["", f"closed loop, critical mode (TISO: {remote} + {local}; {summary['tiso_design']['method']})",
+              f"{'op':>8} {'both signals':>14} {'remote lost':>12} {'thesis both':>12} {'thesis lost':>12}"]
+    lines += [f"{'2x' + str(r['op_mw']):>8} {100 * r['both_signals']['damping']:13.2f}% "
+              f"{100 * r['remote_lost']['damping']:11.2f}% {100 * r['thesis']['both_signals']:11.2f}% "
+              f"{100 * r['thesis']['remote_lost']:11.2f}%" for r in rows]
 
 
 # ---------------------------------------------------------------------- estimator
@@ -283,6 +289,17 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
                                                         "settling_s", "effort", "mape_percent", "mae_rad",
                                                         "mape_percent_fault_off", "mae_rad_fault_off",
                                                         "error")} for r in rows]
+    lines = summary.setdefault("terminal_lines", [])
+    lines += ["", "case studies: identified post-fault inter-area damping (G93-G145 angle)",
+              f"{'scenario':>14} {'noise':>10} {'A':>7} {'B':>7} {'C':>7} {'D':>7}"]
+    table: dict = {}
+    for r in summary["case_studies"]:
+        if r.get("remote_lost_at") is None:
+            key = (r["scenario"], f"{r['noise']:g} {r['noise_type']}")
+            table.setdefault(key, {})[r["kind"]] = r["damping"]
+    for (sc, nz), d in table.items():
+        cell = lambda k: f"{100 * d[k]:6.2f}%" if isinstance(d.get(k), float) and d[k] == d[k] else f"{'-':>7}"
+        lines.append(f"{sc:>14} {nz:>10} {cell('A')} {cell('B')} {cell('C')} {cell('D')}")
     # figures of the two main scenarios (local runs: the batch keeps rows, not trajectories)
     for sc in MAIN_SCENARIOS:
         runs = {}
