@@ -19,7 +19,7 @@ __all__ = ["run_batch", "task_key", "completed_keys"]
 
 log = logging.getLogger(__name__)
 
-FIELDS = ["scenario", "kind", "op_mw", "noise", "noise_type", "seed", "remote_lost_at", "case", "f_target_hz",
+FIELDS = ["scenario", "kind", "signal", "op_mw", "noise", "noise_type", "seed", "remote_lost_at", "case", "f_target_hz",
           "damping", "freq_hz", "peak_deg", "settling_s", "effort", "mape_percent", "mae_rad",
           "mape_percent_fault_off", "mae_rad_fault_off",
           "step_ms_median", "wall_s", "error", "task"]

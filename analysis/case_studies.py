@@ -111,7 +111,7 @@ def run_task(task: dict, *, keep_run: bool = False):
     delta, _ = tr.channel(f"{task.get('monitor', MONITORED)}.delta_rel")
     t_events = [a.t for e in sc.events for a in e.actions()]
     t_last = max(t_events) if t_events else 0.0
-    row = {k: task.get(k) for k in ("scenario", "kind", "noise", "noise_type", "seed", "remote_lost_at")}
+    row = {k: task.get(k) for k in ("scenario", "kind", "noise", "noise_type", "seed", "remote_lost_at", "signal")}
     row.update({"op_mw": op_mw, "case": case.name, "f_target_hz": f_target})
     row.update(oscillation_metrics(tr.t, delta, t_last, f_target))
     row["effort"] = float(np.sqrt(np.mean(run.signals["Vsup"] ** 2)))

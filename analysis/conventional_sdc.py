@@ -26,6 +26,8 @@ steps on the damping of the mode in the *full* closed loop (eigenvalues, never t
 """
 from __future__ import annotations
 
+import re
+
 import logging
 import math
 from dataclasses import dataclass
@@ -136,6 +138,12 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     can destabilize the fast SVC voltage loop).
     """
     rk = rank_signals(op)
+    if signal is not None and signal not in {c.name for c in rk.candidates}:
+        # a signal outside the default candidates (e.g. the thesis's th93+th110-th137-th140)
+        from analysis.closed_loop import signal_from_name
+        sig = signal_from_name(op.case, signal, op.system)
+        buses = tuple(int(b) for b in re.findall(r"\d+", signal))
+        rk = rank_signals(op, extra=[(sig, "angle" if "th" in signal else "current", buses)])
     cand = rk.best(local=True, kind="current") if signal is None else rk.get(signal)
     kinds = ("lead", "lag") if compensation == "auto" else (compensation,)
     errors = []

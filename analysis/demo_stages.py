@@ -27,6 +27,8 @@ __all__ = ["STAGES"]
 THESIS_TABLE_2_3 = {1600: (0.0413, 0.0800, 0.1709), 1700: (0.0115, 0.0493, 0.1968),
                     1800: (-0.0301, 0.0011, 0.1573)}   # no SDC, remote lost, both signals
 THESIS_TABLE_4_1_CONVENTIONAL = (0.0964, 0.26)
+THESIS_TABLE_2_4_NEW_SIGNAL = {1600: 0.2138, 1700: 0.2452, 1800: 0.1618}
+ANGLE_SIGNAL = "th93+th110-th137-th140"        # eq. 2.26
 DESIGN_OPS = (1600, 1700, 1800)
 
 
@@ -175,6 +177,25 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                               "zeta_min": 0.10, "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
     summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
+    # the thesis's alternative wide-area signal (sec. 2.7, Table 2.4): same design, angle signal
+    angle_path = out / "tiso_sdc_angle_signal.json"
+    try:
+        _cached_design(case, ANGLE_SIGNAL, local, 0.10, angle_path, say)
+        rows_a = []
+        for mw in DESIGN_OPS:
+            op = operating_point(case, mw)
+            both = thesis_mode(modal_analysis(closed_loop_linear(op, angle_path)))
+            lost = thesis_mode(modal_analysis(closed_loop_linear(op, angle_path, remote_lost=True)))
+            rows_a.append({"op_mw": mw, "both_signals": {"damping": both.damping, "freq_hz": both.freq_hz},
+                           "remote_lost": {"damping": lost.damping, "freq_hz": lost.freq_hz},
+                           "thesis_new_signal": THESIS_TABLE_2_4_NEW_SIGNAL[mw]})
+        summary["tiso_angle_signal"] = {"controller": angle_path.name, "remote": ANGLE_SIGNAL, "local": local,
+                                        "closed_loop": rows_a}
+        summary["controllers"]["tiso_angle"] = str(angle_path)
+        say("angle-signal TISO: " + ", ".join(f"2x{r['op_mw']} {100 * r['both_signals']['damping']:.2f} %"
+                                             for r in rows_a) + " (thesis Table 2.4: 21.38, 24.52, 16.18 %)")
+    except (ArithmeticError, RuntimeError, ValueError) as exc:
+        say(f"angle-signal design FAILED: {exc}")
     lines = summary.setdefault("terminal_lines", [])
     lines += ["", f"closed loop, critical mode (TISO: {remote} + {local}; {summary['tiso_design']['method']})",
               f"{'op':>8} {'both signals':>14} {'remote lost':>12} {'thesis both':>12} {'thesis lost':>12}"]
@@ -267,6 +288,10 @@ def case_tasks(controllers: dict) -> list[dict]:
         tasks.append({**base, "scenario": "fault-bus33", "kind": "C", "noise": sigma, "noise_type": kind})
     tasks.append({**base, "scenario": "fault-bus33", "kind": "C", "remote_lost_at": 6.0})
     tasks.append({**base, "scenario": "fault-bus33", "kind": "B", "remote_lost_at": 6.0})
+    if "tiso_angle" in controllers:            # thesis sec. 4.5: the angle signal, sigma = 0.01
+        for kind in "BC":
+            tasks.append({**base, "controller": controllers["tiso_angle"], "scenario": "fault-bus33",
+                          "kind": kind, "noise": 0.01, "signal": ANGLE_SIGNAL})
     return tasks
 
 
@@ -288,14 +313,14 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
                                                         "remote_lost_at", "damping", "freq_hz", "peak_deg",
                                                         "settling_s", "effort", "mape_percent", "mae_rad",
                                                         "mape_percent_fault_off", "mae_rad_fault_off",
-                                                        "error")} for r in rows]
+                                                        "signal", "error")} for r in rows]
     lines = summary.setdefault("terminal_lines", [])
     lines += ["", "case studies: identified post-fault inter-area damping (G93-G145 angle)",
               f"{'scenario':>14} {'noise':>10} {'A':>7} {'B':>7} {'C':>7} {'D':>7}"]
     table: dict = {}
     for r in summary["case_studies"]:
         if r.get("remote_lost_at") is None:
-            key = (r["scenario"], f"{r['noise']:g} {r['noise_type']}")
+            key = (r["scenario"] + (" (angle)" if r.get("signal") else ""), f"{r['noise']:g} {r['noise_type']}")
             table.setdefault(key, {})[r["kind"]] = r["damping"]
     for (sc, nz), d in table.items():
         cell = lambda k: f"{100 * d[k]:6.2f}%" if isinstance(d.get(k), float) and d[k] == d[k] else f"{'-':>7}"

@@ -103,7 +103,7 @@ class EstimatorConfig:
     block_size: int = 64
     refresh_every: int = 100
     jacobian_tol: float = 1e-2
-    jacobian_check_every: int = 10
+    jacobian_check_every: int = 1       # as TrackingEstimator: every step (see its docstring)
 
     @classmethod
     def build(cls, model: MeasurementModel, x0, *, Q, R, P0, lambda_max=np.inf, block_size=64,
