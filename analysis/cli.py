@@ -196,8 +196,8 @@ def main(argv=None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
-    except ArithmeticError as exc:          # numerical failure: divergence, singular Jacobian
-        print(f"factsdse: numerical failure: {exc}", file=sys.stderr)
+    except (ArithmeticError, RuntimeError) as exc:   # numerical failure: divergence, singular
+        print(f"factsdse: numerical failure: {exc}", file=sys.stderr)   # Jacobian, failed synthesis
         return 3
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"factsdse: error: {exc}", file=sys.stderr)

@@ -37,11 +37,22 @@ def cmd_signals(args) -> int:
 
 
 def cmd_design(args) -> int:
-    from analysis.design import design_tiso
+    from analysis.design import design_tiso, residue_tiso
     case = _case(args)
     ops = [float(x) for x in args.ops.split(",")]
+    if args.method == "residue":
+        r = residue_tiso(case, ops, remote=args.remote, local=args.local, out=args.out,
+                         reason="residue-angle TISO requested with --method residue")
+        print(f"residue-angle TISO SDC (not the LMI design): remote {r.signals[0]}, local {r.signals[1]}; "
+              f"written to {args.out}")
+        for v in r.verification:
+            print(f"  {v['op_mw']:6g} {'lost' if v['remote_lost'] else 'ok':>7} "
+                  f"{v['critical_damping'] * 100:7.2f}% @{v['critical_freq_hz']:5.3f} Hz, least inter-area "
+                  f"{v['min_inter_area_damping'] * 100:.2f}%, least EM {v['min_em_damping'] * 100:.2f}%")
+        return 0
     r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out,
-                    residue_fraction=args.residue_fraction)
+                    residue_fraction=args.residue_fraction,
+                    zeta_lost=args.zeta_lost if args.zeta_lost is not None else args.zeta / 2)
     if args.json:
         print(json.dumps({"signals": r.signals, "verification": r.verification, "reduction": r.reduction,
                           "timing": r.timing, "synthesis": {k: v for k, v in r.synthesis.items()
@@ -81,5 +92,8 @@ def register(sub, case_args) -> None:
     sp.add_argument("--local", help="local signal (default: best local current)")
     sp.add_argument("--residue-fraction", type=float, default=0.3,
                     help="plant reduction keeps in-band modes with residue >= this fraction of the largest")
+    sp.add_argument("--zeta-lost", type=float, help="damping sought with the remote signal lost (default zeta/2)")
+    sp.add_argument("--method", choices=("lmi", "residue"), default="lmi",
+                    help="lmi: fixed-order multi-plant LMI synthesis; residue: residue-angle lead-lags, verified")
     sp.add_argument("--out", default="ctrl.json", help="controller JSON")
     sp.set_defaults(func=cmd_design)
