@@ -31,6 +31,7 @@ import numpy as np
 from analysis.linearize import LinearModel, linearize
 from analysis.operating_point import OperatingPoint
 from modelgen.outputs import (OutputSignal, angle_combination, branch_current, bus_frequency,
+                              parse_angle_combination,
                               state_signal, voltage_magnitude)
 from optim.controller import Controller, closed_loop
 from optim.plant import Plant, append, pade, series, static_gain, zero_channels
@@ -75,7 +76,6 @@ def ensure_capacitive_svc(op: OperatingPoint) -> bool:
     return changed
 
 
-_ANGLE_TERM = re.compile(r"([+-]?)(\d*(?:\.\d+)?)th(\d+)")
 
 
 def signal_from_name(case, name: str, system=None) -> OutputSignal:
@@ -89,9 +89,8 @@ def signal_from_name(case, name: str, system=None) -> OutputSignal:
     m = re.fullmatch(r"V(\d+)", name)
     if m:
         return voltage_magnitude(int(m.group(1)))
-    terms = _ANGLE_TERM.findall(name)
-    if terms and "".join(s + c + "th" + b for s, c, b in terms) == name:
-        coeffs = {int(b): (-1.0 if s == "-" else 1.0) * (float(c) if c else 1.0) for s, c, b in terms}
+    coeffs = parse_angle_combination(name)
+    if coeffs is not None:
         return angle_combination(coeffs, name=name)
     if system is not None and name not in system.z_index:
         raise ValueError(f"controller input {name!r}: not a signal name (I<p>-<q>, f<bus>, V<bus>, "

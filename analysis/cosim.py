@@ -36,7 +36,7 @@ import scipy.signal as ss
 from analysis.operating_point import OperatingPoint
 from cases.model import Case
 from modelgen.network import branch_admittances
-from modelgen.outputs import find_branch
+from modelgen.outputs import find_branch, parse_angle_combination
 
 __all__ = ["LoopConfig", "ClosedLoopRun", "run_closed_loop", "signal_function", "THESIS_PMUS"]
 
@@ -44,7 +44,6 @@ log = logging.getLogger(__name__)
 
 THESIS_PMUS = (1, 7, 13, 22, 25, 28, 29, 33, 36, 43, 44, 47, 51, 58, 59, 60, 61, 69, 76, 81, 84, 85, 88, 96,
                102, 105, 106, 111, 113, 114, 121, 126, 140, 142)
-_ANGLE = re.compile(r"([+-]?)(\d*(?:\.\d+)?)th(\d+)")
 
 
 def signal_function(case: Case, name: str):
@@ -62,9 +61,9 @@ def signal_function(case: Case, name: str):
         ys, ym = (br.ytt[k], br.ytf[k]) if rev else (br.yff[k], br.yft[k])
         ip, iq = pos[p], pos[q]
         return lambda v: float(abs(ys * v[ip] + ym * v[iq]))
-    terms = _ANGLE.findall(name)
-    if terms and "".join(s + c + "th" + b for s, c, b in terms) == name:
-        coef = [((-1.0 if s == "-" else 1.0) * (float(c) if c else 1.0), pos[int(b)]) for s, c, b in terms]
+    coeffs = parse_angle_combination(name)
+    if coeffs is not None:
+        coef = [(c, pos[b]) for b, c in coeffs.items()]
         return lambda v: float(sum(c * np.angle(v[i]) for c, i in coef))
     raise ValueError(f"signal {name!r}: not a signal name (I<p>-<q> or th<a>+th<b>-th<c>...)")
 

@@ -14,6 +14,7 @@ rows of the linear model.  Signals (all per unit / rad):
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Callable
 
@@ -25,7 +26,17 @@ from modelgen.network import branch_admittances
 from modelgen.system import System, bus_var
 
 __all__ = ["OutputSignal", "branch_current", "angle_combination", "voltage_magnitude", "state_signal",
-           "output_function", "find_branch"]
+           "output_function", "find_branch", "bus_frequency", "parse_angle_combination"]
+
+_ANGLE_TERM = re.compile(r"([+-]?)(\d*(?:\.\d+)?)th(\d+)")
+
+
+def parse_angle_combination(name: str) -> dict[int, float] | None:
+    """Coefficients of a name like ``th93+th110-th137-th140`` (``None`` if it is not one)."""
+    terms = _ANGLE_TERM.findall(name)
+    if not terms or "".join(s + c + "th" + b for s, c, b in terms) != name:
+        return None
+    return {int(b): (-1.0 if s == "-" else 1.0) * (float(c) if c else 1.0) for s, c, b in terms}
 
 
 @dataclass(frozen=True)
@@ -112,8 +123,3 @@ def output_function(system: System, signals: list[OutputSignal]) -> tuple[ca.Fun
     f = ca.Function("outputs", [z], [y], ["z"], ["y"])
     jf = ca.Function("outputs_jac_z", [z], [ca.jacobian(y, z)], ["z"], ["dy_dz"])
     return f, jf
-
-
-def signal_values(system: System, signals: list[OutputSignal], z: np.ndarray) -> np.ndarray:
-    f, _ = output_function(system, signals)
-    return np.asarray(f(z)).reshape(-1)

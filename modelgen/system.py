@@ -221,7 +221,6 @@ class System:
         self._net_vals = np.concatenate([-G, B, -B, -G])
         rows = np.concatenate(rows_z + [net_rows])
         cols = np.concatenate(cols_z + [net_cols])
-        n_all = self.n_z + self.n_u
         key = cols * self.n_z + rows
         ukey, inv = np.unique(key, return_inverse=True)
         ucols, urows = np.divmod(ukey, self.n_z)
@@ -235,7 +234,6 @@ class System:
         umask = ~zmask
         self._ju_indptr = np.searchsorted(ucols[umask] - self.n_z, np.arange(self.n_u + 1))
         self._ju_indices = urows[umask]
-        del n_all
 
     def set_ybus(self, ybus: sp.spmatrix) -> None:
         """Replace the network admittance (fault shunt, branch trip) keeping the sparsity pattern.
