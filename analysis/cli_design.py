@@ -51,8 +51,8 @@ def cmd_design(args) -> int:
                   f"{v['min_inter_area_damping'] * 100:.2f}%, least EM {v['min_em_damping'] * 100:.2f}%")
         return 0
     r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out,
-                    residue_fraction=args.residue_fraction,
-                    zeta_lost=args.zeta_lost if args.zeta_lost is not None else args.zeta / 2)
+                    residue_fraction=args.residue_fraction, max_iter=args.max_iter,
+                    zeta_lost=args.zeta_lost if args.zeta_lost is not None else min(args.zeta, 0.08))
     if args.json:
         print(json.dumps({"signals": r.signals, "verification": r.verification, "reduction": r.reduction,
                           "timing": r.timing, "synthesis": {k: v for k, v in r.synthesis.items()
@@ -66,7 +66,12 @@ def cmd_design(args) -> int:
     s = r.synthesis
     times = s["solve_times_s"]
     print(f"  synthesis: {s['n_solves']} LMI solves, {sum(times):.2f} s "
-          f"(mean {sum(times) / max(len(times), 1):.3f} s), stop: {s['stop_reason']}")
+          f"(mean {sum(times) / max(len(times), 1):.3f} s), {s['iterations_region']} region + "
+          f"{s['iterations_performance']} H-inf steps, gamma {s['gamma']:.4g}, stop: {s['stop_reason']}")
+    o = s["order_reduction"]
+    print(f"  controller order {o['synthesised_order']} -> {o['order']} (balanced truncation; tried "
+          + (", ".join(f"{t['order']}: H-inf error {t['relative_error'] * 100:.1f} %, region margin "
+                       f"{t['worst_region_margin']:+.3g}" for t in o["tried"]) or "none") + ")")
     print(f"  {'op MW':>6} {'remote':>7} {'critical mode':>18} {'min inter-area':>18} {'min EM mode':>18}")
     for v in r.verification:
         print(f"  {v['op_mw']:6g} {'lost' if v['remote_lost'] else 'ok':>7} "
@@ -87,12 +92,14 @@ def register(sub, case_args) -> None:
     sp = sub.add_parser("design", help="robust TISO SDC for the SVC by fixed-order LMI synthesis")
     case_args(sp)
     sp.add_argument("--ops", default="1600,1700,1800", help="operating points, MW per swept machine")
-    sp.add_argument("--zeta", type=float, default=0.10, help="damping ratio sought for every design mode")
+    sp.add_argument("--zeta", type=float, default=0.12,
+                    help="damping ratio sought for every design-plant mode with both signals")
+    sp.add_argument("--max-iter", type=int, default=10, help="H-inf (performance) steps of the LMI sequence")
     sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
     sp.add_argument("--local", help="local signal (default: best local current)")
-    sp.add_argument("--residue-fraction", type=float, default=0.3,
+    sp.add_argument("--residue-fraction", type=float, default=0.05,
                     help="plant reduction keeps in-band modes with residue >= this fraction of the largest")
-    sp.add_argument("--zeta-lost", type=float, help="damping sought with the remote signal lost (default zeta/2)")
+    sp.add_argument("--zeta-lost", type=float, help="damping sought with the remote signal lost (default min(zeta, 0.08))")
     sp.add_argument("--method", choices=("lmi", "residue"), default="lmi",
                     help="lmi: fixed-order multi-plant LMI synthesis; residue: residue-angle lead-lags, verified")
     sp.add_argument("--out", default="ctrl.json", help="controller JSON")

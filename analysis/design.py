@@ -31,14 +31,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis.closed_loop import closed_loop_linear, measured_plant, save_controller
+from analysis.linearize import linearize
 from analysis.conventional_sdc import LeadLagSDC, tune_conventional_sdc
 from analysis.modal import modal_analysis
 from analysis.operating_point import operating_point
-from analysis.signals import find_critical_mode, rank_signals
+from analysis.signals import find_critical_mode, mode_mac, rank_signals
 from optim.controller import Controller
 from optim.fixed_order import fixed_order_synthesis, with_output_filter
 from optim.lmi import PoleRegion, SynthesisError
-from optim.plant import Plant, series, washout, zero_channels
+from optim.plant import Plant, input_disturbance_plant, select, series, washout, zero_channels
 from optim.reduction import additive_split, balanced_reduction
 
 __all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
@@ -69,36 +70,63 @@ def _drop_rigid_mode(P: Plant, label: str) -> Plant:
     return G
 
 
-def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0)):
-    """Modal truncation keeping the in-band modes whose residue (any channel) is at least
-    ``fraction`` of the largest; the rest becomes its static gain (exact DC)."""
+REMAINDER_POLES = (1.0, 30.0)    # 1/s, real poles of the remainder fit (two: the LMI size grows fast)
+
+
+def _remainder_fit(G2: Plant, poles=REMAINDER_POLES, fit_hz=(0.02, 10.0), n_freq: int = 300) -> Plant:
+    """Strictly proper rational fit :math:`\\sum_k R_k / (s + a_k)` of the discarded part ``G2``
+    with fixed real poles ``a_k`` (one linear least-squares solve for the residues ``R_k``, the
+    first step of vector fitting, Gustavsen & Semlyen, IEEE Trans. Power Delivery 14(3), 1999).
+
+    Real poles stay well damped under feedback, so the pole region imposed on the design
+    plant binds only the kept modes; unlike a static gain the fit follows the fast SVC path
+    up to ``fit_hz[1]``, where a high-gain controller would otherwise exploit a model error.
+    """
+    from optim.plant import frequency_response
+    f = np.geomspace(*fit_hz, n_freq)
+    H = frequency_response(G2, f)                     # (n_freq, p, m)
+    s = 2j * np.pi * f
+    basis = 1.0 / (s[:, None] + np.asarray(poles)[None, :])            # (n_freq, k)
+    M = np.vstack([basis.real, basis.imag])
+    p, m = H.shape[1], H.shape[2]
+    R = np.zeros((len(poles), p, m))
+    for i in range(p):
+        for j in range(m):
+            rhs = np.concatenate([H[:, i, j].real, H[:, i, j].imag])
+            R[:, i, j] = np.linalg.lstsq(M, rhs, rcond=None)[0]
+    k = len(poles)
+    A = np.kron(np.diag(-np.asarray(poles, dtype=float)), np.eye(m))
+    B = np.kron(np.ones((k, 1)), np.eye(m))
+    C = np.hstack([R[q] for q in range(k)])
+    return Plant(A, B, C, np.zeros((p, m)), G2.input_names, G2.output_names)
+
+
+def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0), keep_hz=(0.2, 0.5)):
+    """Keep exactly the modes in ``keep_hz`` (the critical band, where the SVC acts) whose
+    residue (any channel) is at least ``fraction`` of the largest there; the rest is replaced
+    by the fixed-real-pole fit :func:`_remainder_fit`.  Errors reported over ``band_hz``."""
     from optim.norms import hinf_norm, peak_gain
+    from optim.reduction import ReductionResult, _sum
     lam, V = np.linalg.eig(G.A)
     W = np.linalg.inv(V)
     r = np.array([np.linalg.norm(np.outer(G.C @ V[:, i], W[i] @ G.B)) for i in range(len(lam))])
     f = np.abs(lam.imag) / (2 * np.pi)
-    inband = (f >= band_hz[0]) & (f <= band_hz[1])
+    inband = (f >= keep_hz[0]) & (f <= keep_hz[1])
     keep = inband & (r >= fraction * r[inband].max())
     kept = lam[keep]
     G1, G2 = additive_split(G, lambda z: bool(np.min(np.abs(kept - z)) < 1e-8 * max(1, abs(z))))
-    D = G2.D - G2.C @ np.linalg.solve(G2.A, G2.B)
-    from optim.reduction import ReductionResult
-    # the static remainder as D a/(s + a) (a = 50 1/s): optim needs D22 = 0
-    a, m = 50.0, G.n_inputs
-    n1 = G1.n_states
-    A = np.block([[G1.A, np.zeros((n1, m))], [np.zeros((m, n1)), -a * np.eye(m)]])
-    Gr = Plant(A, np.vstack([G1.B, a * np.eye(m)]), np.hstack([G1.C, D]), np.zeros_like(D),
-               G.input_names, G.output_names)
-    E2 = Plant(np.block([[G2.A, np.zeros((G2.n_states, m))], [np.zeros((m, G2.n_states)), -a * np.eye(m)]]),
-               np.vstack([G2.B, a * np.eye(m)]), np.hstack([G2.C, -D]), G2.D)
-    err, ferr = hinf_norm(E2)
-    band = peak_gain(E2, band_hz)[0]
+    G2r = _remainder_fit(G2)
+    Gr = _sum(G1, G2r)
+    Gr = Plant(Gr.A, Gr.B, Gr.C, Gr.D, G.input_names, G.output_names)
+    E = _sum(G2, Plant(G2r.A, G2r.B, -G2r.C, -G2r.D))
+    err, ferr = hinf_norm(E)
+    band = peak_gain(E, band_hz)[0]
     return ReductionResult(Gr, G1.n_states, np.zeros(0), float("nan"), err, ferr, band, band_hz,
-                           f"residue-modal({fraction})")
+                           f"critical-band modes (residue >= {fraction} of max) + fixed-pole remainder fit")
 
 
 def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_order=2,
-                  method="modal", residue_fraction=0.3):
+                  method="modal", residue_fraction=0.05):
     """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op).
 
     ``method="balanced"``: balanced truncation to ``order``; ``"modal"``: keep the in-band modes
@@ -120,6 +148,18 @@ def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_
         plants.append((mw, False, red.plant))
         plants.append((mw, True, zero_channels(red.plant, outputs=[remote])))
     return plants, info
+
+
+def performance_weights(plants: list[Plant], band_hz=(0.1, 2.0)) -> np.ndarray:
+    """Output weights of the mixed-sensitivity channel: the reciprocal of each measurement's
+    largest open-loop peak gain over ``band_hz`` among ``plants``, so every weighted output
+    starts at a peak of at most 1 and the H-inf bound reads as a relative peak."""
+    from optim.norms import peak_gain
+    peaks = np.max([[peak_gain(select(p, outputs=[name]), band_hz)[0] for name in p.output_names]
+                    for p in plants], axis=0)
+    if np.any(peaks <= 0):
+        raise ArithmeticError(f"performance weights: measurement with zero gain (peaks {peaks})")
+    return 1.0 / peaks
 
 
 def _peak(G: Plant):
@@ -153,20 +193,64 @@ def initial_tiso(sdc: LeadLagSDC, remote: str, remote_sdc: LeadLagSDC | None = N
                       notes="TISO start: residue-angle lead-lags on the remote and the local signal")
 
 
+def track_eigenvalue(P: Plant, K: Controller, lam0: complex, max_halvings: int = 12) -> complex:
+    """Root-locus continuation of the open-loop eigenvalue ``lam0`` of ``P`` as the loop gain
+    goes from 0 to 1 (``u = alpha K y``): the closed-loop eigenvalue that *is* that mode.
+
+    Steps are halved while the nearest eigenvalue is not clearly nearer than the second
+    nearest (ratio < 0.5), so branches that pass close to each other are not swapped.
+    Raises ``ArithmeticError`` when the locus cannot be followed unambiguously.
+    """
+    from optim.controller import closed_loop
+
+    def eigs(alpha):
+        Ka = Controller(K.A, K.B, alpha * K.C, alpha * K.D, K.input_names, K.output_names)
+        return closed_loop(P, Ka)[1]
+
+    e0 = eigs(0.0)
+    lam = e0[np.argmin(np.abs(e0 - lam0))]
+    alpha, step = 0.0, 0.05
+    while alpha < 1.0:
+        for _ in range(max_halvings):
+            a1 = min(1.0, alpha + step)
+            e = eigs(a1)
+            d = np.sort(np.abs(e - lam))
+            if d[0] <= 0.5 * d[1] or d[1] < 1e-9:
+                break
+            step *= 0.5
+        else:
+            raise ArithmeticError(f"root locus of the mode at {lam0:.4g} ambiguous at gain {alpha:.4g}")
+        lam = e[np.argmin(np.abs(e - lam))]
+        alpha = a1
+        step = min(2 * step, 0.05)
+    return complex(lam)
+
+
 def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2):
-    """Full-model closed-loop figures at every op, with and without the remote signal."""
+    """Full-model closed-loop figures at every op, with and without the remote signal.
+
+    The critical mode is the open-loop one followed along the root locus
+    (:func:`track_eigenvalue`); ``critical_mac`` is the shape agreement (machine speeds)
+    of the mode it arrives at with the open-loop critical mode.
+    """
     rows = []
     for mw in ops_mw:
         op = operating_point(case, mw)
+        open_crit = find_critical_mode(modal_analysis(linearize(op)))
         for lost in (False, True):
             lin = closed_loop_linear(op, K, remote_lost=lost, delay_s=delay_s, pade_order=pade_order,
                                      remote_inputs=[remote])
             res = modal_analysis(lin)
-            crit = find_critical_mode(res)
+            P, _ = measured_plant(op, list(K.input_names), [remote], delay_s=delay_s,
+                                  pade_order=pade_order, remote_lost=lost, input_name=K.output_names[0])
+            lam = track_eigenvalue(P, K, open_crit.eigenvalue)
+            crit = min(res.modes, key=lambda m: abs(m.eigenvalue - lam))
             em = res.electromechanical()
             ia = [m for m in em if m.kind == "inter-area"]
             rows.append({"op_mw": mw, "remote_lost": lost, "max_real": float(res.eigenvalues.real.max()),
                          "critical_damping": crit.damping, "critical_freq_hz": crit.freq_hz,
+                         "critical_mac": float(mode_mac(open_crit, crit)),
+                         "open_loop_damping": open_crit.damping, "open_loop_freq_hz": open_crit.freq_hz,
                          "min_inter_area_damping": min(m.damping for m in ia) if ia else float("nan"),
                          "min_inter_area_freq_hz": min(ia, key=lambda m: m.damping).freq_hz if ia else float("nan"),
                          "min_em_damping": min(m.damping for m in em),
@@ -174,10 +258,11 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
     return rows
 
 
-def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, local=None, order=16,
-                Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=30,
-                residue_fraction=0.3, zeta_lost=None, max_iter_region=60,
-                warm_start: bool = False, remote_zeta: float | None = 0.25) -> DesignResult:
+def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None, order=16,
+                Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=10,
+                residue_fraction=0.05, zeta_lost=0.08, max_iter_region=60,
+                warm_start: bool = False, remote_zeta: float | None = 0.20, performance: bool = True,
+                u_weight: float = 0.3, reduction: str = "modal", controller_order: int = 4) -> DesignResult:
     """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
     constraint family in the message) or ``ArithmeticError``, never returns an unverified controller."""
     t0 = time.perf_counter()
@@ -190,45 +275,110 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.10, *, remote=None, loca
     t1 = time.perf_counter()
     plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,
                                      delay_s=delay_s, pade_order=pade_order,
-                                     residue_fraction=residue_fraction)
+                                     residue_fraction=residue_fraction, method=reduction)
     t2 = time.perf_counter()
     wash = washout(Tw)
-    design = [with_output_filter(p, wash, 1) for _, _, p in plants]
+    y_weights = performance_weights([p for _, lost, p in plants if not lost])
+    design = [with_output_filter(input_disturbance_plant(p, y_weights, u_weight), wash, 1)
+              for _, _, p in plants]
     remote_sdc = None
     if remote_zeta is not None:
         # the wide-area path: a residue-angle lead-lag on the remote signal at the middle point
         remote_sdc, _ = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw)
     K0 = initial_tiso(sdc, remote, remote_sdc)
+    if controller_order < K0.order:      # the LMI size grows with the order: start from the
+        red0 = balanced_reduction(K0.as_plant(), controller_order)   # truncated lead-lags
+        K0 = Controller(red0.plant.A, red0.plant.B, red0.plant.C, red0.plant.D, K0.input_names,
+                        K0.output_names, K0.notes + f", balanced truncation to order {controller_order}")
     # one region per plant: zeta for the plants with both signals, zeta_lost for those that lost
     # the remote signal (only the local signal acts there, so a lower target is reachable)
     zeta_lost = zeta if zeta_lost is None else zeta_lost
     regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta) for _, lost, _ in plants]
-    K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=False,
+    K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
                                    max_iter=max_iter, max_iter_region=max_iter_region,
                                    warm_start=warm_start)
     t3 = time.perf_counter()
-    total = Controller.from_plant(series(K.as_plant(), wash),
-                                  notes=f"TISO SDC: fixed-order ICO design on {len(plants)} reduced plants, "
-                                        f"zeta_min {zeta}, washout Tw = {Tw} s")
-    total = Controller(total.A, total.B, total.C, total.D, [remote, local], [f"{sdc.svc}.Vsup"], total.notes)
-    ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
+    names = dict(inputs=[remote, local], outputs=[f"{sdc.svc}.Vsup"])
+    full = _with_washout(K, wash, names, f"TISO SDC: fixed-order ICO LMI design on {len(plants)} reduced "
+                                         f"plants, zeta_min {zeta} ({zeta_lost} remote lost), washout Tw = {Tw} s")
+    ver_full = verify_controller(case, ops_mw, full, remote, delay_s, pade_order)
+    _raise_if_unstable(ver_full, f"order-{K.order} controller")
+    K_r, order_info = reduce_controller(K, design, regions)
+    if K_r.order < K.order:
+        total = _with_washout(K_r, wash, names, full.notes + f"; order {K.order} -> {K_r.order} by balanced "
+                                                             f"truncation")
+        ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
+        if any(v["max_real"] > 1e-6 for v in ver):    # keep the full order rather than an unverified one
+            total, ver, K_r = full, ver_full, K
+            order_info["note"] = "reduced controller unstable on the full model; full order kept"
+    else:
+        total, ver = full, ver_full
     t4 = time.perf_counter()
-    bad = [v for v in ver if v["max_real"] > 1e-6]
-    if bad:
-        raise SynthesisError(f"verification on the full model failed: unstable at {bad[0]['op_mw']} MW "
-                             f"(remote lost: {bad[0]['remote_lost']}), max Re = {bad[0]['max_real']:.3g}")
-    synth = {"iterations_region": rep.iterations_region, "iterations_performance": rep.iterations_performance,
+    synth = {"method": "lmi", "iterations_region": rep.iterations_region,
+             "iterations_performance": rep.iterations_performance,
              "n_solves": len(rep.solve_times_s), "solve_times_s": list(rep.solve_times_s),
+             "build_times_s": list(rep.build_times_s), "region_history": list(rep.slack_history),
+             "gamma_history": list(rep.gamma_history), "gamma": rep.gamma, "hinf": list(rep.hinf),
              "reduced_min_damping": list(rep.min_damping), "stop_reason": rep.stop_reason,
-             "initial": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages},
-             "conventional": sdc_rep}
+             "solver_retries": rep.solver_retries, "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
+             "u_weight": u_weight, "y_weights": list(map(float, y_weights)),
+             "initial": {"local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages},
+                         "remote": None if remote_sdc is None else
+                         {"K": remote_sdc.K, "T1": remote_sdc.T1, "T2": remote_sdc.T2,
+                          "stages": remote_sdc.stages}},
+             "conventional": sdc_rep, "order_reduction": order_info, "verification_full_order": ver_full}
     timing = {"signals_and_sdc_s": t1 - t0, "plants_s": t2 - t1, "synthesis_s": t3 - t2,
-              "verification_s": t4 - t3, "total_s": t4 - t0}
+              "reduction_and_verification_s": t4 - t3, "total_s": t4 - t0}
     if out is not None:
         save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
-                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
+                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "design": "fixed-order LMI (ICO)",
+                                            "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
                                             "verification": ver})
-    return DesignResult(total, K, (remote, local), ver, red_info, synth, timing)
+    return DesignResult(total, K_r, (remote, local), ver, red_info, synth, timing)
+
+
+def _with_washout(K: Controller, wash: Plant, names: dict, notes: str) -> Controller:
+    c = Controller.from_plant(series(K.as_plant(), wash))
+    return Controller(c.A, c.B, c.C, c.D, names["inputs"], names["outputs"], notes)
+
+
+def _raise_if_unstable(ver: list[dict], what: str) -> None:
+    bad = [v for v in ver if v["max_real"] > 1e-6]
+    if bad:
+        raise SynthesisError(f"verification on the full model failed for the {what}: unstable at "
+                             f"{bad[0]['op_mw']} MW (remote lost: {bad[0]['remote_lost']}), "
+                             f"max Re = {bad[0]['max_real']:.3g} 1/s")
+
+
+def reduce_controller(K: Controller, design: list[Plant], regions: list[PoleRegion]):
+    """Lowest-order balanced truncation of ``K`` that keeps every design plant's closed-loop
+    poles in its region (eigenvalue check); ``(K_r, info)`` with the H-inf error per order tried.
+
+    The caller re-verifies the result on the full model.  ``K`` itself (order unchanged)
+    when no lower order passes or ``K`` has unstable poles (balanced truncation needs a
+    stable controller).
+    """
+    from optim.controller import closed_loop
+    from optim.lmi import region_margin
+    info = {"order": K.order, "synthesised_order": K.order, "tried": []}
+    if K.order <= 1 or np.linalg.eigvals(K.A).real.max() >= 0:
+        return K, info
+    for r in range(1, K.order):
+        red = balanced_reduction(K.as_plant(), r)
+        Kr = Controller.from_plant(red.plant)
+        margins = [region_margin(reg, closed_loop(p, Kr)[1]) for p, reg in zip(design, regions)]
+        info["tried"].append({"order": r, "hinf_error": red.hinf_error,
+                              "relative_error": red.hinf_error / max(_hinf(K), 1e-12),
+                              "worst_region_margin": float(min(margins))})
+        if min(margins) >= 0:
+            info["order"] = r
+            return Controller(Kr.A, Kr.B, Kr.C, Kr.D, K.input_names, K.output_names, K.notes), info
+    return K, info
+
+
+def _hinf(K: Controller) -> float:
+    from optim.norms import hinf_norm
+    return hinf_norm(K.as_plant())[0]
 
 
 def residue_tiso(case, ops_mw=(1600, 1700, 1800), *, remote=None, local=None, Tw=10.0, delay_s=0.1,

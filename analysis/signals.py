@@ -38,7 +38,7 @@ from analysis.operating_point import OperatingPoint
 from modelgen.network import branch_admittances
 from modelgen.outputs import OutputSignal, angle_combination, bus_frequency, branch_current
 
-__all__ = ["SignalCandidate", "SignalRanking", "find_critical_mode", "candidate_signals",
+__all__ = ["SignalCandidate", "SignalRanking", "find_critical_mode", "match_mode", "mode_mac", "candidate_signals",
            "mode_shape_signal", "rank_signals", "ranking_table", "CRITICAL_BAND_HZ"]
 
 log = logging.getLogger(__name__)
@@ -104,6 +104,32 @@ def find_critical_mode(result: ModalResult, mode_hz: float | None = None,
     if not cands:
         raise ValueError(f"no inter-area mode in {band_hz[0]}-{band_hz[1]} Hz; give --mode-hz")
     return min(cands, key=lambda m: m.damping)
+
+
+def mode_mac(a: Mode, b: Mode) -> float:
+    """Modal assurance criterion of two modes' machine-speed shapes (1: same swing pattern)."""
+    labels = sorted(set(a.shape) | set(b.shape))
+    x = np.array([a.shape.get(lab, 0.0) for lab in labels])
+    y = np.array([b.shape.get(lab, 0.0) for lab in labels])
+    den = float(np.vdot(x, x).real * np.vdot(y, y).real)
+    return abs(np.vdot(x, y)) ** 2 / den if den > 0 else 0.0
+
+
+def match_mode(result: ModalResult, reference: Mode) -> Mode:
+    """The electromechanical mode of ``result`` (e.g. a closed loop) with the same shape as
+    ``reference`` (e.g. the open-loop critical mode): largest modal assurance criterion
+    :math:`|a^H b|^2 / (\\|a\\|^2 \\|b\\|^2)` between the machine-speed shapes.
+
+    A damping controller moves the critical eigenvalue and may shift it out of the critical
+    band; its swing pattern is what identifies it.  Raises ``ValueError`` when no mode of
+    ``result`` shares a machine with ``reference``.
+    """
+    mac = lambda m: mode_mac(reference, m)  # noqa: E731
+    cands = [(mac(m), m) for m in result.electromechanical()]
+    if not cands or max(c[0] for c in cands) <= 0:
+        raise ValueError(f"no electromechanical mode shares a machine with the reference mode "
+                         f"at {reference.freq_hz:.3f} Hz")
+    return max(cands, key=lambda c: c[0])[1]
 
 
 def _bus_of(machine: str) -> int:

@@ -149,10 +149,10 @@ class Frame:
         self.transform(S, L.T)
 
 
-def modal_basis(A: np.ndarray) -> tuple[np.ndarray, float, list]:
+def modal_basis(A: np.ndarray, cluster_tol: float = 1e-2) -> tuple[np.ndarray, float, list]:
     """Real modal basis ``T`` (``T^{-1} A T`` block diagonal, normal), ``cond(T)``, blocks.
 
-    ``blocks`` lists the column indices of each real pole / complex pair.
+    ``blocks`` lists the column indices of each real pole / complex pair / cluster.
 
     A complex pair :math:`\lambda = \sigma \pm j\omega` with eigenvector
     :math:`v = a + jb` gives the columns ``[a, b]`` and the block
@@ -161,15 +161,35 @@ def modal_basis(A: np.ndarray) -> tuple[np.ndarray, float, list]:
     the certificate :math:`P = I` gives region LMIs whose margin is exactly
     the eigenvalue margin (normal matrix), i.e. :math:`P = T^{-T}T^{-1}` is
     the least conservative certificate of the current closed loop.
+
+    Eigenvalues closer than ``cluster_tol * max(1, |lambda|)`` to each other
+    (repeated lead-lag poles, the Jordan block of an uncontrollable series of
+    equal stages) have nearly parallel eigenvectors; such a cluster gets an
+    orthonormal basis of its invariant subspace (null space of
+    :math:`\prod (A - \lambda_i I)` over the cluster) in real Schur form,
+    diagonally scaled so that its off-diagonal coupling is small against the
+    eigenvalues (:func:`_cluster_columns`).  The block is then nearly normal:
+    :math:`P = I` is a certificate close to the least conservative one.
     """
     lam, V = np.linalg.eig(A)
-    cols = []
+    n = A.shape[0]
+    clusters = _clusters(lam, cluster_tol)
+    cols: list[np.ndarray] = []
     blocks = []
-    for k in np.argsort(-lam.imag, kind="stable"):
-        if lam[k].imag < -1e-12 * max(1.0, abs(lam[k])):
-            continue  # the conjugate of a pair already taken
+    for members in clusters:
+        a = lam[members[0]]
+        pair = len(members) == 2 and abs(a.imag) > 1e-12 * max(1.0, abs(a)) and \
+            abs(a - lam[members[1]].conjugate()) <= 1e-9 * max(1.0, abs(a))
+        if len(members) > 1 and not pair:
+            block = _cluster_columns(A, lam[members])
+            if block is None:
+                return np.eye(n), np.inf, []
+            blocks.append(list(range(len(cols), len(cols) + block.shape[1])))
+            cols += list(block.T)
+            continue
+        k = max(members, key=lambda i: lam[i].imag)
         v = V[:, k]
-        if abs(lam[k].imag) <= 1e-12 * max(1.0, abs(lam[k])):
+        if len(members) == 1:
             v = v.real if np.linalg.norm(v.real) >= np.linalg.norm(v.imag) else v.imag
             blocks.append([len(cols)])
             cols.append(v / np.linalg.norm(v))
@@ -178,10 +198,65 @@ def modal_basis(A: np.ndarray) -> tuple[np.ndarray, float, list]:
         v = v / np.linalg.norm(v)
         blocks.append([len(cols), len(cols) + 1])
         cols += [v.real, v.imag]
-    if len(cols) != A.shape[0]:
-        return np.eye(A.shape[0]), np.inf, []
+    if len(cols) != n:
+        return np.eye(n), np.inf, []
     T = np.column_stack(cols)
     return T, float(np.linalg.cond(T)), blocks
+
+
+def _clusters(lam: np.ndarray, tol: float) -> list[list[int]]:
+    """Groups of eigenvalue indices: a real pole, a conjugate pair, or a cluster of close ones
+    (closed under conjugation; single linkage at ``tol * max(1, |lambda|)``)."""
+    n = len(lam)
+    parent = list(range(n))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            scale = max(1.0, abs(lam[i]))
+            close = abs(lam[i] - lam[j]) <= tol * scale
+            conj = abs(lam[i] - lam[j].conjugate()) <= 1e-9 * scale and abs(lam[i].imag) > 1e-12 * scale
+            if close or conj:
+                parent[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: -max(lam[i].imag for i in g))
+
+
+def _cluster_columns(A: np.ndarray, lam: np.ndarray) -> np.ndarray | None:
+    """Basis of the invariant subspace of a cluster of eigenvalues ``lam`` (closed under
+    conjugation): Schur vectors of the block, scaled by ``diag(s^0, s^1, ...)`` per Schur
+    block so that the strictly upper coupling is at most 1 % of the smallest ``|lambda|``."""
+    from scipy.linalg import schur
+
+    n, k = A.shape[0], len(lam)
+    M = np.zeros_like(A)
+    for c in np.poly(lam).real:  # Horner: M = prod (A - lambda_i I), real by conjugate symmetry
+        M = M @ A + c * np.eye(n)
+    _, sv, Vt = np.linalg.svd(M)
+    X = Vt[-k:].T
+    if k < n and sv[n - k - 1] < 1e3 * sv[n - k] + 1e-300:
+        return None  # the cluster is not separated from the rest of the spectrum
+    Ac = X.T @ A @ X
+    R, Z = schur(Ac, output="real")
+    starts = [i for i in range(k) if i == 0 or not (abs(R[i, i - 1]) > 0)]
+    level = np.zeros(k)
+    for b, i in enumerate(starts):
+        level[i:] = b
+    upper = np.abs(np.triu(R, 1))
+    for i in starts:  # the 2x2 blocks' own coupling stays
+        if i + 1 < k and R[i + 1, i] != 0:
+            upper[i, i + 1] = 0.0
+    coupling = upper.max() if upper.size else 0.0
+    size = max(np.abs(lam).min(), 1e-9)
+    s = 1.0 if coupling <= 0.01 * size else 0.01 * size / coupling
+    return X @ Z @ np.diag(s ** level)
 
 
 def _sym(M):

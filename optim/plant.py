@@ -14,7 +14,8 @@ systems.
 Helpers build the blocks of a damping-control loop: a Pade approximant of a
 transport delay (:func:`pade`), a washout (:func:`washout`), series
 connection (:func:`series`), block-diagonal stacking (:func:`append`),
-channel selection and zeroing (:func:`select`, :func:`zero_channels`) and
+channel selection and zeroing (:func:`select`, :func:`zero_channels`), the
+mixed-sensitivity generalised plant :func:`input_disturbance_plant` and
 the frequency response :func:`frequency_response`.
 
 References
@@ -42,6 +43,7 @@ __all__ = [
     "select",
     "zero_channels",
     "frequency_response",
+    "input_disturbance_plant",
 ]
 
 
@@ -355,3 +357,37 @@ def frequency_response(plant: Plant, freqs_hz) -> np.ndarray:
                 f"frequency_response: pole on the imaginary axis at {fk} Hz") from exc
         out[k] = Cq @ X + plant.D
     return out
+
+
+def input_disturbance_plant(plant: Plant, y_weights, u_weight: float) -> Plant:
+    """Generalised plant ``[w; u] -> [z_y; z_u; y]`` of an input-disturbance mixed-sensitivity problem.
+
+    The disturbance ``w`` adds to the control input ``u`` (same channels), the performance
+    outputs are the weighted measurements and the weighted control:
+
+    .. math::
+
+        \\dot x = A x + B (w + u),\quad z_y = W_y (C x + D(w + u)),\quad
+        z_u = \\rho\\, u,\quad y = C x + D (w + u),
+
+    so that with ``u = K y`` the ``w -> z`` map is :math:`[W_y G S_i;\\; \\rho K G S_i]`
+    (:math:`S_i = (I - K G)^{-1}`): its H-infinity norm bounds the resonance peaks of the
+    lightly damped modes seen in ``y`` and, through :math:`\\rho`, the control effort.
+    ``y_weights``: one weight per measurement (``W_y = diag``); a zero weight drops nothing
+    (the row stays, zero).
+    """
+    Wy = np.diag(np.asarray(y_weights, dtype=float).reshape(-1))
+    if Wy.shape[0] != plant.n_outputs:
+        raise ValueError(f"input_disturbance_plant: {Wy.shape[0]} weights for {plant.n_outputs} outputs")
+    if not u_weight > 0:
+        raise ValueError(f"input_disturbance_plant: u_weight = {u_weight}, must be > 0")
+    m, p = plant.n_inputs, plant.n_outputs
+    B = np.hstack([plant.B, plant.B])
+    C = np.vstack([Wy @ plant.C, np.zeros((m, plant.n_states)), plant.C])
+    D = np.block([[Wy @ plant.D, Wy @ plant.D],
+                  [np.zeros((m, m)), u_weight * np.eye(m)],
+                  [plant.D, plant.D]])
+    ins = tuple(f"w:{n}" for n in plant.input_names) + plant.input_names
+    outs = tuple(f"z:{n}" for n in plant.output_names) + tuple(f"z:{n}" for n in plant.input_names) \
+        + plant.output_names
+    return Plant(plant.A, B, C, D, ins, outs, plant.state_names)

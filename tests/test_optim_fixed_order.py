@@ -109,3 +109,26 @@ def test_one_region_per_plant_is_accepted_and_checked():
     assert _regions([a, b, a], 3) == [a, b, a]
     with pytest.raises(ValueError, match="one per plant"):
         _regions([a, b], 3)
+
+
+def test_modal_basis_of_a_jordan_block_is_finite_and_nearly_normal():
+    """Two equal lead-lag poles in series (uncontrollable when the remote signal is lost) make
+    a defective eigenvalue: the basis must still be usable and P = I a certificate whose
+    cone margin is close to the eigenvalue margin."""
+    from optim.ico import region_measure
+    A = np.zeros((4, 4))
+    A[:2, :2] = [[-0.3, 2.0], [-2.0, -0.3]]
+    A[2:, 2:] = [[-3.2, 0.0], [8.65, -3.2]]          # Jordan block at -3.2
+    A[0, 3] = 0.5                                     # coupling to the oscillatory part
+    T, cond, blocks = modal_basis(A)
+    assert np.isfinite(cond) and cond < 1e4
+    assert sorted(len(b) for b in blocks) == [2, 2]
+    At = np.linalg.solve(T, A @ T)
+    region = PoleRegion(zeta_min=0.1)
+    lam = np.linalg.eigvals(A)
+    # the cone LMI of a scalar pole sigma + j omega has eigenvalues 2 (sigma sin th +- |omega| cos th)
+    th = np.arccos(0.1)
+    exact = max(2 * (z.real * np.sin(th) + abs(z.imag) * np.cos(th)) for z in lam)
+    m = region_measure(region, At, np.eye(4))
+    assert m >= exact - 1e-9                           # a certificate never beats the eigenvalues
+    assert m <= exact + 0.05 * abs(exact)              # and the cluster scaling keeps it tight

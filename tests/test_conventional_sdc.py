@@ -1,0 +1,73 @@
+"""Conventional lead-lag SDC (thesis sec. 4.6): residue-angle formulas and the full closed loop."""
+import cmath
+import math
+
+import numpy as np
+import pytest
+
+from analysis.closed_loop import closed_loop_linear, measured_plant
+from analysis.conventional_sdc import LeadLagSDC, residue_angle_design, tune_conventional_sdc
+from analysis.design import track_eigenvalue
+from analysis.modal import modal_analysis
+from analysis.operating_point import operating_point
+from cases.catalog import load_case
+from optim.plant import frequency_response
+
+
+def test_state_space_realisation_matches_the_transfer_function():
+    sdc = LeadLagSDC("y", -0.7, 10.0, 0.9, 0.2, 2)
+    K = sdc.controller()
+    for f in (0.05, 0.3, 1.0, 4.0):
+        s = 2j * math.pi * f
+        got = frequency_response(K.as_plant(), [f])[0, 0, 0]
+        assert abs(got - sdc.response(s)) < 1e-12 * max(1, abs(got))
+
+
+@pytest.mark.parametrize("residue_deg", [-150.0, -60.0, 10.0, 120.0])
+def test_residue_angle_points_the_first_order_shift_straight_left(residue_deg):
+    """Closed form: with u = H y the eigenvalue moves by R H(lambda); the compensation must make
+    that shift real and negative, with the magnitude that reaches the target damping."""
+    lam = complex(-0.2, 2 * math.pi * 0.3)
+    R = 0.05 * cmath.exp(1j * math.radians(residue_deg))
+    zeta = 0.15
+    sdc = residue_angle_design(R, lam, zeta)
+    shift = R * sdc.response(1j * lam.imag)
+    assert abs(shift.imag) < 1e-9 * abs(shift)
+    sigma_target = -zeta * lam.imag / math.sqrt(1 - zeta ** 2)
+    assert shift.real == pytest.approx(sigma_target - lam.real, rel=1e-9)
+    assert 1 <= sdc.stages <= 3 and sdc.T1 > sdc.T2 > 0        # a lead in at most 60 deg stages
+
+
+@pytest.fixture(scope="module")
+def tuned():
+    op = operating_point(load_case("ieee50"), 1800)
+    return op, tune_conventional_sdc(op, 0.18, signal="I44-40")
+
+
+def test_tuned_gain_reaches_the_target_on_the_full_model(tuned):
+    """The damping the tuner reports is re-derived here by two independent routes: the closed
+    loop's modal analysis, and root-locus continuation of the open-loop critical eigenvalue."""
+    op, (sdc, rep) = tuned
+    assert rep["closed_loop_damping"] == pytest.approx(0.18, abs=2e-3)
+    res = modal_analysis(closed_loop_linear(op, sdc.controller(), delay_s=0.0))
+    assert res.eigenvalues.real.max() < 0
+    P, _ = measured_plant(op, ["I44-40"], [], delay_s=0.0)
+    lam = track_eigenvalue(P, sdc.controller(), rep["open_loop"])
+    zeta = -lam.real / abs(lam)
+    assert zeta == pytest.approx(rep["closed_loop_damping"], abs=1e-6)
+    assert abs(lam - rep["closed_loop"]) < 1e-6
+
+
+def test_controller_file_carries_the_output_limits(tuned, tmp_path):
+    from analysis.closed_loop import load_controller, save_controller
+    _, (sdc, _) = tuned
+    path = tmp_path / "sdc.json"
+    save_controller(sdc.controller(), path, remote_inputs=[])
+    K, meta = load_controller(path)
+    assert meta["vsup_limits"] == [-0.1, 0.1] and meta["remote_inputs"] == []
+    np.testing.assert_allclose(K.D, sdc.controller().D)
+
+
+def test_bad_target_is_rejected():
+    with pytest.raises(ValueError, match="zeta_target"):
+        residue_angle_design(0.1 + 0.1j, complex(-0.1, 2.0), 1.2)
