@@ -30,6 +30,7 @@ THESIS_TABLE_4_1_CONVENTIONAL = (0.0964, 0.26)
 THESIS_TABLE_2_4_NEW_SIGNAL = {1600: 0.2138, 1700: 0.2452, 1800: 0.1618}
 ANGLE_SIGNAL = "th93+th110-th137-th140"        # eq. 2.26
 DESIGN_OPS = (1600, 1700, 1800)
+DESIGN_ZETA = 0.12     # LMI design: damping of every design-plant mode with both signals
 
 
 # ------------------------------------------------------------------------ signals
@@ -82,27 +83,35 @@ def _design_key(case, remote, local, zeta) -> str:
     return h.hexdigest()[:16]
 
 
-def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str = "residue") -> dict:
+def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str = "lmi") -> dict:
     """The TISO SDC, from the disk cache when the same inputs were designed before.
 
-    ``method="residue"`` (the demo's default): residue-angle lead-lags on both signals,
-    verified on the full model (:func:`analysis.design.residue_tiso`); ``"lmi"``: the
-    multi-plant fixed-order LMI design (:func:`analysis.design.design_tiso`).
+    ``method="lmi"`` (the demo's default): the multi-plant fixed-order LMI design
+    (:func:`analysis.design.design_tiso`, damping ``zeta`` with both signals, 0.08 with the
+    remote signal lost); should it fail, the failure is reported and the residue-angle TISO
+    (:func:`analysis.design.residue_tiso`, verified on the full model) is used instead, named
+    as such in the files.  ``"residue"``: the residue-angle TISO directly.
     """
     from analysis.design import design_tiso, residue_tiso
     from modelgen.codegen import cache_dir
-    key = _design_key(case, remote, local, f"{zeta}|{method}")
+    from optim.lmi import SynthesisError
+    key = _design_key(case, remote, local, f"{zeta}|{method}|v2")
     cached = cache_dir() / "designs" / f"tiso_{key}.json"
     if cached.exists():
         shutil.copy(cached, out_json)
         say(f"design: reusing the cached design {cached.name}")
         return json.loads(cached.read_text())["factsdse"]
+    res = None
     if method == "lmi":
-        res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json,
-                          zeta_lost=zeta / 2)
-    else:
+        try:
+            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json,
+                              zeta_lost=min(zeta, 0.08))
+        except (SynthesisError, ArithmeticError) as exc:
+            say(f"design: LMI synthesis FAILED ({exc}); using the residue-angle TISO")
+            reason = str(exc)
+    if res is None:
         res = residue_tiso(case, DESIGN_OPS, remote=remote, local=local, out=out_json,
-                           reason="the LMI design is run with 'factsdse design'; see docs/validation.md")
+                           reason=reason if method == "lmi" else "residue-angle TISO requested")
     cached.parent.mkdir(parents=True, exist_ok=True)
     shutil.copy(out_json, cached)
     meta = json.loads(out_json.read_text())["factsdse"]
@@ -137,7 +146,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
         f"(thesis 9.64 %)")
     ctrl_path = out / "tiso_sdc.json"
     try:
-        meta = _cached_design(case, remote, local, 0.10, ctrl_path, say)
+        meta = _cached_design(case, remote, local, DESIGN_ZETA, ctrl_path, say)
     except (ArithmeticError, RuntimeError, ValueError) as exc:
         say(f"design FAILED: {exc}")
         summary["tiso_design"] = {"error": str(exc)}
@@ -174,13 +183,14 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                 *THESIS_TABLE_2_3[r["op_mw"]]] for r in rows])
     summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": local,
                               "method": meta.get("design", "LMI fixed-order"),
-                              "zeta_min": 0.10, "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
+                              "zeta_min": meta.get("zeta_min"), "zeta_min_remote_lost": meta.get("zeta_min_remote_lost"),
+                              "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
     summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
     # the thesis's alternative wide-area signal (sec. 2.7, Table 2.4): same design, angle signal
     angle_path = out / "tiso_sdc_angle_signal.json"
     try:
-        _cached_design(case, ANGLE_SIGNAL, local, 0.10, angle_path, say)
+        _cached_design(case, ANGLE_SIGNAL, local, DESIGN_ZETA, angle_path, say)
         rows_a = []
         for mw in DESIGN_OPS:
             op = operating_point(case, mw)

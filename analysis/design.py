@@ -333,7 +333,8 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
         save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
                         svc=sdc.svc, extra={"ops_mw": list(ops_mw), "design": "fixed-order LMI (ICO)",
                                             "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
-                                            "verification": ver})
+                                            "gamma": rep.gamma, "lmi_solves": len(rep.solve_times_s),
+                                            "order_reduction": order_info, "verification": ver})
     return DesignResult(total, K_r, (remote, local), ver, red_info, synth, timing)
 
 
