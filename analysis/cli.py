@@ -104,7 +104,7 @@ def cmd_modes(args) -> int:
     op.op_mw = args.op
     controller = getattr(args, "controller", None)
     if controller:
-        from analysis.closed_loop import closed_loop_linear   # the controller-design issue provides it
+        from analysis.closed_loop import closed_loop_linear
         lin = closed_loop_linear(op, controller, remote_lost=args.remote_lost)
     elif args.band:
         from analysis.modal import band_modal_analysis
@@ -135,6 +135,20 @@ def cmd_modes(args) -> int:
               f"{', '.join(crit.groups[0][:5])} vs {', '.join(crit.groups[1][:5])}")
     except ValueError:
         print("no inter-area mode found")
+    if controller:
+        from analysis.closed_loop import load_controller
+        from analysis.design import closed_loop_critical
+        from analysis.signals import find_critical_mode, mode_mac
+        K, meta = load_controller(controller)
+        try:
+            open_crit = find_critical_mode(modal_analysis(linearize(op)))
+            m = closed_loop_critical(op, K, meta.get("remote_inputs", []), args.remote_lost, res, open_crit,
+                                     meta.get("delay_s", 0.1), meta.get("pade_order", 2))
+            print(f"critical mode (open loop {open_crit.damping * 100:.2f}% @ {open_crit.freq_hz:.3f} Hz, "
+                  f"followed along the root locus): {m.damping * 100:.2f}% @ {m.freq_hz:.3f} Hz, "
+                  f"shape MAC {mode_mac(open_crit, m):.2f}")
+        except (ValueError, ArithmeticError) as exc:
+            print(f"critical mode not followed: {exc}")
     print("least-damped electromechanical modes:")
     for line in mode_table(res, args.limit):
         print("  " + line)

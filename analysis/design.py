@@ -226,6 +226,16 @@ def track_eigenvalue(P: Plant, K: Controller, lam0: complex, max_halvings: int =
     return complex(lam)
 
 
+def closed_loop_critical(op, K: Controller, remote: list[str], remote_lost: bool, res, open_crit,
+                         delay_s=0.1, pade_order=2):
+    """The closed-loop mode (of the modal result ``res``) that the open-loop critical mode
+    ``open_crit`` becomes under ``K``, followed along the root locus."""
+    P, _ = measured_plant(op, list(K.input_names), list(remote), delay_s=delay_s, pade_order=pade_order,
+                          remote_lost=remote_lost, input_name=K.output_names[0])
+    lam = track_eigenvalue(P, K, open_crit.eigenvalue)
+    return min(res.modes, key=lambda m: abs(m.eigenvalue - lam))
+
+
 def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2):
     """Full-model closed-loop figures at every op, with and without the remote signal.
 
@@ -241,10 +251,7 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
             lin = closed_loop_linear(op, K, remote_lost=lost, delay_s=delay_s, pade_order=pade_order,
                                      remote_inputs=[remote])
             res = modal_analysis(lin)
-            P, _ = measured_plant(op, list(K.input_names), [remote], delay_s=delay_s,
-                                  pade_order=pade_order, remote_lost=lost, input_name=K.output_names[0])
-            lam = track_eigenvalue(P, K, open_crit.eigenvalue)
-            crit = min(res.modes, key=lambda m: abs(m.eigenvalue - lam))
+            crit = closed_loop_critical(op, K, [remote], lost, res, open_crit, delay_s, pade_order)
             em = res.electromechanical()
             ia = [m for m in em if m.kind == "inter-area"]
             rows.append({"op_mw": mw, "remote_lost": lost, "max_real": float(res.eigenvalues.real.max()),
