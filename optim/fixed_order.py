@@ -74,6 +74,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+import warnings
 from typing import Sequence
 
 import cvxpy as cp
@@ -236,7 +237,9 @@ def _solve(cons, obj, times: list, btimes: list):
     prob = cp.Problem(obj, cons)
     solver_s = None
     try:
-        prob.solve(solver=cp.CLARABEL, **_CLARABEL)
+        with warnings.catch_warnings():   # "may be inaccurate": every iterate is re-checked exactly
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=cp.CLARABEL, **_CLARABEL)
         status = prob.status
         solver_s = prob.solver_stats.solve_time if prob.solver_stats else None
     except cp.error.SolverError:
