@@ -569,10 +569,13 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                                  f"at region measure {m:.4g}")
         th_new = theta + dth
         m_cert = _measure(cand, th_new, region)  # the step's certificates, new controller
-        if m_cert > m + 1e-9 * max(1.0, abs(m)):
-            raise SynthesisError(f"fixed_order_synthesis: region step {it1 + 1} did not keep "
-                                 f"its certificate (measure {m_cert:.4g} > {m:.4g}); "
+        if m_cert > m + 1e-6 * max(1.0, abs(m)):
+            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI (stage 1, step {it1 + 1}) "
+                                 f"did not keep its certificate (measure {m_cert:.6g} > {m:.6g}); "
                                  f"solver inaccuracy")
+        if m_cert > m:   # within rounding: the step found no decrease at all
+            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI stalled at region "
+                                 f"measure {m:.4g} after {it1} steps (no decrease in step {it1 + 1})")
         new = _modal(cand, th_new, max_cond)
         m_new = _measure(new, th_new, region)
         it1 += 1

@@ -132,3 +132,17 @@ def test_modal_basis_of_a_jordan_block_is_finite_and_nearly_normal():
     m = region_measure(region, At, np.eye(4))
     assert m >= exact - 1e-9                           # a certificate never beats the eigenvalues
     assert m <= exact + 0.05 * abs(exact)              # and the cluster scaling keeps it tight
+
+
+def test_unreachable_region_names_the_failed_family():
+    """A 1.2 Hz mode at 5 % that no input reaches (b = 0 there) cannot be put at 10 %:
+    the synthesis must say the pole-region stage failed and return no controller."""
+    from optim.lmi import SynthesisError
+    p = _plant(0.30, 0.04, False)
+    B = p.B.copy()
+    B[3, :] = 0.0                                 # the 1.2 Hz mode is now uncontrollable
+    p = Plant(p.A, B, p.C, p.D, p.input_names, p.output_names)
+    K0 = Controller(np.diag([-5.0, -5.0]), np.eye(2), np.zeros((1, 2)), np.zeros((1, 2)))
+    with pytest.raises(SynthesisError, match="pole-region LMI"):
+        fixed_order_synthesis([p], 1, 2, K0, PoleRegion(zeta_min=0.10), performance=False,
+                              max_iter_region=15)
