@@ -84,7 +84,8 @@ from .controller import Controller, closed_loop
 from .lmi import PoleRegion, SynthesisError, closed_loop_performance, partition, region_margin
 from .norms import hinf_norm
 from .ico import Frame, brl_lmi, region_lmis, region_measure
-from .plant import Plant
+from .plant import Plant, with_output_filter  # noqa: F401  (re-exported)
+from .region_search import region_search
 
 __all__ = ["FixedOrderReport", "fixed_order_synthesis", "with_output_filter"]
 
@@ -140,37 +141,6 @@ class FixedOrderReport:
     warm_start_evaluations: int = 0
     solver_retries: int = 0
     build_times_s: tuple[float, ...] = ()
-
-
-def with_output_filter(plant: Plant, filt: Plant, n_u: int) -> Plant:
-    """Put a fixed block (e.g. a washout) in front of the control inputs.
-
-    The last ``n_u`` plant inputs ``u`` are driven by ``filt`` (``v -> u``):
-
-    .. math::
-
-        A_a = \\begin{bmatrix} A & B_2 C_f \\\\ 0 & A_f \\end{bmatrix},\\;
-        B_a = \\begin{bmatrix} B_1 & B_2 D_f \\\\ 0 & B_f \\end{bmatrix},\\;
-        C_a = [C \\;\\; D_u C_f],\\; D_a = [D_w \\;\\; D_u D_f].
-
-    Designing ``K`` on the result and using ``series(K, filt)`` on ``plant``
-    gives the same closed loop.
-    """
-    if filt.n_outputs != n_u or not 0 < n_u <= plant.n_inputs:
-        raise ValueError(f"with_output_filter: filter has {filt.n_outputs} outputs, need "
-                         f"n_u = {n_u} (<= {plant.n_inputs} plant inputs)")
-    nw, n, nf = plant.n_inputs - n_u, plant.n_states, filt.n_states
-    B1, B2 = plant.B[:, :nw], plant.B[:, nw:]
-    Dw, Du = plant.D[:, :nw], plant.D[:, nw:]
-    A = np.block([[plant.A, B2 @ filt.C], [np.zeros((nf, n)), filt.A]])
-    B = np.block([[B1, B2 @ filt.D], [np.zeros((nf, nw)), filt.B]])
-    C = np.hstack([plant.C, Du @ filt.C])
-    D = np.hstack([Dw, Du @ filt.D])
-    names = plant.input_names[:nw] + tuple(f"{k}.filt_in{i}" for i, k in
-                                           enumerate(plant.input_names[nw:][:filt.n_inputs]))
-    names = names if len(names) == nw + filt.n_inputs else None
-    return Plant(A.reshape(n + nf, n + nf), B, C, D, names, plant.output_names,
-                 plant.state_names + tuple(f"filt{i}" for i in range(nf)))
 
 
 def _theta(K: Controller) -> np.ndarray:
@@ -399,43 +369,6 @@ def _check(plants, K, region):
     return margins, zetas, reals
 
 
-def _region_search(plants, th0, mask, n_u, n_y, region, target):
-    """Maximise the worst region margin over the plants from the eigenvalues.
-
-    A pragmatic start in the spirit of HIFOO (Burke, Henrion, Lewis & Overton,
-    ROCOND 2006): the non-smooth function
-    :math:`f(\\Theta) = -\\min_i \\text{margin}_i(\\Theta)` is minimised by
-    Nelder-Mead until every plant is inside the region by ``target``.
-    """
-    from scipy.optimize import minimize
-
-    free = mask > 0
-
-    def unpack(v):
-        th = np.zeros_like(th0)
-        th[free] = v
-        return th
-
-    def f(v):
-        try:
-            m, _, _ = _check(plants, _controller(unpack(v), n_u, n_y), region)
-        except (ArithmeticError, np.linalg.LinAlgError):
-            return 1e6
-        return -min(min(m), 10 * target)
-
-    v0 = th0[free]
-    if -f(v0) >= target:
-        return th0, 0
-    res = minimize(f, v0, method="Nelder-Mead",
-                   options=dict(maxfev=4000, xatol=1e-6, fatol=1e-9, adaptive=True))
-    v = res.x
-    if -f(v) < target:  # a second restart from the best point
-        res = minimize(f, v, method="Nelder-Mead", options=dict(maxfev=4000, adaptive=True))
-        v = res.x
-    _log.info("region search: worst margin %.4g after %d evaluations", -f(v), res.nfev)
-    return unpack(v), int(res.nfev)
-
-
 def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: Controller,
                           region: PoleRegion, *, delta: float = 1e-3, max_iter: int = 30,
                           rel_tol: float = 1e-3, strictly_proper: bool = False,
@@ -527,7 +460,8 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
     th_phys = _theta(initial) * mask
     n_eval = 0
     if warm_start:  # optional, not an LMI method: only moves the start point
-        th_phys, n_eval = _region_search(plants, th_phys, mask, n_u, n_y, region, target_margin)
+        th_phys, n_eval = region_search(plants, th_phys, mask, n_u, n_y, region, target_margin,
+                                         _controller, _check)
     theta = _scale_theta(th_phys, su, sy, nk)
     times: list[float] = []
     btimes: list[float] = []

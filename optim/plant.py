@@ -44,6 +44,7 @@ __all__ = [
     "zero_channels",
     "frequency_response",
     "input_disturbance_plant",
+    "with_output_filter",
 ]
 
 
@@ -391,3 +392,34 @@ def input_disturbance_plant(plant: Plant, y_weights, u_weight: float) -> Plant:
     outs = tuple(f"z:{n}" for n in plant.output_names) + tuple(f"z:{n}" for n in plant.input_names) \
         + plant.output_names
     return Plant(plant.A, B, C, D, ins, outs, plant.state_names)
+
+
+def with_output_filter(plant: Plant, filt: Plant, n_u: int) -> Plant:
+    """Put a fixed block (e.g. a washout) in front of the control inputs.
+
+    The last ``n_u`` plant inputs ``u`` are driven by ``filt`` (``v -> u``):
+
+    .. math::
+
+        A_a = \\begin{bmatrix} A & B_2 C_f \\\\ 0 & A_f \\end{bmatrix},\\;
+        B_a = \\begin{bmatrix} B_1 & B_2 D_f \\\\ 0 & B_f \\end{bmatrix},\\;
+        C_a = [C \\;\\; D_u C_f],\\; D_a = [D_w \\;\\; D_u D_f].
+
+    Designing ``K`` on the result and using ``series(K, filt)`` on ``plant``
+    gives the same closed loop.
+    """
+    if filt.n_outputs != n_u or not 0 < n_u <= plant.n_inputs:
+        raise ValueError(f"with_output_filter: filter has {filt.n_outputs} outputs, need "
+                         f"n_u = {n_u} (<= {plant.n_inputs} plant inputs)")
+    nw, n, nf = plant.n_inputs - n_u, plant.n_states, filt.n_states
+    B1, B2 = plant.B[:, :nw], plant.B[:, nw:]
+    Dw, Du = plant.D[:, :nw], plant.D[:, nw:]
+    A = np.block([[plant.A, B2 @ filt.C], [np.zeros((nf, n)), filt.A]])
+    B = np.block([[B1, B2 @ filt.D], [np.zeros((nf, nw)), filt.B]])
+    C = np.hstack([plant.C, Du @ filt.C])
+    D = np.hstack([Dw, Du @ filt.D])
+    names = plant.input_names[:nw] + tuple(f"{k}.filt_in{i}" for i, k in
+                                           enumerate(plant.input_names[nw:][:filt.n_inputs]))
+    names = names if len(names) == nw + filt.n_inputs else None
+    return Plant(A.reshape(n + nf, n + nf), B, C, D, names, plant.output_names,
+                 plant.state_names + tuple(f"filt{i}" for i in range(nf)))
