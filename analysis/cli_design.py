@@ -51,7 +51,7 @@ def cmd_design(args) -> int:
                   f"{v['min_inter_area_damping'] * 100:.2f}%, least EM {v['min_em_damping'] * 100:.2f}%")
         return 0
     r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out,
-                    residue_fraction=args.residue_fraction, max_iter=args.max_iter,
+                    residue_fraction=args.residue_fraction, max_iter=args.max_iter, alpha=args.alpha,
                     zeta_lost=args.zeta_lost if args.zeta_lost is not None else min(args.zeta, 0.08))
     if args.json:
         print(json.dumps({"signals": r.signals, "verification": r.verification, "reduction": r.reduction,
@@ -95,6 +95,7 @@ def register(sub, case_args) -> None:
     sp.add_argument("--zeta", type=float, default=0.12,
                     help="damping ratio sought for every design-plant mode with both signals")
     sp.add_argument("--max-iter", type=int, default=10, help="H-inf (performance) steps of the LMI sequence")
+    sp.add_argument("--alpha", type=float, default=0.05, help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
     sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
     sp.add_argument("--local", help="local signal (default: best local current)")
     sp.add_argument("--residue-fraction", type=float, default=0.05,

@@ -269,9 +269,14 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
                 Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=10,
                 residue_fraction=0.05, zeta_lost=0.08, max_iter_region=60,
                 warm_start: bool = False, remote_zeta: float | None = 0.20, performance: bool = True,
-                u_weight: float = 0.3, reduction: str = "modal", controller_order: int = 4) -> DesignResult:
+                u_weight: float = 0.3, reduction: str = "modal", controller_order: int = 4,
+                alpha: float = 0.05) -> DesignResult:
     """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
-    constraint family in the message) or ``ArithmeticError``, never returns an unverified controller."""
+    constraint family in the message) or ``ArithmeticError``, never returns an unverified controller.
+
+    Pole region of every design plant: damping cone ``zeta`` (``zeta_lost`` for the plants that
+    lost the remote signal) and the half-plane shift Re s <= -``alpha`` (1/s; 0.05: every closed-loop
+    time constant under 20 s, which the 10 s washout's pole at -0.1 1/s leaves reachable)."""
     t0 = time.perf_counter()
     op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
     rk = rank_signals(op_mid)
@@ -300,7 +305,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     # one region per plant: zeta for the plants with both signals, zeta_lost for those that lost
     # the remote signal (only the local signal acts there, so a lower target is reachable)
     zeta_lost = zeta if zeta_lost is None else zeta_lost
-    regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta) for _, lost, _ in plants]
+    regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta, alpha=alpha) for _, lost, _ in plants]
     K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
                                    max_iter=max_iter, max_iter_region=max_iter_region,
                                    warm_start=warm_start)
@@ -326,7 +331,8 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
              "n_solves": len(rep.solve_times_s), "solve_times_s": list(rep.solve_times_s),
              "build_times_s": list(rep.build_times_s), "region_history": list(rep.slack_history),
              "gamma_history": list(rep.gamma_history), "gamma": rep.gamma, "hinf": list(rep.hinf),
-             "reduced_min_damping": list(rep.min_damping), "stop_reason": rep.stop_reason,
+             "reduced_min_damping": list(rep.min_damping), "reduced_max_real": list(rep.max_real),
+             "alpha": alpha, "stop_reason": rep.stop_reason,
              "solver_retries": rep.solver_retries, "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
              "u_weight": u_weight, "y_weights": list(map(float, y_weights)),
              "initial": {"local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages},

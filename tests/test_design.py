@@ -81,12 +81,15 @@ def test_ieee50_lmi_design_meets_the_issue_targets(tmp_path):
     assert r.synthesis["gamma_history"][-1] < r.synthesis["gamma_history"][0]
     assert min(r.synthesis["reduced_min_damping"][0::2]) >= 0.12 - 1e-6     # design plants, both
     assert min(r.synthesis["reduced_min_damping"][1::2]) >= 0.08 - 1e-6     # remote lost
+    assert max(r.synthesis["reduced_max_real"]) <= -0.05 + 1e-6             # half-plane shift
     assert r.controller.order <= 5                                          # core <= 4 + washout
     for v in r.verification:
         assert v["max_real"] < 0
         # the issue's floor on the critical mode: 10 % with both signals, 5 % remote lost
         assert v["critical_damping"] >= (0.05 if v["remote_lost"] else 0.10)
-        assert v["critical_mac"] > 0.8
+        # the mode followed along the root locus keeps a recognisable swing pattern (under 20 %+
+        # damping it mixes with the 0.36 Hz mode, so not 1)
+        assert v["critical_mac"] > 0.6
     doc = json.loads(out.read_text())
     assert doc["factsdse"]["remote_inputs"] == [r.signals[0]]
     op = operating_point(case, 1800)
