@@ -39,7 +39,10 @@ def cmd_signals(args) -> int:
 def cmd_design(args) -> int:
     from analysis.design import design_tiso, residue_tiso
     case = _case(args)
-    ops = [float(x) for x in args.ops.split(",")]
+    try:
+        ops = [float(x) for x in args.ops.split(",")]
+    except ValueError:
+        raise ValueError(f"--ops {args.ops!r}: give MW per swept machine as numbers, e.g. --ops 1600,1700,1800")
     if args.method == "residue":
         r = residue_tiso(case, ops, remote=args.remote, local=args.local, out=args.out,
                          reason="residue-angle TISO requested with --method residue")
