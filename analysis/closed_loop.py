@@ -160,8 +160,15 @@ def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool
     if K.D.shape[0] != 1:
         raise ValueError(f"controller has {K.D.shape[0]} outputs; one (V_sup) expected")
     svc = meta.get("svc", K.output_names[0].split(".")[0] if "." in K.output_names[0] else "SVC44")
-    P, lin = measured_plant(op, list(K.input_names), remote, delay_s=delay_s, pade_order=pade_order,
-                            remote_lost=remote_lost, input_name=f"{svc}.Vsup")
+    P, _ = measured_plant(op, list(K.input_names), remote, delay_s=delay_s, pade_order=pade_order,
+                          remote_lost=remote_lost, input_name=f"{svc}.Vsup")
+    label = f"{op.label} closed loop" + (" (remote lost)" if remote_lost else "")
+    return closed_loop_model(P, K, svc, label, {"remote_lost": remote_lost, "delay_s": delay_s,
+                                                "pade_order": pade_order})
+
+
+def closed_loop_model(P, K: Controller, svc: str, label: str, meta: dict) -> LinearModel:
+    """The :func:`closed_loop_linear` model from an already built measured plant ``P``."""
     Acl, _ = closed_loop(P, K)
     # exogenous V_sup added to the controller output: u = K y + v
     Dk, Ck, Bk = K.D, K.C, K.B
@@ -170,6 +177,4 @@ def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool
     C = np.hstack([P.C + P.D @ E @ Dk @ P.C, P.D @ E @ Ck])
     D = P.D @ E
     names = list(P.state_names) + [f"K.x{k}" for k in range(K.order)]
-    label = f"{op.label} closed loop" + (" (remote lost)" if remote_lost else "")
-    return LinearModel(Acl, B, C, D, names, [f"{svc}.Vsup"], list(P.output_names), label=label,
-                       meta={"remote_lost": remote_lost, "delay_s": delay_s, "pade_order": pade_order})
+    return LinearModel(Acl, B, C, D, names, [f"{svc}.Vsup"], list(P.output_names), label=label, meta=meta)

@@ -120,18 +120,18 @@ def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str =
     return meta
 
 
-def _followed_mode(op, ctrl_path, remote_lost, res, open_mode):
+def _followed_mode(op, controller, remote_lost, res, open_mode):
     """The closed-loop mode the open-loop critical mode becomes (root-locus continuation): a
-    damping controller may move it out of the thesis's band or mix its shape."""
-    from analysis.closed_loop import load_controller
+    damping controller may move it out of the thesis's band or mix its shape.
+    ``controller``: ``load_controller``'s ``(K, meta)``."""
     from analysis.design import closed_loop_critical
-    K, meta = load_controller(ctrl_path)
+    K, meta = controller
     return closed_loop_critical(op, K, meta.get("remote_inputs", []), remote_lost, res, open_mode,
                                 meta.get("delay_s", 0.1), meta.get("pade_order", 2))
 
 
 def stage_design(case, out: Path, summary: dict, say, results) -> None:
-    from analysis.closed_loop import closed_loop_linear, save_controller
+    from analysis.closed_loop import closed_loop_linear, load_controller, save_controller
     from analysis.conventional_sdc import tune_conventional_sdc
     from analysis.linearize import linearize
     from analysis.modal import modal_analysis
@@ -162,13 +162,14 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
         summary["tiso_design"] = {"error": str(exc)}
         return
     rows, eig = [], {}
+    tiso = load_controller(ctrl_path)
     for mw in DESIGN_OPS:
         op = operating_point(case, mw)
         open_mode = thesis_mode(modal_analysis(linearize(op)))
         entry = {"op_mw": mw, "open_loop": {"damping": open_mode.damping, "freq_hz": open_mode.freq_hz}}
         for lost in (False, True):
             res = modal_analysis(closed_loop_linear(op, ctrl_path, remote_lost=lost))
-            m = _followed_mode(op, ctrl_path, lost, res, open_mode)
+            m = _followed_mode(op, tiso, lost, res, open_mode)
             em = res.electromechanical()
             key = "remote_lost" if lost else "both_signals"
             entry[key] = {"damping": m.damping, "freq_hz": m.freq_hz,
@@ -202,10 +203,11 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     try:
         _cached_design(case, ANGLE_SIGNAL, local, DESIGN_ZETA, angle_path, say)
         rows_a = []
+        angle = load_controller(angle_path)
         for mw in DESIGN_OPS:
             op = operating_point(case, mw)
             open_mode = thesis_mode(modal_analysis(linearize(op)))
-            both, lost = (_followed_mode(op, angle_path, x, modal_analysis(
+            both, lost = (_followed_mode(op, angle, x, modal_analysis(
                 closed_loop_linear(op, angle_path, remote_lost=x)), open_mode) for x in (False, True))
             rows_a.append({"op_mw": mw, "both_signals": {"damping": both.damping, "freq_hz": both.freq_hz},
                            "remote_lost": {"damping": lost.damping, "freq_hz": lost.freq_hz},

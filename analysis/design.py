@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.closed_loop import closed_loop_linear, measured_plant, save_controller
+from analysis.closed_loop import closed_loop_model, measured_plant, save_controller
 from analysis.linearize import linearize
 from analysis.conventional_sdc import LeadLagSDC, tune_conventional_sdc
 from analysis.modal import modal_analysis
@@ -39,7 +39,8 @@ from analysis.signals import find_critical_mode, mode_mac, rank_signals
 from optim.controller import Controller
 from optim.fixed_order import fixed_order_synthesis, with_output_filter
 from optim.lmi import PoleRegion, SynthesisError
-from optim.plant import Plant, input_disturbance_plant, select, series, washout, zero_channels
+from optim.plant import (Plant, frequency_response, input_disturbance_plant, select, series, washout,
+                         zero_channels)
 from optim.reduction import additive_split, balanced_reduction
 
 __all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
@@ -82,7 +83,6 @@ def _remainder_fit(G2: Plant, poles=REMAINDER_POLES, fit_hz=(0.02, 10.0), n_freq
     plant binds only the kept modes; unlike a static gain the fit follows the fast SVC path
     up to ``fit_hz[1]``, where a high-gain controller would otherwise exploit a model error.
     """
-    from optim.plant import frequency_response
     f = np.geomspace(*fit_hz, n_freq)
     H = frequency_response(G2, f)                     # (n_freq, p, m)
     s = 2j * np.pi * f
@@ -227,11 +227,13 @@ def track_eigenvalue(P: Plant, K: Controller, lam0: complex, max_halvings: int =
 
 
 def closed_loop_critical(op, K: Controller, remote: list[str], remote_lost: bool, res, open_crit,
-                         delay_s=0.1, pade_order=2):
+                         delay_s=0.1, pade_order=2, plant: Plant | None = None):
     """The closed-loop mode (of the modal result ``res``) that the open-loop critical mode
-    ``open_crit`` becomes under ``K``, followed along the root locus."""
-    P, _ = measured_plant(op, list(K.input_names), list(remote), delay_s=delay_s, pade_order=pade_order,
-                          remote_lost=remote_lost, input_name=K.output_names[0])
+    ``open_crit`` becomes under ``K``, followed along the root locus (``plant``: the measured
+    plant of ``op`` when the caller has it already)."""
+    P = plant if plant is not None else measured_plant(
+        op, list(K.input_names), list(remote), delay_s=delay_s, pade_order=pade_order,
+        remote_lost=remote_lost, input_name=K.output_names[0])[0]
     lam = track_eigenvalue(P, K, open_crit.eigenvalue)
     return min(res.modes, key=lambda m: abs(m.eigenvalue - lam))
 
@@ -248,10 +250,11 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
         op = operating_point(case, mw)
         open_crit = find_critical_mode(modal_analysis(linearize(op)))
         for lost in (False, True):
-            lin = closed_loop_linear(op, K, remote_lost=lost, delay_s=delay_s, pade_order=pade_order,
-                                     remote_inputs=[remote])
-            res = modal_analysis(lin)
-            crit = closed_loop_critical(op, K, [remote], lost, res, open_crit, delay_s, pade_order)
+            P, _ = measured_plant(op, list(K.input_names), [remote], delay_s=delay_s, pade_order=pade_order,
+                                  remote_lost=lost, input_name=K.output_names[0])
+            svc = K.output_names[0].split(".")[0]
+            res = modal_analysis(closed_loop_model(P, K, svc, f"{op.label} closed loop", {}))
+            crit = closed_loop_critical(op, K, [remote], lost, res, open_crit, plant=P)
             em = res.electromechanical()
             ia = [m for m in em if m.kind == "inter-area"]
             rows.append({"op_mw": mw, "remote_lost": lost, "max_real": float(res.eigenvalues.real.max()),
@@ -263,6 +266,22 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
                          "min_em_damping": min(m.damping for m in em),
                          "min_em_freq_hz": min(em, key=lambda m: m.damping).freq_hz})
     return rows
+
+
+def _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw):
+    """Middle operating point, remote / local signals (best currents unless given; the local one
+    measured by the SVC-bus PMU) and the conventional SDC on the local signal at the heaviest point."""
+    op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
+    rk = rank_signals(op_mid)
+    remote = remote or rk.best(local=False, kind="current").name
+    svc_bus = int(case.svcs["bus"][0])
+    local = local or rk.best(local=True, kind="current", measured_at=svc_bus).name
+    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
+    return op_mid, remote, local, sdc, sdc_rep
+
+
+def _unstable(ver: list[dict]) -> list[dict]:
+    return [v for v in ver if v["max_real"] > 1e-6]
 
 
 def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None, order=16,
@@ -278,12 +297,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     lost the remote signal) and the half-plane shift Re s <= -``alpha`` (1/s; 0.05: every closed-loop
     time constant under 20 s, which the 10 s washout's pole at -0.1 1/s leaves reachable)."""
     t0 = time.perf_counter()
-    op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
-    rk = rank_signals(op_mid)
-    remote = remote or rk.best(local=False, kind="current").name
-    svc_bus = int(case.svcs["bus"][0])
-    local = local or rk.best(local=True, kind="current", measured_at=svc_bus).name   # the SVC bus PMU
-    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
+    op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
     t1 = time.perf_counter()
     plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,
                                      delay_s=delay_s, pade_order=pade_order,
@@ -320,7 +334,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
         total = _with_washout(K_r, wash, names, full.notes + f"; order {K.order} -> {K_r.order} by balanced "
                                                              f"truncation")
         ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
-        if any(v["max_real"] > 1e-6 for v in ver):    # keep the full order rather than an unverified one
+        if _unstable(ver):    # keep the full order rather than an unverified one
             total, ver, K_r = full, ver_full, K
             order_info["note"] = "reduced controller unstable on the full model; full order kept"
     else:
@@ -357,7 +371,7 @@ def _with_washout(K: Controller, wash: Plant, names: dict, notes: str) -> Contro
 
 
 def _raise_if_unstable(ver: list[dict], what: str) -> None:
-    bad = [v for v in ver if v["max_real"] > 1e-6]
+    bad = _unstable(ver)
     if bad:
         raise SynthesisError(f"verification on the full model failed for the {what}: unstable at "
                              f"{bad[0]['op_mw']} MW (remote lost: {bad[0]['remote_lost']}), "
@@ -374,25 +388,22 @@ def reduce_controller(K: Controller, design: list[Plant], regions: list[PoleRegi
     """
     from optim.controller import closed_loop
     from optim.lmi import region_margin
+    from optim.norms import hinf_norm
     info = {"order": K.order, "synthesised_order": K.order, "tried": []}
     if K.order <= 1 or np.linalg.eigvals(K.A).real.max() >= 0:
         return K, info
+    k_norm = max(hinf_norm(K.as_plant())[0], 1e-12)
     for r in range(1, K.order):
         red = balanced_reduction(K.as_plant(), r)
         Kr = Controller.from_plant(red.plant)
         margins = [region_margin(reg, closed_loop(p, Kr)[1]) for p, reg in zip(design, regions)]
         info["tried"].append({"order": r, "hinf_error": red.hinf_error,
-                              "relative_error": red.hinf_error / max(_hinf(K), 1e-12),
+                              "relative_error": red.hinf_error / k_norm,
                               "worst_region_margin": float(min(margins))})
         if min(margins) >= 0:
             info["order"] = r
             return Controller(Kr.A, Kr.B, Kr.C, Kr.D, K.input_names, K.output_names, K.notes), info
     return K, info
-
-
-def _hinf(K: Controller) -> float:
-    from optim.norms import hinf_norm
-    return hinf_norm(K.as_plant())[0]
 
 
 def residue_tiso(case, ops_mw=(1600, 1700, 1800), *, remote=None, local=None, Tw=10.0, delay_s=0.1,
@@ -404,21 +415,15 @@ def residue_tiso(case, ops_mw=(1600, 1700, 1800), *, remote=None, local=None, Tw
     Used when the LMI synthesis fails (``reason`` says why); an unstable verification raises.
     """
     t0 = time.perf_counter()
-    op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
-    rk = rank_signals(op_mid)
-    remote = remote or rk.best(local=False, kind="current").name
-    svc_bus = int(case.svcs["bus"][0])
-    local = local or rk.best(local=True, kind="current", measured_at=svc_bus).name
-    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
+    op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
     remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw)
     K0 = initial_tiso(sdc, remote, remote_sdc)
     notes = ("residue-angle TISO (lead-lags on the remote and the local signal, one washout), "
              "verified on the full model; NOT the LMI-certified robust design"
              + (f" (LMI synthesis failed: {reason})" if reason else ""))
-    total = Controller.from_plant(series(K0.as_plant(), washout(Tw)), notes=notes)
-    total = Controller(total.A, total.B, total.C, total.D, [remote, local], [f"{sdc.svc}.Vsup"], notes)
+    total = _with_washout(K0, washout(Tw), dict(inputs=[remote, local], outputs=[f"{sdc.svc}.Vsup"]), notes)
     ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
-    bad = [v for v in ver if v["max_real"] > 1e-6]
+    bad = _unstable(ver)
     if bad:
         raise ArithmeticError(f"residue TISO: unstable on the full model at {bad[0]['op_mw']} MW "
                               f"(remote lost: {bad[0]['remote_lost']}), max Re = {bad[0]['max_real']:.3g}")

@@ -269,7 +269,7 @@ def _prox(V, theta, dPs=(), frames=()):
         + sum(cp.sum_squares(dP) / f.N for f, dP in zip(frames, dPs))
 
 
-def _step_region(rframes, theta, mask, region, m, delta, kappa, rho, ratios, times, btimes, joint=True):
+def _step_region(rframes, theta, mask, region, m, delta, kappa, rho, ratios, times, btimes):
     """Stage-1 step around ``(P_i = I, theta)`` (modal coordinates where well conditioned).
 
     Dinkelbach-type: min ``tau`` with :math:`\\mathcal M_D(P_i, A_{cl,i}) - m\\,I\\otimes P_i
@@ -282,9 +282,6 @@ def _step_region(rframes, theta, mask, region, m, delta, kappa, rho, ratios, tim
     cons.append(tau >= -10.0 * kappa * (abs(m) + delta))
     dPs = []
     for f, w, reg_i in zip(rframes, _weights(rframes, theta, ratios), _regions(region, len(rframes))):
-        if not joint:   # certificate fixed at I (modal coordinates): exact LMI in dtheta
-            cons += region_lmis(f, reg_i, theta, None, V, 1.0, tau, -m)
-            continue
         dP = cp.Variable((f.N, f.N), symmetric=True)
         dPs.append(dP)
         cons += region_lmis(f, reg_i, theta, dP, V, w, tau, -m)
@@ -293,8 +290,7 @@ def _step_region(rframes, theta, mask, region, m, delta, kappa, rho, ratios, tim
     if status not in _OK or V.value is None:
         return status, None, None, None
     dth = V.value * (mask > 0)
-    Ps = [np.eye(f.N) + dP.value for f, dP in zip(rframes, dPs)] if joint else \
-        [np.eye(f.N) for f in rframes]
+    Ps = [np.eye(f.N) + dP.value for f, dP in zip(rframes, dPs)]
     return status, float(tau.value), dth, Ps
 
 
@@ -376,8 +372,7 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                           target_margin: float = 0.005, warm_start: bool = False,
                           max_iter_region: int | None = None, kappa: float = 100.0,
                           mu: float = 0.01, rho: float = 1e-4, max_cond: float = 1e4,
-                          kappa_region: float = 10.0,
-                          joint_region_step: bool = True) -> tuple[Controller, FixedOrderReport]:
+                          kappa_region: float = 10.0) -> tuple[Controller, FixedOrderReport]:
     """One fixed-order controller for all ``plants``: pole region + min H-inf.
 
     Parameters
@@ -417,12 +412,6 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
     kappa_region : float
         Per-step bound ``I <= P_i <= kappa_region I`` of the region
         certificates (stage 1).
-    joint_region_step : bool
-        Stage 1 steps in ``(Delta P_i, Delta Theta)`` by convex overbounding (``True``) or in
-        ``Delta Theta`` alone with ``P_i = I`` in the modal coordinates of the current closed
-        loop (``False``): an exact LMI, much smaller (no overbounding rows, no ``P_i``
-        variables), and the modal certificate is the least conservative one for the current
-        point, so only the coupling of the step is lost.
     rho : float
         Proximal weight (relative to the current objective value).
     max_cond : float
@@ -487,8 +476,7 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         r = rho * max(abs(m), delta)
         for _ in range(3):
             status, _, dth, Ps = _step_region(rframes, theta, mask, region, m, delta,
-                                              kappa_region, r, ratios, times, btimes,
-                                              joint=joint_region_step)
+                                              kappa_region, r, ratios, times, btimes)
             cand = None if Ps is None else _renormalised(rframes, Ps)
             if cand is not None:
                 ratios = _ratios(rframes, dth, Ps)
