@@ -27,8 +27,9 @@ Two pieces:
     (``$FACTSDSE_CACHE`` or ``~/.cache/factsdse/``) under a key made of
     ``system.equation_hash()`` and the compiler command, and loads the functions
     with ``casadi.external``.  :func:`install_compiled` puts them into the
-    system (``system.set_compiled``).  Without a C compiler a warning is logged
-    and ``None`` returned: the caller keeps the uncompiled (SX virtual machine) path.
+    system (``system.set_compiled``).  Without a C compiler, or when the cache
+    cannot be used (below), a warning is logged and ``None`` returned: the caller
+    keeps the uncompiled (SX virtual machine) path.
     With ``sf`` the same file also carries the whole-system functions of
     :func:`assemble` (one C call per residual instead of one per device type).
 
@@ -36,11 +37,36 @@ Two pieces:
     a small hand-written C kernel (compiled and cached the same way) doing the
     two sparse triangular sweeps with a SuperLU factorization, ``x = P_c U^{-1}
     L^{-1} P_r b``: for a few hundred unknowns scipy's ``SuperLU.solve`` costs
-    several times more in call overhead than the arithmetic.
+    several times more in call overhead than the arithmetic.  Returning ``None``
+    (see below), the caller keeps ``SuperLU.solve``.
+
+The cache folder heals itself:
+
+- **Verified before loading.**  Each library ``<lib>.so`` has a checksum file
+  ``<lib>.so.json`` (``size`` and ``sha256``), written after the library.  A
+  library is opened (``dlopen``) only if its size and SHA-256 match: a truncated
+  file would otherwise crash the process (SIGBUS).  On a mismatch or a missing
+  checksum file one warning names the file, which is deleted and rebuilt.  A
+  library that verifies but does not load is rebuilt once; failing again, a
+  warning, and the uncompiled path.
+- **Atomic writes.**  Each build runs in its own folder ``factsdse-tmp-*`` inside
+  the cache folder; the library and then its checksum file are renamed
+  (``os.replace``) into place complete.  Build folders older than an hour (left
+  by a killed compile) are removed by the next call.
+- **Concurrent processes.**  A build holds ``flock`` on ``<lib>.so.lock`` and
+  checks again under it, so the loser of a race uses the winner's verified file;
+  readers take no lock (a renamed file is always complete).
+- **Unusable folder.**  If the cache folder cannot be created or written (a
+  permission, a read-only disk, a path through a regular file), one warning per
+  folder names it and the caller evaluates with the CasADi virtual machine (and
+  solves with scipy): results are unchanged, only slower.  A verified library in
+  a read-only folder is still used.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import json
 import logging
 import os
 import shutil
@@ -49,6 +75,11 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:                 # not POSIX: builds rely on atomic renames alone
+    fcntl = None
 
 import casadi as ca
 import numpy as np
@@ -215,11 +246,184 @@ def network_matrix(sf: SystemFunctions, system: System, ybus: sp.spmatrix) -> np
 
 
 # ----------------------------------------------------------------------- compiling
+_TMP_PREFIX = "factsdse-tmp-"     # build folders inside the cache folder
+_STALE_S = 3600.0                 # a build folder untouched this long is left by a killed compile
+_MISSING = "missing"
+_FALLBACK_VM = "evaluating the equations with the CasADi virtual machine (not compiled)"
+_FALLBACK_LU = "the triangular solves use scipy's SuperLU.solve (not compiled)"
+_warned_unusable: set[str] = set()  # cache folders already reported unusable (one warning each)
+
+
+def _cache_path() -> Path:
+    return Path(os.environ.get("FACTSDSE_CACHE") or Path.home() / ".cache" / "factsdse")
+
+
 def cache_dir() -> Path:
-    """``$FACTSDSE_CACHE`` or ``~/.cache/factsdse`` (created)."""
-    root = Path(os.environ.get("FACTSDSE_CACHE") or Path.home() / ".cache" / "factsdse")
+    """``$FACTSDSE_CACHE`` or ``~/.cache/factsdse`` (created; ``OSError`` if it cannot be)."""
+    root = _cache_path()
     root.mkdir(parents=True, exist_ok=True)
     return root
+
+
+def _warn_unusable(root: Path, exc: OSError, fallback: str) -> None:
+    """One warning per process and folder: the cache cannot be used, what is done instead."""
+    if str(root) in _warned_unusable:
+        log.debug("cache folder %s still unusable (%s)", root, exc)
+        return
+    _warned_unusable.add(str(root))
+    log.warning("cache folder %s cannot be used (%s): %s; results are unchanged but slower",
+                root, exc.strerror or exc, fallback)
+
+
+def _open_root(directory: Path | None, fallback: str) -> Path | None:
+    """The cache folder (created), or ``None`` after :func:`_warn_unusable`."""
+    root = Path(directory) if directory is not None else _cache_path()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _warn_unusable(root, exc, fallback)
+        return None
+    return root
+
+
+def _sidecar(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".json")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _check(lib: Path) -> str | None:
+    """``None`` if ``lib`` matches its checksum file, :data:`_MISSING`, or what is wrong."""
+    try:
+        size = lib.stat().st_size
+    except FileNotFoundError:
+        return _MISSING
+    except OSError as exc:
+        return f"cannot be read: {exc.strerror or exc}"
+    side = _sidecar(lib)
+    try:
+        rec = json.loads(side.read_text())
+    except FileNotFoundError:
+        return f"no checksum file {side.name}"
+    except (OSError, ValueError) as exc:
+        return f"checksum file {side.name} unreadable: {exc}"
+    if not isinstance(rec, dict) or rec.get("size") != size:
+        want = rec.get("size") if isinstance(rec, dict) else None
+        return f"{size} bytes, the checksum file says {want}"
+    try:
+        if _sha256(lib) != rec.get("sha256"):
+            return "SHA-256 differs from the checksum file"
+    except OSError as exc:
+        return f"cannot be read: {exc.strerror or exc}"
+    return None
+
+
+def _sweep_stale(root: Path) -> None:
+    """Remove build folders older than :data:`_STALE_S` (left by killed compiles)."""
+    now = time.time()
+    for p in root.glob(_TMP_PREFIX + "*"):
+        try:
+            if p.is_dir() and now - p.stat().st_mtime > _STALE_S:
+                shutil.rmtree(p)
+                log.info("removed the stale build folder %s (left by a killed compile)", p)
+        except OSError as exc:
+            log.debug("could not remove the stale build folder %s: %s", p, exc)
+
+
+@contextlib.contextmanager
+def _build_lock(lib: Path):
+    """Exclusive ``flock`` on ``<lib>.lock`` while building (``OSError`` if it cannot be created).
+
+    Without ``flock`` (no ``fcntl``, or a file system refusing it) builds still never
+    collide: each writes its own folder and renames complete files into place.
+    """
+    with open(lib.with_name(lib.name + ".lock"), "a") as fh:      # closing releases the lock
+        if fcntl is not None:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            except OSError as exc:
+                log.debug("no lock on %s (%s): relying on atomic renames", fh.name, exc)
+        yield
+
+
+def _publish(out: Path, lib: Path, tmp: Path) -> None:
+    """Rename ``out`` to ``lib``, then its checksum file (both written complete in ``tmp`` first)."""
+    side = tmp / _sidecar(lib).name
+    side.write_text(json.dumps({"file": lib.name, "size": out.stat().st_size, "sha256": _sha256(out)}) + "\n")
+    os.replace(out, lib)
+    os.replace(side, _sidecar(lib))
+
+
+def _ensure(root: Path, lib: Path, build, rebuild: bool) -> bool | None:
+    """Make ``lib`` verified: ``False`` if it already was, ``True`` if built, ``None`` if building failed.
+
+    ``OSError`` when the folder cannot be written.  A damaged file is reported,
+    deleted and rebuilt; the check is repeated under the lock, so the loser of a
+    race uses the winner's file.
+    """
+    if not rebuild and _check(lib) is None:
+        return False
+    with _build_lock(lib):
+        if not rebuild:
+            problem = _check(lib)
+            if problem is None:
+                return False
+            if problem != _MISSING:
+                log.warning("cached library %s is damaged (%s): deleting and rebuilding it", lib, problem)
+        lib.unlink(missing_ok=True)
+        _sidecar(lib).unlink(missing_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=root))
+        try:
+            out = build(tmp)
+            if out is None:
+                return None
+            _publish(out, lib, tmp)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return True
+
+
+def _load_error(exc: Exception, lib: Path) -> str:
+    """The loader's reason in one line (CasADi's message lists every folder it searched)."""
+    lines = [s.strip() for s in str(exc).splitlines() if s.strip()]
+    for s in lines:
+        if s.startswith(f"Error code: {lib}:"):
+            return s[len("Error code: "):]
+    return lines[0][:300] if lines else type(exc).__name__
+
+
+def _obtain(root: Path, lib: Path, build, load, *, force: bool, fallback: str):
+    """``(load(lib), cached, build_s)`` for a verified (or freshly built) ``lib``; ``None`` after a warning.
+
+    A library that verifies but does not load is rebuilt once; failing again, ``None``.
+    """
+    _sweep_stale(root)
+    rebuild = force
+    for attempt in (1, 2):
+        t0 = time.perf_counter()
+        try:
+            built = _ensure(root, lib, build, rebuild)
+        except OSError as exc:
+            _warn_unusable(root, exc, fallback)
+            return None
+        if built is None:
+            return None
+        try:
+            return load(lib), not built, (time.perf_counter() - t0 if built else 0.0)
+        except (OSError, RuntimeError, AttributeError) as exc:
+            if attempt == 1:
+                log.warning("library %s did not load (%s): rebuilding it", lib, _load_error(exc, lib))
+                rebuild = True
+            else:
+                log.warning("the rebuilt library %s did not load either (%s): %s; results are unchanged "
+                            "but slower", lib, _load_error(exc, lib), fallback)
+    return None
 
 
 @dataclass
@@ -251,8 +455,11 @@ def compile_devices(system: System, sf: SystemFunctions | None = None, *, opt: s
     functions).  The library ``factsdse_<key>.so`` is keyed by
     ``system.equation_hash()``, the serialized system functions (the layout), the
     compiler and its flags, so changed equations, layout or flags never reuse
-    stale code.  Returns ``None`` after a logged warning when no C compiler is
-    available or compiling fails.
+    stale code.  A cached library is loaded only after it matches its checksum
+    file (see the module docstring); a damaged one is rebuilt.  Returns ``None``
+    after a logged warning when no C compiler is available, compiling fails, the
+    cache folder cannot be written or the library does not load: the caller then
+    keeps the uncompiled (CasADi virtual machine) functions.
     """
     cc = _compiler()
     if cc is None:
@@ -264,44 +471,48 @@ def compile_devices(system: System, sf: SystemFunctions | None = None, *, opt: s
         h.update(sf.rfun.serialize().encode())
         h.update(sf.jfun.serialize().encode())
     key = h.hexdigest()[:16]
-    root = Path(directory) if directory is not None else cache_dir()
-    root.mkdir(parents=True, exist_ok=True)
+    root = _open_root(directory, _FALLBACK_VM)
+    if root is None:
+        return None
     lib = root / f"factsdse_{key}.so"
     models = sorted({g.model for g in system.groups}, key=lambda m: m.name)
-    t0 = time.perf_counter()
-    cached = lib.exists() and not force
     cmd: list = []
-    if not cached:
-        with tempfile.TemporaryDirectory(dir=root) as tmp:
-            cg = ca.CodeGenerator(f"factsdse_{key}.c", {"with_header": False})
-            for m in models:
-                fr, fj, _ = device_functions(m)
-                cg.add(fr)
-                cg.add(fj)
-            if sf is not None:
-                cg.add(sf.rfun)
-                cg.add(sf.jfun)
-            src = Path(cg.generate(str(tmp) + os.sep))
-            stamp = f"/* factsdse generated: equation hash {system.equation_hash()}, key {key} */\n"
-            src.write_text(stamp + src.read_text())
-            tmp_lib = Path(tmp) / lib.name
-            cmd = [cc, *flags, str(src), "-o", str(tmp_lib), "-lm"]
-            try:
-                subprocess.run(cmd, check=True, capture_output=True, text=True)
-            except (OSError, subprocess.CalledProcessError) as exc:
-                err = getattr(exc, "stderr", "") or str(exc)
-                log.warning("compiling the generated C failed (%s): using the uncompiled path. %s",
-                            " ".join(map(str, cmd)), err[:500])
-                return None
-            os.replace(tmp_lib, lib)            # atomic: concurrent users never see half a file
-    elapsed = 0.0 if cached else time.perf_counter() - t0
-    funcs = {m.name: (ca.external(f"{m.name}_res", str(lib)), ca.external(f"{m.name}_jac", str(lib)))
-             for m in models}
-    rfun = jfun = None
-    if sf is not None:
-        rfun = ca.external(sf.rfun.name(), str(lib))
-        jfun = ca.external(sf.jfun.name(), str(lib))
-    return CompileResult(funcs, lib, elapsed, cached, cmd, rfun, jfun)
+
+    def build(tmp: Path) -> Path | None:
+        cg = ca.CodeGenerator(f"factsdse_{key}.c", {"with_header": False})
+        for m in models:
+            fr, fj, _ = device_functions(m)
+            cg.add(fr)
+            cg.add(fj)
+        if sf is not None:
+            cg.add(sf.rfun)
+            cg.add(sf.jfun)
+        src = Path(cg.generate(str(tmp) + os.sep))
+        stamp = f"/* factsdse generated: equation hash {system.equation_hash()}, key {key} */\n"
+        src.write_text(stamp + src.read_text())
+        out = tmp / lib.name
+        cmd[:] = [cc, *flags, str(src), "-o", str(out), "-lm"]
+        try:
+            subprocess.run(cmd, check=True, capture_output=True, text=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            err = getattr(exc, "stderr", "") or str(exc)
+            log.warning("compiling the generated C failed (%s): using the uncompiled path. %s",
+                        " ".join(map(str, cmd)), err[:500])
+            return None
+        return out
+
+    def load(path: Path):
+        funcs = {m.name: (ca.external(f"{m.name}_res", str(path)), ca.external(f"{m.name}_jac", str(path)))
+                 for m in models}
+        if sf is None:
+            return funcs, None, None
+        return funcs, ca.external(sf.rfun.name(), str(path)), ca.external(sf.jfun.name(), str(path))
+
+    got = _obtain(root, lib, build, load, force=force, fallback=_FALLBACK_VM)
+    if got is None:
+        return None
+    (funcs, rfun, jfun), cached, elapsed = got
+    return CompileResult(funcs, lib, elapsed, cached, cmd if not cached else [], rfun, jfun)
 
 
 def install_compiled(system: System, **kwargs) -> CompileResult | None:
@@ -386,23 +597,33 @@ class LUSolver:
 
 
 def lu_kernel(directory: Path | None = None) -> LUSolver | None:
-    """Compile (once, cached) and load the triangular-solve kernel; ``None`` without a compiler."""
+    """Compile (once, cached and verified like :func:`compile_devices`) and load the kernel.
+
+    ``None`` without a compiler, or after a logged warning when compiling fails, the
+    cache folder cannot be written or the library does not load; the caller then
+    solves with scipy's ``SuperLU.solve`` (same results, slower).
+    """
     cc = _compiler()
     if cc is None:
         return None
     key = hashlib.sha256(f"{_LU_KERNEL}|{cc}|-O2".encode()).hexdigest()[:16]
-    root = Path(directory) if directory is not None else cache_dir()
+    root = _open_root(directory, _FALLBACK_LU)
+    if root is None:
+        return None
     lib = root / f"factsdse_lu_{key}.so"
-    if not lib.exists():
-        with tempfile.TemporaryDirectory(dir=root) as tmp:
-            src = Path(tmp) / "lu.c"
-            src.write_text(_LU_KERNEL)
-            tmp_lib = Path(tmp) / lib.name
-            try:
-                subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(tmp_lib)], check=True,
-                               capture_output=True, text=True)
-            except (OSError, subprocess.CalledProcessError) as exc:
-                log.warning("compiling the LU solve kernel failed: %s", getattr(exc, "stderr", exc))
-                return None
-            os.replace(tmp_lib, lib)
-    return LUSolver(lib)
+
+    def build(tmp: Path) -> Path | None:
+        src = tmp / "lu.c"
+        src.write_text(_LU_KERNEL)
+        out = tmp / lib.name
+        try:
+            subprocess.run([cc, "-O2", "-shared", "-fPIC", str(src), "-o", str(out)], check=True,
+                           capture_output=True, text=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            log.warning("compiling the LU solve kernel failed (%s): %s",
+                        getattr(exc, "stderr", "") or exc, _FALLBACK_LU)
+            return None
+        return out
+
+    got = _obtain(root, lib, build, LUSolver, force=False, fallback=_FALLBACK_LU)
+    return None if got is None else got[0]
