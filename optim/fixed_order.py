@@ -504,7 +504,8 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         stall = stall + 1 if m - m_new < 1e-4 * max(abs(m), delta) else 0
         theta, rframes, m = th_new, new, m_new
         slack.append(m)
-        _log.info("stage 1 step %d: region measure %.5g", it1, m)
+        _log.info("pole-region LMI step %d of at most %d: region measure %.5g (target <= %.3g)",
+                  it1, max_iter_region, m, -delta)
         if stall >= 5:
             raise SynthesisError(f"fixed_order_synthesis: pole-region LMI stalled at region "
                                  f"measure {m:.4g} after {it1} steps")
@@ -554,7 +555,7 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
             theta, hframes = th_new, new_h
             rframes = _modal(rframes, theta, max_cond)
             gammas.append(g_new)
-            _log.info("stage 2 step %d: gamma %.6g", it2, g_new)
+            _log.info("H-inf LMI step %d of at most %d: gamma %.6g", it2, max_iter, g_new)
             if g_val - g_new < rel_tol * g_val:
                 g_val = g_new
                 stop = f"gamma decrease below rel_tol after {it2} steps"

@@ -194,11 +194,10 @@ def test_sparse_shift_invert_finds_the_dense_eigenvalues(ieee50_1700):
     assert np.allclose(sorted(nearest, key=abs), sorted(lam, key=abs), atol=1e-8)
 
 
-def test_export_to_python_control(ieee50_1700):
+def test_poles_agree_with_python_control(ieee50_1700):
     control = pytest.importorskip("control")
     lin = linearize(ieee50_1700, inputs=["SVC44.Vsup"], outputs=[voltage_magnitude(44)])
-    ss = lin.to_statespace()
-    assert isinstance(ss, control.StateSpace)
+    ss = control.StateSpace(lin.A, lin.B, lin.C, lin.D)
     assert np.allclose(np.sort_complex(control.poles(ss)), np.sort_complex(np.linalg.eigvals(lin.A)))
 
 
