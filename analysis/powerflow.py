@@ -50,8 +50,10 @@ Not modelled
 Generator reactive-power limits are **not** enforced (no PV -> PQ switching);
 neither are tap or shunt controls.  The 145-bus MATPOWER file states that its
 stored solution needs Q-limit enforcement, so our solution differs from the
-stored voltages at buses whose generator would hit a limit.  Isolated buses
-(no path to the slack) make the Jacobian singular and are reported as divergence.
+stored voltages at buses whose generator would hit a limit.  A network that is
+not connected (no branches, isolated buses, an island without the slack) never
+reaches the solver: :class:`~cases.model.Case` validation refuses it
+(:func:`cases.model.check_topology`), naming the buses.
 """
 from __future__ import annotations
 
@@ -64,7 +66,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from cases.errors import CaseDataError
+from cases.errors import CaseDataError, NumericalFailure
 from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, Case
 from modelgen.network import build_ybus
 
@@ -74,7 +76,7 @@ __all__ = ["PowerFlowResult", "PowerFlowDivergence", "solve_power_flow", "specif
 log = logging.getLogger(__name__)
 
 
-class PowerFlowDivergence(ArithmeticError):
+class PowerFlowDivergence(NumericalFailure):
     """Newton-Raphson power flow did not reach the tolerance (or hit a NaN / singular step)."""
 
 
@@ -269,7 +271,7 @@ def solve_power_flow(case: Case, *, v0=None, tol: float = 1e-10, max_iter: int =
     s_gen = s_bus + b["p_load"] + 1j * b["q_load"]
     for arr in (v, s_bus, s_gen):
         arr.setflags(write=False)
-    log.info("%s converged in %d iteration(s), max mismatch %.3e pu", label, it, worst)
+    log.debug("%s converged in %d iteration(s), max mismatch %.3e pu", label, it, worst)
     return PowerFlowResult(v=v, s_bus=s_bus, s_gen=s_gen, iterations=it, max_mismatch=worst)
 
 

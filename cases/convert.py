@@ -237,17 +237,24 @@ same layout can be loaded with `cases.catalog.load_case(path)`):
 | `CITATION.md` | where the data come from (repository, path, commit, licence) |
 
 ## Rules
-- CSV: first row = column names exactly as below (any order; optional columns may be left out and
-  take their default); one device per row; a missing file means an empty table.
+- CSV (UTF-8 text): first row = column names exactly as below (any order; optional columns may be
+  left out and take their default); one device per row. `buses.csv` and `branches.csv` are
+  required; a missing other file means an empty table.
 - Numbers are plain decimal text; writers use Python `repr`, the shortest text that reads back to
-  the same double, so a write/read round trip is exact. `inf` and `-inf` are allowed.
+  the same double, so a write/read round trip is exact. Every value must be finite, except in the
+  limit columns marked "inf allowed", where `inf` and `-inf` mean "no limit". Integer columns hold
+  integers; bus numbers are 1 ... 2147483647.
+- The network must be connected: every bus reaches the slack bus through in-service branches.
 - Units: network data per unit on the system base `base_mva`; machine data per unit on the
   machine's `mva_base`; SVC susceptances per unit on the SVC's `mva_base`; time constants in s.
 - Unknown keys in `case.toml`, unknown CSV columns, missing required columns, short rows and
   non-numbers are errors (`CaseDataError`) naming the file and the key, column or line; values
-  are then checked against the ranges below and the cross-table rules of `cases/model.py`.
+  are then checked against the ranges below and the cross-table rules of `cases/model.py`, whose
+  errors name the CSV file and line of the row at fault.
 - `[citation]` keys: {citation}.
-- `[sweep]` keys (read by the operating-point sweep): {sweep}.
+- `[sweep]` keys (read by the operating-point sweep): {sweep}; `machines` (required) lists buses
+  that hold a machine, `p_mw` and `default_op_mw` are MW, `balance` is `"slack"`, `rating_rule`
+  is `"scale_mva_base"` or `"none"`, `max_loading` > 0.
 - `[notes]`: free text, string values.
 
 ## Columns

@@ -41,8 +41,9 @@ from pathlib import Path
 import numpy as np
 
 from cases.errors import CaseDataError
+from cases.files import read_user_text
 from cases.mfile import parse_matrices, parse_scalars
-from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, SCHEMAS, Case, Table
+from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, ID_MAX, SCHEMAS, Case, Table
 
 __all__ = ["read_matpower", "empty_table"]
 
@@ -72,20 +73,23 @@ def _matrix(mats: dict, name: str, source: str) -> np.ndarray:
     return arr
 
 
-def _int_column(arr: np.ndarray, col: int, name: str, field: str, source: str) -> np.ndarray:
-    """1-based column ``col`` of ``arr`` checked to hold integers."""
+def _int_column(arr: np.ndarray, col: int, name: str, field: str, source: str,
+                lo: int = 1, hi: int = ID_MAX) -> np.ndarray:
+    """1-based column ``col`` of ``arr`` checked to hold integers in ``lo..hi``."""
     values = arr[:, col - 1]
-    bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values)))
+    with np.errstate(invalid="ignore"):
+        bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values))
+                             | (values < lo) | (values > hi))
     if bad.size:
         i = bad[0]
-        raise CaseDataError(f"{source}: {name} row {i + 1}: {field} = {values[i]!r}, "
-                            f"must be an integer")
+        raise CaseDataError(f"{source}: {name} row {i + 1}, field {field}: {float(values[i])!r} is "
+                            f"not an integer in {lo}..{hi}")
     return values.astype(np.int64)
 
 
 def _bus_table(bus: np.ndarray, base_mva: float, source: str):
     numbers = _int_column(bus, 1, "mpc.bus", "BUS_I", source)
-    types = _int_column(bus, 2, "mpc.bus", "BUS_TYPE", source)
+    types = _int_column(bus, 2, "mpc.bus", "BUS_TYPE", source, lo=-ID_MAX)
     kind = np.empty(len(types), dtype=np.int64)
     for i, t in enumerate(types):
         if t == 4:
@@ -125,8 +129,15 @@ def _apply_generators(cols: dict, gen: np.ndarray, base_mva: float, source: str)
         if bus not in pos:
             raise CaseDataError(f"{source}: mpc.gen row {g + 1}: GEN_BUS = {bus} is not a bus "
                                 f"of mpc.bus")
+        if not np.isfinite(gen[g, 7]):
+            raise CaseDataError(f"{source}: mpc.gen row {g + 1} (bus {bus}), field GEN_STATUS: "
+                                f"{float(gen[g, 7])!r} is not a finite number (> 0 in service)")
         if not gen[g, 7] > 0:  # GEN_STATUS
             continue
+        for col, field in ((1, "PG"), (2, "QG"), (5, "VG")):
+            if not np.isfinite(gen[g, col]):
+                raise CaseDataError(f"{source}: mpc.gen row {g + 1} (bus {bus}), field {field}: "
+                                    f"{float(gen[g, col])!r} is not a finite number")
         i = pos[bus]
         p_gen[i] += gen[g, 1] / base_mva
         q_gen[i] += gen[g, 2] / base_mva
@@ -159,7 +170,7 @@ def _branch_table(br: np.ndarray, known: set[int], source: str) -> dict:
             if int(b) not in known:
                 raise CaseDataError(f"{source}: mpc.branch row {i + 1} ({f[i]}-{t[i]}): {field} = {b} "
                                     f"is not a bus of mpc.bus")
-    status = _int_column(br, 11, "mpc.branch", "BR_STATUS", source)
+    status = _int_column(br, 11, "mpc.branch", "BR_STATUS", source, lo=-ID_MAX)
     bad = np.flatnonzero((status != 0) & (status != 1))
     if bad.size:
         i = bad[0]
@@ -203,16 +214,13 @@ def read_matpower(path, *, frequency_hz: float = 60.0) -> Case:
     """
     path = Path(path)
     source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise CaseDataError(f"{source}: cannot read MATPOWER case file ({exc.strerror})") from None
+    text = read_user_text(path, "MATPOWER case file")
     scalars = parse_scalars(text, source)
     if "mpc.baseMVA" not in scalars:
         raise CaseDataError(f"{source}: scalar 'mpc.baseMVA' is missing (system MVA base)")
     base_mva = scalars["mpc.baseMVA"]
-    if not base_mva > 0:
-        raise CaseDataError(f"{source}: mpc.baseMVA = {base_mva:g}, must be > 0")
+    if not (base_mva > 0 and np.isfinite(base_mva)):
+        raise CaseDataError(f"{source}: mpc.baseMVA = {base_mva:g}, must be a finite number > 0")
     mats = parse_matrices(text, source, only=("mpc.bus", "mpc.gen", "mpc.branch"))
     bus = _matrix(mats, "mpc.bus", source)
     gen = _matrix(mats, "mpc.gen", source)

@@ -11,8 +11,14 @@ Only the small subset of MATLAB that case files use is understood:
 * Numbers: ``12``, ``-3.5``, ``.962``, ``10.``, ``2.0626000``, ``1e-4``,
   ``0.3E+02``, ``Inf``/``-Inf``/``NaN``.
 * Every other statement (``disp(...)``, ``function``, cell arrays ``{...}``,
-  assignments of expressions) is ignored, as are lines that start with ``%`` and
-  ``%{ ... %}`` block comments.  ``disp(...)`` lines inside a matrix are skipped.
+  assignments of expressions) is ignored, as are ``%`` comments.  ``disp(...)``
+  lines inside a matrix are skipped.
+* Block comments: a line holding only ``%{`` (white space around it allowed)
+  opens one, a line holding only ``%}`` closes it; blocks nest, and they are
+  ignored everywhere, inside a matrix too (MATLAB's rule).  ``%{`` with other
+  text on its line is an ordinary ``%`` comment.
+* ``...`` continues any statement on the next line, the rest of the line being
+  a comment: ``mpc.bus = ...`` followed by ``[1 2 3];`` is one assignment.
 
 A matrix whose rows have different lengths, or an entry that is not a number,
 raises :class:`~cases.errors.CaseDataError` naming the file, the matrix, the
@@ -33,9 +39,11 @@ __all__ = ["parse_matrices", "parse_scalars"]
 _log = logging.getLogger(__name__)
 
 _NAME = r"[A-Za-z]\w*(?:\.[A-Za-z]\w*)*"
-_ASSIGN_MATRIX = re.compile(rf"^\s*({_NAME})\s*=\s*\[(.*)$")
-_ASSIGN_SCALAR = re.compile(rf"^\s*({_NAME})\s*=\s*([^;%]*?)\s*;?\s*(?:%.*)?$")
-_NUMBER = re.compile(r"^[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eEdD][+-]?\d+)?|inf|nan)$", re.IGNORECASE)
+# Every pattern here is linear in the line length: no two adjacent quantifiers can match the
+# same characters (``\d+\.?\d*`` or ``\s*(.*?)\s*`` would backtrack quadratically or worse on
+# a long line of digits or spaces).
+_ASSIGN_SCALAR = re.compile(rf"^\s*({_NAME})\s*=(.*)$")
+_NUMBER = re.compile(r"^[+-]?(?:(?:\d+(?:\.\d*)?|\.\d+)(?:[eEdD][+-]?\d+)?|inf|nan)$", re.IGNORECASE)
 _SEPARATORS = re.compile(r"[\s,]+")
 
 
@@ -47,8 +55,9 @@ def _strip_comment(line: str) -> str:
 
 def _to_float(token: str, source: str, name: str, row: int, lineno: int) -> float:
     if not _NUMBER.match(token):
+        shown = token if len(token) <= 40 else token[:40] + "..."
         raise CaseDataError(f"{source}: matrix {name!r} row {row} (line {lineno}): "
-                            f"{token!r} is not a number")
+                            f"{shown!r} is not a number")
     return float(token.replace("d", "e").replace("D", "e"))
 
 
@@ -111,19 +120,50 @@ def _to_array(rows, row_lines, name: str, source: str) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
-def _code_lines(text: str):
-    """Yield ``(index, line)`` of lines outside ``%{ ... %}`` blocks and not comment-only."""
-    lines = text.splitlines()
-    in_block = False
+_BLOCK_OPEN = re.compile(r"^\s*%\{\s*$")
+_BLOCK_CLOSE = re.compile(r"^\s*%\}\s*$")
+_ASSIGN_HEAD = re.compile(rf"^\s*({_NAME})\s*=\s*$")
+
+
+def _without_block_comments(text: str) -> list[str]:
+    """The lines of ``text`` with every line of a ``%{ ... %}`` block (nested) made empty.
+
+    Line numbers are kept, so errors still quote the line of the file.  Lines end at
+    ``\n``, ``\r\n`` or ``\r`` only (``str.splitlines`` would also split at form feeds
+    and other control characters, and errors would quote lines an editor does not show).
+    """
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    depth = 0
     for i, line in enumerate(lines):
-        s = line.strip()
-        if in_block:
-            in_block = s != "%}"
+        if _BLOCK_OPEN.match(line):
+            depth += 1
+        elif depth and _BLOCK_CLOSE.match(line):
+            depth -= 1
+        elif not depth:
             continue
-        if s == "%{":
-            in_block = True
-            continue
-        yield i, line
+        lines[i] = ""
+    return lines
+
+
+def _statement(lines: list[str], i: int):
+    """The statement starting on line ``i``, joined over ``...`` continuations.
+
+    Returns ``(head, k, rest)``: ``head`` is the comment-free text up to the first
+    ``[`` (or the whole statement), ``k`` the index of the last line read, and
+    ``rest`` the raw text after that ``[`` on line ``k`` (``None`` if there is none).
+    """
+    head: list[str] = []
+    k = i
+    while True:
+        seg = _strip_comment(lines[k])
+        bracket = seg.find("[")
+        cont = seg.find("...")
+        if bracket >= 0 and (cont < 0 or bracket < cont):
+            return " ".join(head + [seg[:bracket]]), k, lines[k][bracket + 1:]
+        if cont < 0 or k + 1 >= len(lines):
+            return " ".join(head + [seg if cont < 0 else seg[:cont]]), k, None
+        head.append(seg[:cont])
+        k += 1
 
 
 def parse_matrices(text: str, source: str = "<string>",
@@ -153,21 +193,18 @@ def parse_matrices(text: str, source: str = "<string>",
     CaseDataError
         Rows of unequal length, a non-numeric entry or an unclosed ``[``.
     """
-    lines = text.splitlines()
-    skip = set(range(len(lines))) - {i for i, _ in _code_lines(text)}
+    lines = _without_block_comments(text)
     out: dict[str, np.ndarray] = {}
     i = 0
     while i < len(lines):
-        if i in skip or lines[i].lstrip().startswith("%"):
-            i += 1
-            continue
-        m = _ASSIGN_MATRIX.match(lines[i])
+        head, k, rest = _statement(lines, i)
+        m = _ASSIGN_HEAD.match(head) if rest is not None else None
         if not m:
-            i += 1
+            i = k + 1
             continue
         name = m.group(1)
         wanted = only is None or name in only
-        rows, row_lines, transpose, i = _matrix_rows(lines, i, m.group(2), name, source, wanted)
+        rows, row_lines, transpose, i = _matrix_rows(lines, k, rest, name, source, wanted)
         if not wanted:
             continue
         arr = _to_array(rows, row_lines, name, source)
@@ -180,19 +217,29 @@ def parse_matrices(text: str, source: str = "<string>",
 def parse_scalars(text: str, source: str = "<string>") -> dict[str, float]:
     """Numeric scalar assignments such as ``mpc.baseMVA = 100;`` or ``fpos=60;``.
 
-    Lines that start with ``%`` and assignments whose right-hand side is not a
-    single number (strings, matrices, expressions) are ignored.
+    Comments (``%``, ``%{ ... %}``) and assignments whose right-hand side is not a
+    single number (strings, matrices, expressions) are ignored; ``...`` continues
+    a statement on the next line.
 
     Returns
     -------
     dict of str to float
         Name as written -> value; the last assignment wins.
     """
+    lines = _without_block_comments(text)
     out: dict[str, float] = {}
-    for _, line in _code_lines(text):
-        if line.lstrip().startswith("%"):
+    i = 0
+    while i < len(lines):
+        line, k, rest = _statement(lines, i)
+        i = k + 1
+        if rest is not None:
             continue
         m = _ASSIGN_SCALAR.match(line)
-        if m and _NUMBER.match(m.group(2).strip()):
-            out[m.group(1)] = float(m.group(2).strip().replace("d", "e").replace("D", "e"))
+        if not m:
+            continue
+        value = m.group(2).strip()
+        if value.endswith(";"):
+            value = value[:-1].rstrip()
+        if _NUMBER.match(value):
+            out[m.group(1)] = float(value.replace("d", "e").replace("D", "e"))
     return out

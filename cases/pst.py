@@ -71,8 +71,9 @@ from typing import Mapping
 import numpy as np
 
 from cases.errors import CaseDataError
+from cases.files import read_user_text
 from cases.mfile import parse_matrices
-from cases.model import SCHEMAS, Case, Table
+from cases.model import ID_MAX, SCHEMAS, Case, Table
 
 __all__ = ["read_pst", "case_from_pst_matrices", "PST_MATRICES", "empty_table"]
 
@@ -121,7 +122,31 @@ def _check_shape(mats: dict, name: str, src: str) -> np.ndarray | None:
                 r = bad[0]
                 raise CaseDataError(f"{src}: matrix {name!r} row {r + 1}: {label} (col {j}) = "
                                     f"{_col(mat, j)[r]:g} s, a time constant must be >= 0")
+    _check_integers(mat, name, src)
     return mat
+
+
+#: 1-based columns holding integers (bus and machine numbers 1..ID_MAX; type codes >= 0).
+_INTEGER_COLUMNS = {
+    "bus": {1: ("bus number", 1)},
+    "line": {1: ("from bus", 1), 2: ("to bus", 1)},
+    "mac_con": {1: ("machine number", 1), 2: ("bus number", 1)},
+    "exc_con": {1: ("exciter type", 0), 2: ("machine number", 1)},
+    "pss_con": {1: ("PSS type", 0), 2: ("machine number", 1)},
+    "svc_con": {2: ("bus number", 1)},
+}
+
+
+def _check_integers(mat: np.ndarray, name: str, src: str) -> None:
+    for j, (label, lo) in _INTEGER_COLUMNS.get(name, {}).items():
+        values = _col(mat, j)
+        with np.errstate(invalid="ignore"):
+            bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values))
+                                 | (values < lo) | (values > ID_MAX))
+        if bad.size:
+            r = bad[0]
+            raise CaseDataError(f"{src}: matrix {name!r} row {r + 1}, col {j} ({label}): "
+                                f"{float(values[r])!r} is not an integer in {lo}..{ID_MAX}")
 
 
 def _table(kind: str, columns: dict, src: str, matrix: str) -> Table:
@@ -341,10 +366,7 @@ def read_pst(path: str | Path, *, ac4a_fallback: Mapping[str, float] | None = No
         matrix, the 1-based row and the rule.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise CaseDataError(f"{path}: cannot read PST file: {exc}") from exc
+    text = read_user_text(path, "PST data file")
     mats = parse_matrices(text, str(path), only=set(PST_MATRICES))
     return case_from_pst_matrices(mats, str(path), name=name or path.stem,
                                   ac4a_fallback=ac4a_fallback, base_mva=base_mva,

@@ -4,29 +4,35 @@ Layout of ``cases/<name>/`` (described for users in ``cases/FORMAT.md``)::
 
     case.toml        name, title, base_mva, frequency_hz, [citation], [sweep], [notes]
     buses.csv        \
-    branches.csv      |  one file per non-empty table; header row = column names
-    machines.csv      |  exactly as in cases.model.SCHEMAS; one device per row;
-    exciters.csv      |  a missing file means an empty table; a missing optional
-    stabilizers.csv   |  column takes its schema default
-    svcs.csv         /
+    branches.csv      |  one file per table; header row = column names exactly as
+    machines.csv      |  in cases.model.SCHEMAS; one device per row; buses.csv and
+    exciters.csv      |  branches.csv are required, a missing other file means an
+    stabilizers.csv   |  empty table; a missing optional column takes its schema
+    svcs.csv         /   default
     README.md        every modelling choice of the case
     CITATION.md      source repository, path, commit and licence of the data
 
 Numbers are written with ``repr`` (the shortest text that reads back to the
 same double, so a write/read round trip is bit-exact); integer columns as
-integers; ``inf``/``-inf`` are allowed.  Units are those of the schema
-(per unit on the system base for network data, on the machine or SVC base for
-device data; seconds for time constants).
+integers; ``inf``/``-inf`` only in the limit columns (``Column.finite=False``).
+Units are those of the schema (per unit on the system base for network data,
+on the machine or SVC base for device data; seconds for time constants).
 
 Reading is strict: an unknown key in ``case.toml``, an unknown CSV column, a
 missing required column, a short row or a non-numeric entry raises
-:class:`~cases.errors.CaseDataError` naming the file and the key, column or row.
+:class:`~cases.errors.CaseDataError` naming the file and the key, column or line;
+the tables keep the CSV line of every row, so the :class:`~cases.model.Case`
+validation that follows (ranges, cross-table rules, connectivity) names the CSV
+file and line too.  Files are read by :func:`cases.files.read_user_text`: regular
+files only, at most 200 MiB, UTF-8.
 """
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Mapping
@@ -34,22 +40,30 @@ from typing import Mapping
 import numpy as np
 
 from cases.errors import CaseDataError
-from cases.model import SCHEMAS, Case, Table
+from cases.files import read_user_text
+from cases.model import SCHEMAS, SWEEP_RULES, Case, Table
 
 __all__ = ["write_case", "read_case", "read_case_meta", "schema_markdown", "TABLE_FILES",
-           "TOML_KEYS", "CITATION_KEYS", "SWEEP_KEYS"]
+           "REQUIRED_TABLES", "TOML_KEYS", "CITATION_KEYS", "SWEEP_KEYS"]
 
 #: Case attribute -> CSV file name.
 TABLE_FILES: dict[str, str] = {"buses": "buses.csv", "branches": "branches.csv",
                                "machines": "machines.csv", "exciters": "exciters.csv",
                                "stabilizers": "stabilizers.csv", "svcs": "svcs.csv"}
+#: Tables whose CSV file a case folder must hold (the others may be left out when empty).
+REQUIRED_TABLES = ("buses", "branches")
+#: A CSV number: plain decimal text, or inf / nan (any case, optional sign), with spaces or tabs
+#: around it (not \s: it admits characters float() refuses).  Linear-time: no two adjacent
+#: quantifiers match the same characters.
+_CSV_NUMBER = re.compile(r"^[ \t]*[+-]?(?:(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)[ \t]*$",
+                         re.IGNORECASE)
 #: Allowed top-level keys of ``case.toml`` (name, base_mva, frequency_hz required).
 TOML_KEYS = ("name", "title", "base_mva", "frequency_hz", "citation", "sweep", "notes")
 #: Allowed keys of ``[citation]``.
 CITATION_KEYS = ("reference", "repository", "path", "commit", "last_change", "licence", "url",
                  "derived_from", "note")
-#: Allowed keys of ``[sweep]`` (interpreted by the operating-point sweep, not here).
-SWEEP_KEYS = ("machines", "p_mw", "balance", "default_op_mw", "rating_rule", "max_loading")
+#: Allowed keys of ``[sweep]`` (checked by :class:`Case`, interpreted by the operating-point sweep).
+SWEEP_KEYS = tuple(SWEEP_RULES)
 
 
 # ------------------------------------------------------------------ writing
@@ -171,10 +185,12 @@ def schema_markdown() -> str:
                 "|---|---|---|---|---|"]
         for c in SCHEMAS[attr]:
             lo = "" if c.lo == -math.inf else f"{c.lo:g} {'<' if c.lo_open else '<='} "
-            hi = "" if c.hi == math.inf else f" <= {c.hi:g}"
+            hi = "" if c.hi == math.inf else (f" <= {int(c.hi)}" if c.integer else f" <= {c.hi:g}")
             rng = f"{lo}value{hi}" if lo or hi else "any"
             if c.integer:
                 rng += ", integer"
+            if not c.finite:
+                rng += ", inf allowed"
             default = "required" if c.default is None else f"{c.default:g}"
             out.append(f"| `{c.name}` | {c.unit} | {c.meaning} | {rng} | {default} |")
         out.append("")
@@ -191,13 +207,15 @@ def _check_keys(table: Mapping, allowed, path: Path, where: str) -> None:
 def read_case_meta(folder: str | Path) -> dict:
     """The checked contents of ``<folder>/case.toml`` as a dict."""
     path = Path(folder) / "case.toml"
+    text = read_user_text(path, "case metadata file (case.toml)")
     try:
-        with path.open("rb") as fh:
-            meta = tomllib.load(fh)
-    except OSError as exc:
-        raise CaseDataError(f"{path}: cannot read case metadata: {exc}") from exc
+        meta = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CaseDataError(f"{path}: not valid TOML: {exc}") from exc
+        raise CaseDataError(f"{path}: not valid TOML: {exc}") from None
+    except ValueError as exc:      # an integer of more than 4300 digits (int_max_str_digits)
+        raise CaseDataError(f"{path}: not usable TOML: {exc}") from None
+    except RecursionError:         # arrays or inline tables nested thousands deep
+        raise CaseDataError(f"{path}: not usable TOML: arrays or tables nested too deeply") from None
     _check_keys(meta, TOML_KEYS, path, "case.toml")
     for key in ("name", "base_mva", "frequency_hz"):
         if key not in meta:
@@ -205,48 +223,72 @@ def read_case_meta(folder: str | Path) -> dict:
     if not isinstance(meta["name"], str):
         raise CaseDataError(f"{path}: name = {meta['name']!r}, must be a string")
     for key in ("base_mva", "frequency_hz"):
-        if isinstance(meta[key], bool) or not isinstance(meta[key], (int, float)):
-            raise CaseDataError(f"{path}: {key} = {meta[key]!r}, must be a number")
+        value = meta[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CaseDataError(f"{path}: {key} = {value!r}, must be a number")
+        if not (-1e308 < value < 1e308 and value > 0):  # also refuses ints too big for a float
+            raise CaseDataError(f"{path}: {key} = {value!r}, must be a finite number > 0")
     for key, allowed in (("citation", CITATION_KEYS), ("sweep", SWEEP_KEYS), ("notes", None)):
         sub = meta.get(key, {})
         if not isinstance(sub, dict):
             raise CaseDataError(f"{path}: {key} must be a table ([{key}])")
         if allowed is not None:
             _check_keys(sub, allowed, path, f"[{key}]")
-    for key, value in meta.get("citation", {}).items():
-        if not isinstance(value, str):
-            raise CaseDataError(f"{path}: [citation] {key} = {value!r}, must be a string")
+    for key in ("title",):
+        if key in meta and not isinstance(meta[key], str):
+            raise CaseDataError(f"{path}: {key} = {meta[key]!r}, must be a string")
+    for key in ("citation", "notes"):
+        for sub_key, value in meta.get(key, {}).items():
+            if not isinstance(value, str):
+                raise CaseDataError(f"{path}: [{key}] {sub_key} = {value!r}, must be a string")
     return meta
+
+
+def _csv_rows(path: Path) -> list[tuple[int, list[str]]]:
+    """``(line, fields)`` of every CSV record of ``path`` (line = where the record starts)."""
+    text = read_user_text(path, "case table")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    out = []
+    start = 1
+    try:
+        for row in reader:
+            out.append((start, row))
+            start = reader.line_num + 1
+    except csv.Error as exc:
+        raise CaseDataError(f"{path} line {max(start, reader.line_num)}: not valid CSV: {exc}") from None
+    return out
 
 
 def _read_table(kind: str, path: Path) -> Table:
     schema = {c.name: c for c in SCHEMAS[kind]}
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    rows = _csv_rows(path)
     if not rows:
         raise CaseDataError(f"{path}: empty file, expected a header row of {kind} columns")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in rows[0][1]]
     for h in header:
         if h not in schema:
-            raise CaseDataError(f"{path}: unknown column {h!r}; known {kind} columns: {list(schema)}")
+            shown = h if len(h) <= 40 else h[:40] + "..."
+            raise CaseDataError(f"{path} line {rows[0][0]}: unknown column {shown!r}; known {kind} "
+                                f"columns: {list(schema)}")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise CaseDataError(f"{path}: column {dup[0]!r} appears more than once")
     for c in schema.values():
         if c.default is None and c.name not in header:
             raise CaseDataError(f"{path}: missing required column {c.name!r} ({c.meaning}, {c.unit})")
-    body = [(n, r) for n, r in enumerate(rows[1:], start=2) if any(x.strip() for x in r)]
+    body = [(n, r) for n, r in rows[1:] if any(x.strip() for x in r)]
     data = np.empty((len(body), len(header)))
     for k, (lineno, row) in enumerate(body):
         if len(row) != len(header):
             raise CaseDataError(f"{path}: line {lineno} has {len(row)} fields, header has {len(header)}")
         for j, text in enumerate(row):
-            try:
-                data[k, j] = float(text)
-            except ValueError:
-                raise CaseDataError(f"{path}: line {lineno}, column {header[j]!r}: "
-                                    f"{text!r} is not a number") from None
-    return Table(kind, {h: data[:, j] for j, h in enumerate(header)}, str(path))
+            if not _CSV_NUMBER.match(text):
+                shown = text if len(text) <= 40 else text[:40] + "..."
+                what = "is empty" if not text.strip() else f"{shown!r} is not a number"
+                raise CaseDataError(f"{path}: line {lineno}, column {header[j]!r}: {what}")
+            data[k, j] = float(text)
+    return Table(kind, {h: data[:, j] for j, h in enumerate(header)}, str(path),
+                 lines=[n for n, _ in body])
 
 
 def read_case(folder: str | Path) -> Case:
@@ -255,8 +297,12 @@ def read_case(folder: str | Path) -> Case:
     Raises
     ------
     CaseDataError
-        Unknown key or column, missing required key or column, malformed
-        number, or any :class:`Case` validation failure; the message names the file.
+        A missing ``buses.csv`` or ``branches.csv``, an unknown key or column,
+        a missing required key or column, a malformed number, or any
+        :class:`Case` validation failure; the message names the file (and line).
+    BadInputError
+        A file that cannot be read, is not a regular file, is too large or is
+        not UTF-8 text.
     """
     folder = Path(folder)
     meta = read_case_meta(folder)
@@ -265,6 +311,10 @@ def read_case(folder: str | Path) -> Case:
         path = folder / fname
         if path.exists():
             tables[attr] = _read_table(attr, path)
+        elif attr in REQUIRED_TABLES:
+            raise CaseDataError(f"{path}: missing; a case folder needs "
+                                f"{' and '.join(TABLE_FILES[t] for t in REQUIRED_TABLES)} "
+                                f"(the other tables may be left out when empty)")
         else:
             tables[attr] = Table(attr, {c.name: np.zeros(0) for c in SCHEMAS[attr]}, str(path))
     return Case(name=meta["name"], base_mva=float(meta["base_mva"]),

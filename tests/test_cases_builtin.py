@@ -16,8 +16,8 @@ from cases.convert import BUILDERS
 from cases.mfile import parse_matrices
 from cases.store import TABLE_FILES
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason="shared source data not present")
+from conftest import DATA_SKIP, SHARED_DATA as DATA
+needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason=f"{DATA_SKIP}: {DATA}")
 
 
 def _data_lines(path: Path, start: str) -> list[str]:

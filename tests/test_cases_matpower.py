@@ -4,11 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cases.errors import CaseDataError
+from cases.errors import BadInputError, CaseDataError
 from cases.matpower import read_matpower
 from cases.model import BUS_PQ, BUS_PV, BUS_SLACK
 
-DATA = "/work/shared/data/matpower"
+from conftest import SHARED_DATA, needs_data
+
+DATA = SHARED_DATA / "matpower"
 
 BUS = """mpc.bus = [
 \t1\t3\t0\t0\t0\t0\t1\t1.0\t0\t230\t1\t1.1\t0.9;
@@ -69,6 +71,7 @@ def test_tiny_case_mapping(tmp_path):
         assert getattr(case, name).rows == 0
 
 
+@needs_data("matpower", "case145.m")
 def test_case145_counts_and_totals():
     case = read_matpower(f"{DATA}/case145.m")
     b = case.buses
@@ -151,5 +154,5 @@ def test_bad_branch_status(tmp_path):
 
 
 def test_unreadable_file(tmp_path):
-    with pytest.raises(CaseDataError, match=r"nope\.m: cannot read MATPOWER case file"):
+    with pytest.raises(BadInputError, match=r"MATPOWER case file .*nope\.m: no such file or directory"):
         read_matpower(tmp_path / "nope.m")

@@ -9,10 +9,10 @@ from cases.errors import CaseDataError
 from cases.pst import read_pst
 from cases.store import TABLE_FILES, read_case, write_case
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from conftest import DATA_SKIP, SHARED_DATA as DATA
 FALLBACK = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64, "VRmin": -4.53,
             "VImax": 1.0, "VImin": -1.0, "KC": 0.0}
-needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason="shared source data not present")
+needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason=f"{DATA_SKIP}: {DATA}")
 
 
 def _assert_same(a, b):
@@ -30,6 +30,8 @@ def _assert_same(a, b):
 @pytest.mark.parametrize("fname", ["data50m.m", "d2asbegp.m", "d2adcensvc.m"])
 def test_round_trip_pst_is_bit_exact(tmp_path, fname):
     sweep = {"machines": [93, 110], "p_mw": [1400.5, 1500], "balance": "slack", "max_loading": 1.0}
+    if fname != "data50m.m":  # the swept machines must exist (buses 93, 110 are ieee50's)
+        sweep = {}
     case = read_pst(DATA / "pstess" / fname, ac4a_fallback=FALLBACK,
                     citation={"repository": "r", "path": "p"}, sweep=sweep)
     write_case(case, tmp_path / "c", "# readme")
@@ -58,7 +60,7 @@ def folder(tmp_path):
 def test_unknown_csv_column(folder):
     p = folder / "machines.csv"
     p.write_text(p.read_text().replace("Tq10", "Tq20", 1))
-    with pytest.raises(CaseDataError, match=r"machines\.csv: unknown column 'Tq20'"):
+    with pytest.raises(CaseDataError, match=r"machines\.csv line 1: unknown column 'Tq20'"):
         read_case(folder)
 
 
@@ -106,7 +108,7 @@ def test_optional_column_takes_default_and_missing_file_is_empty(folder):
 def test_validation_error_names_file(folder):
     p = folder / "machines.csv"
     p.write_text(p.read_text().replace(",6.5,", ",-6.5,", 1))
-    with pytest.raises(CaseDataError, match=r"machines\.csv: machines row 1 \(bus 1\): H = -6\.5"):
+    with pytest.raises(CaseDataError, match=r"machines\.csv line 2 \(bus 1\), field H: -6\.5 s, must be > 0"):
         read_case(folder)
 
 

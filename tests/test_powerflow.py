@@ -16,7 +16,7 @@ import logging
 import numpy as np
 import pytest
 
-from cases.errors import CaseDataError
+from cases.errors import CaseDataError, NumericalFailure
 from cases.matpower import empty_table, read_matpower
 from cases.mfile import parse_matrices
 from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, Case, Table
@@ -24,17 +24,26 @@ from analysis.powerflow import (PowerFlowDivergence, dispatch, power_flow_jacobi
                                 solve_power_flow, specified_injection)
 from modelgen.network import branch_admittances, build_ybus
 
-DATA = "/work/shared/data/matpower"
+from conftest import DATA_SKIP, SHARED_DATA
+
+DATA = SHARED_DATA / "matpower"
+
+
+def _source(name):
+    path = DATA / name
+    if not path.exists():
+        pytest.skip(f"{DATA_SKIP}: {path}")
+    return path
 
 
 @pytest.fixture(scope="module")
 def case145():
-    return read_matpower(f"{DATA}/case145.m")
+    return read_matpower(_source("case145.m"))
 
 
 @pytest.fixture(scope="module")
 def kundur():
-    return read_matpower(f"{DATA}/case11kundur.m")
+    return read_matpower(_source("case11kundur.m"))
 
 
 def _dense_ybus(case: Case) -> np.ndarray:
@@ -200,7 +209,7 @@ def test_kundur_matches_matpower_stored_solution(kundur):
     res = solve_power_flow(kundur, flat_start=True)
     assert res.iterations <= 10
     _check_power_balance(kundur, res)
-    text = open(f"{DATA}/case11kundur.m").read()
+    text = _source("case11kundur.m").read_text()
     m = parse_matrices(text, "case11kundur.m")
     bus, branch = m["mpc.bus"], m["mpc.branch"]
     np.testing.assert_allclose(res.v_mag, bus[:, 7], rtol=0, atol=1e-8)
@@ -289,11 +298,20 @@ def test_case145_heavy_load_diverges(case145):
         solve_power_flow(heavy, max_iter=12)
 
 
-def test_islanded_bus_is_singular():
+def test_disconnected_network_is_refused_before_the_power_flow():
     two = _two_bus(1.0)
-    islanded = two.replace(branches=two.branches.replace(status=[0]))
-    with pytest.raises(PowerFlowDivergence, match=r"singular Jacobian at iteration 1 .* at bus 2"):
-        solve_power_flow(islanded)
+    with pytest.raises(CaseDataError, match=r"<memory>: the only branch is out of service \(status 0\); "
+                                            r"the 2 buses are not connected"):
+        two.replace(branches=two.branches.replace(status=[0]))
+    assert issubclass(PowerFlowDivergence, NumericalFailure)
+
+
+def test_singular_jacobian_is_a_numerical_failure():
+    # connected, but the line's admittance 1/(j 1e300) underflows: Jacobian singular or step not finite
+    two = _two_bus(1.0)
+    weak = two.replace(branches=two.branches.replace(r=[0.0], x=[1e300]))
+    with pytest.raises(PowerFlowDivergence, match=r"power flow of case 'two_bus'"):
+        solve_power_flow(weak)
 
 
 def test_bad_arguments(case145):
