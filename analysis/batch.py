@@ -15,6 +15,8 @@ import logging
 import os
 from pathlib import Path
 
+from cases.errors import BadInputError
+
 __all__ = ["run_batch", "task_key", "completed_keys"]
 
 log = logging.getLogger(__name__)
@@ -30,10 +32,27 @@ def task_key(task: dict) -> str:
 
 
 def completed_keys(out_csv: Path) -> set[str]:
-    if not Path(out_csv).exists():
+    """Tasks already finished (without error) in an existing result table.
+
+    A file that is not such a table (another header, not CSV, not text) is a
+    :class:`~cases.errors.BadInputError`: appending rows to it would spoil it.
+    """
+    out_csv = Path(out_csv)
+    if not out_csv.exists():
         return set()
-    with open(out_csv, newline="") as fh:
-        return {row["task"] for row in csv.DictReader(fh) if row.get("task") and not row.get("error")}
+    try:
+        with open(out_csv, newline="") as fh:
+            reader = csv.DictReader(fh)
+            if reader.fieldnames is None:
+                return set()                                    # empty file: a new table
+            if list(reader.fieldnames) != FIELDS:
+                raise BadInputError(f"batch table {out_csv}: header {reader.fieldnames[:4]}... is not the one "
+                                    f"of a factsdse batch table ({FIELDS[:4]}...); give a new --out file")
+            return {row["task"] for row in reader if row.get("task") and not row.get("error")}
+    except csv.Error as exc:
+        raise BadInputError(f"batch table {out_csv}: not a readable CSV file ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise BadInputError(f"batch table {out_csv}: not a text file ({exc.reason} at byte {exc.start})") from None
 
 
 def _run_one(task: dict) -> dict:
@@ -57,7 +76,7 @@ def run_batch(tasks: list[dict], out_csv, *, scheduler: str | None = None, n_wor
     log.info("batch: %d tasks, %d already done, %d to run", len(tasks), len(tasks) - len(todo), len(todo))
     if not todo:
         return out_csv
-    new_file = not out_csv.exists()
+    new_file = not out_csv.exists() or out_csv.stat().st_size == 0
     for name in ("distributed", "distributed.scheduler", "distributed.nanny", "distributed.core",
                  "distributed.worker", "distributed.http.proxy"):
         logging.getLogger(name).setLevel(logging.WARNING)      # the cluster's chatter is not the user's

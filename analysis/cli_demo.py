@@ -125,6 +125,8 @@ def _write_index(out: Path, summary: dict) -> None:
 
 
 def cmd_demo(args) -> int:
+    from analysis.paths import check_output_path
+    check_output_path(args.out, "--out", "dir")
     summary = run_demo(args.case, Path(args.out))
     print(f"\nreport written to {args.out}/index.md, numbers in {args.out}/summary.json")
     print(f"{'G93 & G110':>12} {'ours':>22} {'thesis':>22}")
@@ -139,6 +141,8 @@ def cmd_demo(args) -> int:
 def cmd_batch(args) -> int:
     from analysis.batch import run_batch
     from analysis.events import load_scenario
+    from analysis.paths import check_output_path
+    check_output_path(args.out, "--out", "file")
     for path in (args.controller, args.conventional):
         if path and not Path(path).is_file():
             raise ValueError(f"controller file {path!r} does not exist")

@@ -22,6 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.cli_args import (fraction, int_list, nonnegative_int, positive_float, positive_int,
+                               unit_interval)
+from analysis.limits import DEFAULT_MAX_BLIND_FRAMES
+from cases.errors import BadInputError, user_path_error
+
 __all__ = ["register", "cmd_estimate", "cmd_codegen_estimator", "load_frames"]
 
 log = logging.getLogger(__name__)
@@ -33,42 +38,57 @@ def load_frames(path, m: int) -> np.ndarray:
     try:
         lines = path.read_text().splitlines()
     except OSError as exc:
-        raise ValueError(f"frames file {path}: cannot read ({exc.strerror})") from None
+        raise user_path_error(exc, "frames file") from None
+    except UnicodeDecodeError as exc:
+        raise BadInputError(f"frames file {path}: not a text file ({exc.reason} at byte {exc.start})") from None
     rows = []
     for no, line in enumerate(lines, start=1):
         if not line.strip() or line.lstrip().startswith("#"):
             continue
         fields = line.split(",")
         if len(fields) != m:
-            raise ValueError(f"frames file {path} line {no}: frame has {len(fields)} fields, expected "
-                             f"{m} channels (MeasurementModel.n_measurements)")
+            raise BadInputError(f"frames file {path} line {no}: frame has {len(fields)} fields, expected "
+                                f"{m} channels (MeasurementModel.n_measurements)")
         try:
             row = [float(f) if f.strip() else np.nan for f in fields]
         except ValueError:
-            raise ValueError(f"frames file {path} line {no}: a field is not a number (use nan for a "
-                             f"missing channel)") from None
+            raise BadInputError(f"frames file {path} line {no}: a field is not a number (use nan for a "
+                                f"missing channel)") from None
         if np.any(np.isinf(row)):
-            raise ValueError(f"frames file {path} line {no}: infinite value; use nan for a missing channel")
+            raise BadInputError(f"frames file {path} line {no}: infinite value; use nan for a missing channel")
         rows.append(row)
     if not rows:
-        raise ValueError(f"frames file {path}: no frames")
+        raise BadInputError(f"frames file {path}: no frames")
     return np.array(rows)
 
 
+def _check_compiler(what: str) -> None:
+    from analysis.estimator_codegen import find_compiler
+    if find_compiler() is None:
+        raise BadInputError(f"{what} needs a C compiler: set $CC or install cc/gcc/clang")
+
+
 def _setup(args):
-    from analysis.cli import _load
+    from analysis.cli import _load, check_op
     from analysis.estimation_study import default_pmus, true_trajectory
     from analysis.estimator_codegen import read_pmu_file
     from analysis.events import load_scenario
     from analysis.pmu import MeasurementModel, state_from_voltages
+    if args.engine == "c":
+        _check_compiler("--engine c")
     case = _load(args)
     pmus = read_pmu_file(args.pmus, case) if args.pmus else default_pmus(case)
     model = MeasurementModel(case, pmus)
     scenario = load_scenario(args.scenario)
     if scenario.case != case.name:
         log.warning("scenario %s was written for case %s; running it on %s", scenario.name, scenario.case, case.name)
-    op_mw = args.op if args.op is not None else (scenario.op_mw if case.sweep else None)
-    t, v, _ = true_trajectory(case, scenario, op_mw=op_mw, t_end=getattr(args, "t_end", None))
+    op_mw = check_op(args, case)
+    if op_mw is None and case.sweep:
+        op_mw = scenario.op_mw
+    t, v, _ = true_trajectory(case, scenario, op_mw=op_mw, t_end=args.t_end,
+                              allow_late_events=args.allow_late_events)
+    if len(t) < 2:
+        raise BadInputError(f"--t-end {args.t_end:g} s gives {len(t)} PMU frame; the estimator needs at least 2")
     model.check_observable(state_from_voltages(v[0]))
     return case, model, scenario, t, v
 
@@ -79,21 +99,21 @@ def _estimator_kwargs(args, model, t):
               Q=args.q if args.q is not None else args.noise ** 2,
               P0=args.p0 if args.p0 is not None else args.noise ** 2,
               lambda_max=args.lambda_max if args.lambda_max is not None else np.inf,
-              engine=args.engine)
+              engine=args.engine, max_blind_frames=args.max_blind_frames)
     if args.mode == "fast":
         # the gain frozen before a fault must not outlive it: check the drift of H every step
         kw["jacobian_check_every"] = args.jacobian_check_every
     kw["bad_data"] = tuple(parse_bad_datum(s, model, t) for s in (args.bad_datum or []))
     if args.drop_frames:
-        try:
-            kw["dropped"] = tuple(int(s) for s in args.drop_frames.split(","))
-        except ValueError:
-            raise ValueError(f"--drop-frames {args.drop_frames!r}: expected comma-separated frame numbers") from None
+        late = [k for k in args.drop_frames if k >= len(t)]
+        if late:
+            raise BadInputError(f"--drop-frames: frame(s) {late} outside the record 0..{len(t) - 1}")
+        kw["dropped"] = args.drop_frames
     if args.frames:
         kw["frames"] = load_frames(args.frames, model.n_measurements)
         if len(kw["frames"]) != len(t):
-            raise ValueError(f"frames file {args.frames}: {len(kw['frames'])} frames, the simulation has "
-                             f"{len(t)} (t = {t[0]:g}..{t[-1]:g} s at {1 / (t[1] - t[0]):g} frames/s)")
+            raise BadInputError(f"frames file {args.frames}: {len(kw['frames'])} frames, the simulation has "
+                                f"{len(t)} (t = {t[0]:g}..{t[-1]:g} s at {1 / (t[1] - t[0]):g} frames/s)")
     return kw
 
 
@@ -126,6 +146,8 @@ def cmd_estimate(args) -> int:
            "flagged_channels": flagged_channels,
            "disturbance_t": [round(float(x), 4) for x in run.t[run.disturbance]],
            "no_data_t": [round(float(x), 4) for x in run.t[run.no_data]],
+           "no_data_frames": int(run.no_data.sum()), "predicted_frames": int(run.predicted.sum()),
+           "max_blind_frames": args.max_blind_frames,
            "bad_data": [{"channel": b.channel, "t": float(run.t[b.step]), "size": b.size,
                          "lambda": float(run.lam[b.step, model.channel_index(b.channel)]),
                          "flagged": bool(run.flagged[b.step, model.channel_index(b.channel)])}
@@ -147,8 +169,12 @@ def cmd_estimate(args) -> int:
     if out["disturbance_t"]:
         d = out["disturbance_t"]
         print(f"  large disturbance declared in {len(d)} step(s), t = {d[0]:g} .. {d[-1]:g} s")
-    for tk in out["no_data_t"]:
-        print(f"  frame at t = {tk:g} s has no valid channel: prediction only")
+    if out["predicted_frames"]:             # one line, however many frames
+        nd = out["no_data_t"]
+        when = "" if not nd else f" (t = {nd[0]:g} s)" if len(nd) == 1 else f" (t = {nd[0]:g} .. {nd[-1]:g} s)"
+        print(f"  {out['predicted_frames']} of {len(t)} frames prediction only: {len(nd)} without any valid "
+              f"channel{when}, {out['predicted_frames'] - len(nd)} with an unobservable channel set for more "
+              f"than {args.max_blind_frames} frames in a row")
     return 0
 
 
@@ -157,7 +183,13 @@ def cmd_codegen_estimator(args) -> int:
     from analysis.estimation_study import default_pmus
     from analysis.estimator_codegen import EstimatorConfig, compile_estimator, generate_estimator_c, read_pmu_file
     from analysis.pmu import MeasurementModel, state_from_voltages
+    from analysis.paths import check_output_path
     from analysis.powerflow import solve_power_flow
+    check_output_path(args.out, "--out", "dir")
+    if args.compile:
+        _check_compiler("--compile")
+    if not args.name.isidentifier():
+        raise BadInputError(f"--name {args.name!r}: must be a C identifier (letters, digits, _)")
     case = _load(args)
     pmus = read_pmu_file(args.pmus, case) if args.pmus else default_pmus(case)
     model = MeasurementModel(case, pmus)
@@ -185,12 +217,15 @@ def cmd_codegen_estimator(args) -> int:
 
 def _common(sp) -> None:
     sp.add_argument("--pmus", help="PMU file: one bus number per line (default: thesis placement on ieee50)")
-    sp.add_argument("--noise", type=float, default=1e-3, help="noise standard deviation sigma in pu (also R = sigma^2)")
-    sp.add_argument("--alpha", type=float, default=0.8, help="Holt alpha (eq. 3.4)")
-    sp.add_argument("--beta", type=float, default=0.1, help="Holt beta (eq. 3.5)")
-    sp.add_argument("--lambda-max", type=float, help="bad-data threshold on every channel (eq. 3.24; default off)")
-    sp.add_argument("--q", type=float, help="process variance, Q = q I (default sigma^2)")
-    sp.add_argument("--p0", type=float, help="initial variance, P0 = p0 I (default sigma^2)")
+    sp.add_argument("--noise", type=positive_float, default=1e-3,
+                    help="noise standard deviation sigma in pu, > 0 (also R = sigma^2)")
+    sp.add_argument("--alpha", type=fraction, default=0.8, help="Holt alpha in (0, 1] (eq. 3.4)")
+    sp.add_argument("--beta", type=unit_interval, default=0.1,
+                    help="Holt beta in [0, 1] (eq. 3.5; 0: no trend)")
+    sp.add_argument("--lambda-max", type=positive_float,
+                    help="bad-data threshold on every channel, > 0 (eq. 3.24; default off)")
+    sp.add_argument("--q", type=positive_float, help="process variance, Q = q I, > 0 (default sigma^2)")
+    sp.add_argument("--p0", type=positive_float, help="initial variance, P0 = p0 I, > 0 (default sigma^2)")
 
 
 def register(subparsers, case_args) -> None:
@@ -198,17 +233,22 @@ def register(subparsers, case_args) -> None:
     case_args(sp)
     _common(sp)
     sp.add_argument("--scenario", required=True, help="built-in scenario (e.g. fault-bus7) or a .toml file")
-    sp.add_argument("--t-end", type=float, help="simulated time in s (default: the scenario's)")
+    sp.add_argument("--t-end", type=positive_float, help="simulated time in s (default: the scenario's)")
+    sp.add_argument("--allow-late-events", action="store_true",
+                    help="run even when scenario events fall after --t-end (they are not simulated)")
     sp.add_argument("--pink", action="store_true", help="pink (1/f) instead of white noise")
-    sp.add_argument("--seed", type=int, default=1)
+    sp.add_argument("--seed", type=nonnegative_int, default=1, help="noise seed, >= 0")
     sp.add_argument("--mode", choices=("exact", "fast"), default="exact")
-    sp.add_argument("--jacobian-check-every", type=int, default=1,
+    sp.add_argument("--jacobian-check-every", type=positive_int, default=1,
                     help="fast mode: check the drift of H every this many steps (default 1)")
+    sp.add_argument("--max-blind-frames", type=nonnegative_int, default=DEFAULT_MAX_BLIND_FRAMES,
+                    help="consecutive frames with too few channels for observability still used; later ones "
+                         f"are prediction only (default {DEFAULT_MAX_BLIND_FRAMES})")
     sp.add_argument("--engine", choices=("python", "c"), default="python",
                     help="Python estimator or the generated C (needs a C compiler)")
     sp.add_argument("--bad-datum", action="append", metavar="CH@T=SIZE",
                     help="gross error, e.g. Ir@69-63@20=0.01 (repeatable)")
-    sp.add_argument("--drop-frames", help="comma-separated frame numbers replaced by NaN")
+    sp.add_argument("--drop-frames", type=int_list, help="comma-separated frame numbers replaced by NaN")
     sp.add_argument("--frames", help="CSV of measured frames instead of synthesized ones")
     sp.add_argument("--tune", action="store_true", help="Table 3.1: thesis (alpha, beta) pairs and a coarse grid")
     sp.set_defaults(func=cmd_estimate)
@@ -220,6 +260,6 @@ def register(subparsers, case_args) -> None:
     _common(est)
     est.add_argument("--out", required=True, help="output directory (never the source tree)")
     est.add_argument("--name", default="factsdse_est", help="C prefix and file stem")
-    est.add_argument("--block-size", type=int, default=64, help="channels per sequential block (0: full S)")
+    est.add_argument("--block-size", type=nonnegative_int, default=64, help="channels per sequential block (0: full S)")
     est.add_argument("--compile", action="store_true", help="also build the driver with the system compiler")
     est.set_defaults(func=cmd_codegen_estimator)

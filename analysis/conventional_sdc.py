@@ -38,6 +38,7 @@ from analysis.closed_loop import closed_loop_linear
 from analysis.modal import modal_analysis
 from analysis.operating_point import OperatingPoint
 from analysis.signals import find_critical_mode, rank_signals
+from cases.errors import BadInputError, NumericalFailure
 from optim.controller import Controller
 
 __all__ = ["LeadLagSDC", "residue_angle_design", "tune_conventional_sdc"]
@@ -92,12 +93,12 @@ def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw:
     :math:`\varphi < 0`, giving :math:`T_2 > T_1` and a small high-frequency gain).
     """
     if compensation not in ("lead", "lag"):
-        raise ValueError(f"compensation = {compensation!r}, must be 'lead' or 'lag'")
+        raise BadInputError(f"compensation = {compensation!r}, must be 'lead' or 'lag'")
     if not 0 < zeta_target < 1:
-        raise ValueError(f"zeta_target = {zeta_target}, must lie in (0, 1)")
+        raise BadInputError(f"zeta_target = {zeta_target}, must lie in (0, 1)")
     w = lam.imag
     if w <= 0:
-        raise ValueError(f"eigenvalue {lam} is not oscillatory (need Im > 0)")
+        raise BadInputError(f"eigenvalue {lam} is not oscillatory (need Im > 0)")
     wash = 1j * w * Tw / (1 + 1j * w * Tw)
     phi = math.pi - np.angle(residue) - np.angle(wash)
     phi = (phi + math.pi) % (2 * math.pi) - math.pi        # (-180, 180]
@@ -152,7 +153,7 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
             return _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind)
         except ArithmeticError as exc:
             errors.append(f"{kind}: {exc}")
-    raise ArithmeticError("conventional SDC: no design reached the target; " + "; ".join(errors))
+    raise NumericalFailure("conventional SDC: no design reached the target; " + "; ".join(errors))
 
 
 def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
@@ -182,8 +183,8 @@ def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
             break
         lo = frac * K_est
     if hi is None:
-        raise ArithmeticError(f"{kind} design: damping only {best[1].damping:.4f} at 8x the "
-                              f"estimated gain, target {zeta_target}")
+        raise NumericalFailure(f"{kind} design: damping only {best[1].damping:.4f} at 8x the "
+                               f"estimated gain, target {zeta_target}")
     for _ in range(max_iter):
         mid = 0.5 * (lo + hi)
         mode, res, stable = evaluate(mid, lam_prev)
@@ -195,11 +196,11 @@ def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
         else:
             hi = mid
     if best is None:
-        raise ArithmeticError(f"{kind} design: closed loop unstable at every gain tried")
+        raise NumericalFailure(f"{kind} design: closed loop unstable at every gain tried")
     K1, m1, res = best
     sdc.K = K1
     if abs(m1.damping - zeta_target) > 5 * tol:
-        raise ArithmeticError(f"{kind} design: best stable damping {m1.damping:.4f}, target {zeta_target}")
+        raise NumericalFailure(f"{kind} design: best stable damping {m1.damping:.4f}, target {zeta_target}")
     report = {"signal": cand.name, "compensation": kind, "residue": cand.residue, "open_loop": lam0,
               "open_loop_damping": rk.mode.damping, "closed_loop": m1.eigenvalue,
               "closed_loop_damping": m1.damping, "closed_loop_freq_hz": m1.freq_hz,

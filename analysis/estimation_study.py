@@ -28,9 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.estimator import TrackingEstimator
+from analysis.estimator import (DEFAULT_MAX_BLIND_FRAMES, BlindGuard, TrackingEstimator,
+                                check_some_frame_observable)
 from analysis.metrics import mae_k, mape_k
 from analysis.pmu import BadDatum, MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
+from cases.errors import BadInputError, NumericalFailure
 
 __all__ = ["THESIS_PMUS_IEEE50", "THESIS_TABLE_3_1", "TUNE_GRID", "default_pmus", "true_trajectory",
            "EstimationRun", "run_estimation", "accuracy", "tune", "parse_bad_datum",
@@ -54,17 +56,21 @@ def default_pmus(case) -> PmuSet:
     """The thesis placement for ieee50; other cases need a PMU file."""
     if case.name == "ieee50":
         return PmuSet(THESIS_PMUS_IEEE50)
-    raise ValueError(f"case {case.name!r} has no default PMU placement; give --pmus FILE "
-                     f"(one bus number per line)")
+    raise BadInputError(f"case {case.name!r} has no default PMU placement; give --pmus FILE "
+                        f"(one bus number per line)")
 
 
-def true_trajectory(case, scenario, *, op_mw=None, t_end=None):
-    """Simulate ``scenario`` on ``case``: returns (t (T,), v (T, N) complex pu, Trajectory)."""
+def true_trajectory(case, scenario, *, op_mw=None, t_end=None, allow_late_events: bool = False):
+    """Simulate ``scenario`` on ``case``: returns (t (T,), v (T, N) complex pu, Trajectory).
+
+    A ``t_end`` before some of the scenario's events is an error unless ``allow_late_events``
+    (:func:`analysis.simulate.simulate`).
+    """
     from analysis.operating_point import operating_point
     from analysis.simulate import simulate
     if op_mw is None and case.sweep:
         op_mw = scenario.op_mw
-    traj = simulate(operating_point(case, op_mw), scenario, t_end=t_end)
+    traj = simulate(operating_point(case, op_mw), scenario, t_end=t_end, allow_late_events=allow_late_events)
     return np.asarray(traj.t), np.asarray(traj.v), traj
 
 
@@ -85,6 +91,7 @@ class EstimationRun:
     engine: str
     mape_k: np.ndarray = field(default=None)
     mae_k: np.ndarray = field(default=None)
+    predicted: np.ndarray = field(default=None)   # (T,) no measurement update (no data, or blind)
 
     @property
     def mape(self) -> float:
@@ -112,11 +119,13 @@ def parse_bad_datum(spec: str, model: MeasurementModel, t: np.ndarray) -> BadDat
         channel, when = head.rsplit("@", 1)
         size, when = float(size), float(when)
     except ValueError:
-        raise ValueError(f"--bad-datum {spec!r}: expected CHANNEL@TIME=SIZE, e.g. Ir@69-63@20=0.01") from None
+        raise BadInputError(f"--bad-datum {spec!r}: expected CHANNEL@TIME=SIZE, e.g. Ir@69-63@20=0.01") from None
+    if not (np.isfinite(size) and np.isfinite(when)):
+        raise BadInputError(f"--bad-datum {spec!r}: TIME and SIZE must be finite numbers")
     model.channel_index(channel)
     k = int(np.argmin(np.abs(t - when)))
     if abs(t[k] - when) > 0.5 * (t[1] - t[0]):
-        raise ValueError(f"--bad-datum {spec!r}: t = {when} s outside the record {t[0]:g}..{t[-1]:g} s")
+        raise BadInputError(f"--bad-datum {spec!r}: t = {when} s outside the record {t[0]:g}..{t[-1]:g} s")
     return BadDatum(channel, k, size)
 
 
@@ -141,27 +150,41 @@ def _c_engine(model, x0, frames, mode, kw, work):
 def run_estimation(model: MeasurementModel, t, v_true, *, sigma: float = 1e-3, noise: str = "white",
                    seed: int = 1, mode: str = "exact", alpha: float = 0.8, beta: float = 0.1,
                    Q=1e-6, P0=1e-6, lambda_max=np.inf, bad_data=(), dropped=(), frames=None,
-                   engine: str = "python", **est_kw) -> EstimationRun:
+                   engine: str = "python", max_blind_frames: int = DEFAULT_MAX_BLIND_FRAMES,
+                   **est_kw) -> EstimationRun:
     """Frames from ``v_true`` (or the given ``frames``), estimator, accuracy (module docstring).
 
     ``R = sigma^2`` on every channel (Section 3.4).  ``engine`` is ``"python"`` or ``"c"``
-    (generated, compiled in a temporary directory).
+    (generated, compiled in a temporary directory).  Frames whose channels leave the state
+    unobservable for more than ``max_blind_frames`` in a row are prediction only
+    (:class:`~analysis.estimator.BlindGuard`; for the C engine they are handed over as NaN
+    frames), ``predicted`` marks every frame without a measurement update, and one warning
+    line counts them.  Raises :class:`~cases.errors.BadInputError` when no frame is
+    observable, :class:`~cases.errors.NumericalFailure` when the estimate is not finite.
     """
     if mode not in ("exact", "fast"):
-        raise ValueError(f"mode = {mode!r}, must be 'exact' or 'fast'")
+        raise BadInputError(f"mode = {mode!r}, must be 'exact' or 'fast'")
     if engine not in ("python", "c"):
-        raise ValueError(f"engine = {engine!r}, must be 'python' or 'c'")
+        raise BadInputError(f"engine = {engine!r}, must be 'python' or 'c'")
     if not (np.isfinite(sigma) and sigma > 0):
-        raise ValueError(f"noise sigma = {sigma!r} pu, must be > 0 (it is also R = sigma^2)")
+        raise BadInputError(f"noise sigma = {sigma!r} pu, must be > 0 (it is also R = sigma^2)")
     v_true = np.asarray(v_true)
     x_true = state_from_voltages(v_true)
     if frames is None:
         frames, _ = synthesize_measurements(model, v_true, sigma, noise=noise, seed=seed,
                                             bad_data=tuple(bad_data), dropped=tuple(dropped))
     x0 = x_true[0]
+    frames = np.asarray(frames, dtype=float)
+    if frames.shape != (len(x_true), model.n_measurements):
+        raise BadInputError(f"frames have shape {frames.shape}, expected ({len(x_true)}, {model.n_measurements}): "
+                            f"one frame per true state, the channels of the measurement model")
+    guard = BlindGuard(model, x0, max_blind_frames)
+    skip, observable = guard.skipped(frames)
+    check_some_frame_observable(observable)
+    no_data = ~np.isfinite(frames).any(axis=1)
     kw = dict(alpha=alpha, beta=beta, Q=Q, P0=P0, R=sigma ** 2, lambda_max=lambda_max, **est_kw)
     if engine == "python":
-        est = TrackingEstimator(model, x0, fast=mode == "fast", **kw)
+        est = TrackingEstimator(model, x0, fast=mode == "fast", max_blind_frames=max_blind_frames, **kw)
         out, times = [], []
         for z in frames:
             t0 = time.perf_counter()
@@ -170,13 +193,25 @@ def run_estimation(model: MeasurementModel, t, v_true, *, sigma: float = 1e-3, n
         get = lambda f: np.array([getattr(r, f) for r in out])                     # noqa: E731
         run = EstimationRun(np.asarray(t), x_true, get("x_hat"), get("lam"), get("flagged"),
                             get("replaced"), get("disturbance"), get("no_data"), np.array(times),
-                            model.channels, "python")
+                            model.channels, "python", predicted=get("predicted"))
     else:
         model.check_observable(x0)
+        guarded = frames.copy()
+        guarded[skip] = np.nan                      # the C estimator predicts through NaN frames
         with tempfile.TemporaryDirectory(prefix="factsdse-est-") as work:
-            c = _c_engine(model, x0, frames, mode, kw, work)
+            c = _c_engine(model, x0, guarded, mode, kw, work)
         run = EstimationRun(np.asarray(t), x_true, c.x_hat, c.lam, c.flags >= 1, c.flags == 2,
-                            c.disturbance, c.no_data, 1e-6 * c.step_us, model.channels, "c")
+                            c.disturbance, no_data, 1e-6 * c.step_us, model.channels, "c",
+                            predicted=skip | no_data)
+    bad = np.flatnonzero(~np.all(np.isfinite(run.x_hat), axis=1))
+    if bad.size:
+        raise NumericalFailure(f"tracking estimator ({engine} engine): the estimate is not finite from frame "
+                               f"{bad[0]} (t = {float(np.asarray(t)[bad[0]]):g} s) on")
+    n_pred = int(np.count_nonzero(run.predicted))
+    if n_pred:
+        log.warning("%d of %d frames are prediction only (%d without any valid channel, %d blind for more than "
+                    "%d frames in a row)", n_pred, len(frames), int(no_data.sum()),
+                    int(np.count_nonzero(run.predicted & ~no_data)), max_blind_frames)
     run.mape_k, run.mae_k = accuracy(x_true, run.x_hat)
     return run
 

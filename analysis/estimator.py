@@ -51,7 +51,19 @@ declared: nothing is replaced and all measurements are trusted for that step.  O
 :math:`P^-` for that step so that the pre-disturbance prediction carries little weight, the
 reading of Section 3.3's "the model prediction is not weighted".  NaN channels
 are dropped from the update of that step; an all-NaN frame gives prediction only
-(:math:`\\hat x = \\tilde x`, :math:`P = P^-`, ``no_data`` set).
+(:math:`\\hat x = \\tilde x`, :math:`P = P^-`, ``no_data`` and ``predicted`` set).
+
+Blind frames (our addition)
+---------------------------
+A frame is *blind* when its valid (finite) channels leave the state unobservable:
+fewer than n of them, or :math:`\\operatorname{rank} H_{valid}(x_0) < n` (the rank rule of
+:meth:`~analysis.pmu.MeasurementModel.observability`, cached per set of valid channels).
+A short dropout is what the tracking filter is for: up to ``max_blind_frames``
+consecutive blind frames update from the channels they have (the prior carries the
+unobservable directions).  From the next consecutive blind frame on, until an observable
+frame arrives, the estimator does not update from the unobservable set: prediction only,
+``predicted`` set (:class:`BlindGuard`).  :meth:`TrackingEstimator.run` refuses frames
+none of which is observable (``no valid PMU frame in N frames``).
 
 Fast mode
 ---------
@@ -79,9 +91,12 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.linalg import blas, lapack
 
+from analysis.limits import DEFAULT_MAX_BLIND_FRAMES
 from analysis.pmu import MeasurementModel
+from cases.errors import BadInputError, NumericalFailure
 
-__all__ = ["wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init", "holt_predict", "StepResult", "Estimate", "ekf_step",
+__all__ = ["wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init", "holt_predict", "StepResult",
+           "Estimate", "ekf_step", "BlindGuard", "DEFAULT_MAX_BLIND_FRAMES", "check_some_frame_observable",
            "TrackingEstimator", "branch_current_magnitude", "angle_combination"]
 
 log = logging.getLogger(__name__)
@@ -129,7 +144,8 @@ class StepResult:
     normalised innovation (3.22), NaN where dropped;
     ``flagged``: :math:`|\\lambda| > \\lambda_{\\max}`; ``replaced``: flagged and replaced by the
     prediction (not during a disturbance); ``dropped``: NaN channels; ``disturbance``,
-    ``no_data``, ``refreshed`` (fast mode: an exact step was taken): scalars.
+    ``no_data``, ``refreshed`` (fast mode: an exact step was taken), ``predicted`` (no
+    measurement update: no valid channel, or a blind frame past ``max_blind_frames``): scalars.
     """
 
     x_tilde: np.ndarray
@@ -142,6 +158,7 @@ class StepResult:
     disturbance: bool
     no_data: bool
     refreshed: bool = True
+    predicted: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,17 +174,18 @@ class Estimate:
     no_data: np.ndarray
     refreshed: np.ndarray
     channels: tuple[str, ...] = field(default=())
+    predicted: np.ndarray | None = None
 
 
 def _as_vector(value, n: int, name: str, positive: bool, allow_inf: bool = False) -> np.ndarray:
     try:
         v = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     except ValueError:
-        raise ValueError(f"{name} has shape {np.shape(value)}, expected a scalar or ({n},)") from None
+        raise BadInputError(f"{name} has shape {np.shape(value)}, expected a scalar or ({n},)") from None
     bad_inf = ~np.isfinite(v) & ~(allow_inf & np.isposinf(v))
     if np.any(bad_inf) or (positive and np.any(v <= 0)):
-        raise ValueError(f"{name}: entries must be {'> 0' if positive else 'real'}, "
-                         f"got min {np.nanmin(v):g}")
+        raise BadInputError(f"{name}: entries must be {'> 0' if positive else 'real'}, "
+                            f"got min {np.nanmin(v):g}")
     return v
 
 
@@ -176,9 +194,9 @@ def _as_cov(value, n: int, name: str) -> np.ndarray:
     if np.ndim(value) == 2:
         m = np.array(value, dtype=float)
         if m.shape != (n, n):
-            raise ValueError(f"{name} has shape {m.shape}, expected ({n}, {n})")
+            raise BadInputError(f"{name} has shape {m.shape}, expected ({n}, {n})")
         if not np.allclose(m, m.T, rtol=0, atol=1e-14 * max(1.0, np.abs(m).max())):
-            raise ValueError(f"{name} is not symmetric")
+            raise BadInputError(f"{name} is not symmetric")
         return m
     return np.diag(_as_vector(value, n, name, positive=True))
 
@@ -186,11 +204,11 @@ def _as_cov(value, n: int, name: str) -> np.ndarray:
 def _check_frame(z, m: int) -> np.ndarray:
     z = np.asarray(z, dtype=float).reshape(-1) if np.ndim(z) <= 1 else None
     if z is None or z.size != m:
-        raise ValueError(f"measurement frame has width {np.size(z) if z is not None else 'nd'}, "
-                         f"expected {m} channels (MeasurementModel.n_measurements)")
+        raise BadInputError(f"measurement frame has width {np.size(z) if z is not None else 'nd'}, "
+                            f"expected {m} channels (MeasurementModel.n_measurements)")
     if np.any(np.isinf(z)):
-        raise ValueError(f"measurement frame: channel(s) {np.flatnonzero(np.isinf(z)).tolist()} "
-                         f"are infinite; use NaN for a missing value")
+        raise BadInputError(f"measurement frame: channel(s) {np.flatnonzero(np.isinf(z)).tolist()} "
+                            f"are infinite; use NaN for a missing value")
     return z
 
 
@@ -276,7 +294,8 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
     false_m = np.zeros(m, bool)
     if not valid.any():
         return x_tilde, P_minus, memory, StepResult(x_tilde, x_tilde.copy(), nu_full, lam_full,
-                                                    false_m, false_m.copy(), ~valid, False, True)
+                                                    false_m, false_m.copy(), ~valid, False, True,
+                                                    predicted=True)
     H = model.H_dense(x_tilde)[valid]                                               # (3.20)
     nu = z[valid] - model.h(x_tilde)[valid]                                         # (3.21)
     polar = getattr(model, "polar_state", False)
@@ -295,7 +314,7 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
     try:
         L = sla.cholesky(S, lower=True)                                             # S = L L^T
     except np.linalg.LinAlgError as exc:
-        raise ArithmeticError(f"ekf_step: S = H P- H^T + R is not positive definite ({exc})") from None
+        raise NumericalFailure(f"ekf_step: S = H P- H^T + R is not positive definite ({exc})") from None
     W = sla.solve_triangular(L, HP, lower=True)                                     # L^-1 H P-
     x_hat = x_tilde + W.T @ sla.solve_triangular(L, nu, lower=True)                 # (3.17), (3.19)
     if polar:
@@ -307,6 +326,79 @@ def ekf_step(x, P, z, memory: HoltMemory, *, model: MeasurementModel, alpha: flo
     fl[valid], rp[valid] = flagged, replaced
     return x_hat, P_new, memory, StepResult(x_tilde, x_hat, nu_full, lam_full, fl, rp, ~valid,
                                             disturbance, False)
+
+
+class BlindGuard:
+    """Which frames the estimator must not update from (module docstring, "Blind frames").
+
+    Parameters
+    ----------
+    model : MeasurementModel
+    x_ref : (n,) array
+        State at which :math:`H` is evaluated for the rank test (the initial estimate).
+    max_blind_frames : int
+        Consecutive blind frames still used; later ones are prediction only.
+
+    Calling the guard with the valid-channel mask of the next frame returns ``True`` when
+    that frame must be skipped (prediction only).  :meth:`observable` is the rank test alone.
+    """
+
+    CACHE_SIZE = 4096
+
+    def __init__(self, model: MeasurementModel, x_ref, max_blind_frames: int = DEFAULT_MAX_BLIND_FRAMES):
+        if isinstance(max_blind_frames, bool) or int(max_blind_frames) != max_blind_frames or max_blind_frames < 0:
+            raise BadInputError(f"max_blind_frames = {max_blind_frames!r}, must be an integer >= 0")
+        self.model = model
+        self.max_blind_frames = int(max_blind_frames)
+        self._x_ref = np.array(x_ref, dtype=float)
+        self._H = None                                  # dense H(x_ref), built at the first partial frame
+        self._cache: dict[bytes, bool] = {}
+        self.blind_run = 0                              # consecutive blind frames so far
+
+    def observable(self, valid: np.ndarray) -> bool:
+        """``rank H_valid(x_ref) = n`` (True for a full frame: checked when the estimator starts)."""
+        n = self.model.n_states
+        count = int(np.count_nonzero(valid))
+        if count == valid.size:
+            return True
+        if count < n:
+            return False
+        key = np.packbits(valid).tobytes()
+        hit = self._cache.get(key)
+        if hit is None:
+            if self._H is None:
+                self._H = self.model.H_dense(self._x_ref)
+            s = np.linalg.svd(self._H[valid], compute_uv=False)
+            tol = max(count, n) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+            hit = bool(np.count_nonzero(s > tol) >= n)
+            if len(self._cache) >= self.CACHE_SIZE:
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def __call__(self, valid: np.ndarray) -> bool:
+        if self.observable(valid):
+            self.blind_run = 0
+            return False
+        self.blind_run += 1
+        return self.blind_run > self.max_blind_frames
+
+    def skipped(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Over frames (T, m): ``(skip, observable)`` boolean arrays (T,), guard state advanced."""
+        valid = np.isfinite(np.asarray(frames, dtype=float))
+        observable = np.array([self.observable(v) for v in valid], dtype=bool)
+        skip = np.zeros(len(valid), bool)
+        for k, ok in enumerate(observable):
+            self.blind_run = 0 if ok else self.blind_run + 1
+            skip[k] = not ok and self.blind_run > self.max_blind_frames
+        return skip, observable
+
+
+def check_some_frame_observable(observable: np.ndarray) -> None:
+    """:class:`BadInputError` when no frame makes the state observable (nothing to estimate from)."""
+    if observable.size and not observable.any():
+        raise BadInputError(f"no valid PMU frame in {observable.size} frames: every frame is missing channels "
+                            f"(NaN or dropped) needed for observability")
 
 
 class TrackingEstimator:
@@ -343,25 +435,28 @@ class TrackingEstimator:
         Fast mode: evaluate H for that check on every this many fast steps (default 1:
         checking less often let a gain frozen before a fault be reused while the faulted
         bus sat near 0 V, and fast mode diverged on the thesis scenario).
+    max_blind_frames : int
+        Consecutive frames with an unobservable channel set still used for an update; from
+        the next one on such frames are prediction only (:class:`BlindGuard`).
     """
 
     def __init__(self, model: MeasurementModel, x0, *, alpha: float, beta: float, P0, Q, R,
                  lambda_max=np.inf, disturbance_count: int = 2, disturbance_variance: float = 0.0,
                  block_size: int | None = 64,
                  fast: bool = False, refresh_every: int = 100, jacobian_tol: float | None = 1e-2,
-                 jacobian_check_every: int = 1):
+                 jacobian_check_every: int = 1, max_blind_frames: int = DEFAULT_MAX_BLIND_FRAMES):
         n, m = model.n_states, model.n_measurements
         for name, v in (("alpha", alpha), ("beta", beta)):
             if not 0.0 <= v <= 1.0:
-                raise ValueError(f"TrackingEstimator: {name} = {v}, must lie in [0, 1] (eq. 3.2)")
+                raise BadInputError(f"TrackingEstimator: {name} = {v}, must lie in [0, 1] (eq. 3.2)")
         for name, v in (("disturbance_count", disturbance_count), ("refresh_every", refresh_every),
                         ("jacobian_check_every", jacobian_check_every),
                         ("block_size", 1 if block_size is None else block_size)):
             if int(v) != v or int(v) < 1:
-                raise ValueError(f"TrackingEstimator: {name} = {v}, must be an integer >= 1")
+                raise BadInputError(f"TrackingEstimator: {name} = {v}, must be an integer >= 1")
         x0 = np.array(x0, dtype=float).reshape(-1)
         if x0.size != n:
-            raise ValueError(f"TrackingEstimator: x0 has {x0.size} entries, expected n_states = {n}")
+            raise BadInputError(f"TrackingEstimator: x0 has {x0.size} entries, expected n_states = {n}")
         model.check_observable(x0)
         self.model = model
         self.alpha, self.beta = float(alpha), float(beta)
@@ -374,8 +469,8 @@ class TrackingEstimator:
         self.lambda_max = _as_vector(lambda_max, m, "lambda_max", positive=True, allow_inf=True)
         self.disturbance_count = int(disturbance_count)
         if not (np.isfinite(disturbance_variance) and disturbance_variance >= 0):
-            raise ValueError(f"TrackingEstimator: disturbance_variance = {disturbance_variance}, "
-                             f"must be finite and >= 0")
+            raise BadInputError(f"TrackingEstimator: disturbance_variance = {disturbance_variance}, "
+                                f"must be finite and >= 0")
         self.disturbance_variance = float(disturbance_variance)
         self.block_size = m if block_size is None else int(block_size)
         self.fast, self.refresh_every, self.jacobian_tol = bool(fast), int(refresh_every), jacobian_tol
@@ -395,6 +490,7 @@ class TrackingEstimator:
         self._false_m = np.zeros(m, bool)
         self._false_m.setflags(write=False)
         self._since_refresh = 0
+        self.guard = BlindGuard(model, x0, max_blind_frames)
 
     # ------------------------------------------------------------------ public
     def step(self, z) -> StepResult:
@@ -404,8 +500,15 @@ class TrackingEstimator:
             z = _check_frame(z, self.model.n_measurements)
         valid = np.isfinite(z)
         all_valid = bool(valid.all())
+        skip = False
         if not all_valid:
             _check_frame(z, self.model.n_measurements)      # rejects +-inf
+            skip = self.guard(valid)
+            if skip:                                        # blind too long: no update from this set
+                no_data = not valid.any()
+                valid = np.zeros_like(valid)
+        else:
+            self.guard.blind_run = 0
         self.k += 1
         # Holt prediction (3.15) written as a_{k-1} + b_{k-1}; memory (x~_k, a_{k-1}, b_{k-1})
         mem, al, be = self.memory, self.alpha, self.beta
@@ -420,7 +523,10 @@ class TrackingEstimator:
             if res is not None:
                 self._since_refresh += 1
                 return self._accept(res)
-        return self._accept(self._exact_update(x_tilde, z, valid))
+        res = self._exact_update(x_tilde, z, valid)
+        if skip:
+            res = dataclasses.replace(res, no_data=no_data, predicted=True)
+        return self._accept(res)
 
     def _accept(self, res: StepResult) -> StepResult:
         """Keep the estimate on the physical branch (V > 0, :func:`physical_branch`)."""
@@ -437,13 +543,16 @@ class TrackingEstimator:
         """Process frames (T, m) in order; returns the stacked results."""
         frames = np.asarray(frames, dtype=float)
         if frames.ndim != 2:
-            raise ValueError(f"TrackingEstimator.run: frames have shape {frames.shape}, expected (T, "
-                             f"{self.model.n_measurements})")
+            raise BadInputError(f"TrackingEstimator.run: frames have shape {frames.shape}, expected (T, "
+                                f"{self.model.n_measurements})")
+        if frames.shape[1:] == (self.model.n_measurements,):
+            check_some_frame_observable(np.array([self.guard.observable(v) for v in np.isfinite(frames)]))
         out = [self.step(zk) for zk in frames]
-        return Estimate(*(np.array([getattr(r, f) for r in out])
-                          for f in ("x_hat", "x_tilde", "lam", "flagged", "replaced",
-                                    "disturbance", "no_data", "refreshed")),
-                        channels=self.model.channels)
+        names = ("x_hat", "x_tilde", "lam", "flagged", "replaced", "disturbance", "no_data", "refreshed",
+                 "predicted")
+        arrays = {f: np.array([getattr(r, f) for r in out]) for f in names}
+        predicted = arrays.pop("predicted")
+        return Estimate(**arrays, channels=self.model.channels, predicted=predicted)
 
     # ------------------------------------------------------------------ internals
     def _predict_covariance(self) -> np.ndarray:
@@ -467,9 +576,10 @@ class TrackingEstimator:
         nu_full, lam_full = np.full(m, np.nan), np.full(m, np.nan)
         fl, rp = np.zeros(m, bool), np.zeros(m, bool)
         self._gain = None
-        if not valid.any():
-            log.warning("step %d: all %d channels missing, prediction only", self.k, m)
-            return StepResult(x_tilde, x_tilde.copy(), nu_full, lam_full, fl, rp, ~valid, False, True)
+        if not valid.any():                 # one summary line per run is logged by the caller
+            log.debug("step %d: all %d channels missing, prediction only", self.k, m)
+            return StepResult(x_tilde, x_tilde.copy(), nu_full, lam_full, fl, rp, ~valid, False, True,
+                              predicted=True)
         H = self._jacobian(x_tilde)                                                 # (3.20)
         hx = self.model.h_buffer(x_tilde)
         if valid.all():
@@ -573,9 +683,9 @@ def _sequential_update(x_tilde, P, HP, blocks, nu, R, k):
         S.ravel()[:: S.shape[0] + 1] += R[sl]               # + R_b
         L, info = lapack.dpotrf(S.T, lower=1, clean=1, overwrite_a=1)               # S_b = L L^T
         if info != 0:
-            raise ArithmeticError(f"TrackingEstimator step {k}: innovation covariance of channels "
-                                  f"{sl.start}..{sl.stop - 1} is not positive definite "
-                                  f"(dpotrf info = {info})")
+            raise NumericalFailure(f"TrackingEstimator step {k}: innovation covariance of channels "
+                                   f"{sl.start}..{sl.stop - 1} is not positive definite "
+                                   f"(dpotrf info = {info})")
         Wt = blas.dtrsm(1.0, L, HPb.T, side=1, lower=1, trans_a=1, overwrite_b=1)    # (L^-1 H_b P)^T
         r = nu[sl] - Hb @ (x - x_tilde) if i else nu[sl]
         x += Wt @ blas.dtrsv(L, r, lower=1)                                          # (3.17), (3.19)
@@ -588,8 +698,8 @@ def _branch_impedance(model: MeasurementModel, from_bus: int, to_bus: int) -> tu
     hits = [i for i in range(br.rows) if br["status"][i] == 1 and
             {int(br["from_bus"][i]), int(br["to_bus"][i])} == {int(from_bus), int(to_bus)}]
     if len(hits) != 1:
-        raise ValueError(f"branch_current_magnitude: case {model.case.name!r} has {len(hits)} "
-                         f"in-service branches between buses {from_bus} and {to_bus}, need exactly one")
+        raise BadInputError(f"branch_current_magnitude: case {model.case.name!r} has {len(hits)} "
+                            f"in-service branches between buses {from_bus} and {to_bus}, need exactly one")
     pos = model.case.bus_index()
     i = hits[0]
     return pos[int(from_bus)], pos[int(to_bus)], complex(br["r"][i], br["x"][i])
@@ -619,6 +729,6 @@ def angle_combination(model: MeasurementModel, x, weights: Mapping[int, float]) 
     pos = model.case.bus_index()
     unknown = [b for b in weights if int(b) not in pos]
     if unknown:
-        raise ValueError(f"angle_combination: bus(es) {unknown} not in case {model.case.name!r}")
+        raise BadInputError(f"angle_combination: bus(es) {unknown} not in case {model.case.name!r}")
     x = np.asarray(x, dtype=float)
     return sum(float(w) * x[..., pos[int(b)]] for b, w in weights.items())

@@ -39,6 +39,7 @@ import casadi as ca
 import numpy as np
 
 from analysis.pmu import MeasurementModel, PmuSet
+from cases.errors import BadInputError, NumericalFailure, user_path_error
 
 __all__ = ["EstimatorConfig", "read_pmu_file", "generate_estimator_c", "compile_estimator",
            "find_compiler", "run_c_estimator", "CEstimate", "TEMPLATE_DIR"]
@@ -54,7 +55,9 @@ def read_pmu_file(path, case) -> PmuSet:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ValueError(f"PMU file {path}: cannot read ({exc.strerror})") from None
+        raise user_path_error(exc, "PMU file") from None
+    except UnicodeDecodeError as exc:
+        raise BadInputError(f"PMU file {path}: not a text file ({exc.reason} at byte {exc.start})") from None
     known = set(int(b) for b in case.buses["number"])
     buses, where = [], {}
     for no, raw in enumerate(text.splitlines(), start=1):
@@ -67,17 +70,17 @@ def read_pmu_file(path, case) -> PmuSet:
                 raise ValueError
             b = int(f)
         except ValueError:
-            raise ValueError(f"PMU file {path} line {no}: {s!r} is not an integer bus number "
-                             f"(one bus per line)") from None
+            raise BadInputError(f"PMU file {path} line {no}: {s!r} is not an integer bus number "
+                                f"(one bus per line)") from None
         if b not in known:
-            raise ValueError(f"PMU file {path} line {no}: bus {b} is not a bus of case "
-                             f"{case.name!r}")
+            raise BadInputError(f"PMU file {path} line {no}: bus {b} is not a bus of case "
+                                f"{case.name!r}")
         if b in where:
-            raise ValueError(f"PMU file {path} line {no}: bus {b} already listed on line {where[b]}")
+            raise BadInputError(f"PMU file {path} line {no}: bus {b} already listed on line {where[b]}")
         where[b] = no
         buses.append(b)
     if not buses:
-        raise ValueError(f"PMU file {path}: no bus numbers found (one bus per line)")
+        raise BadInputError(f"PMU file {path}: no bus numbers found (one bus per line)")
     return PmuSet(tuple(buses))
 
 
@@ -115,20 +118,20 @@ class EstimatorConfig:
             try:
                 a = np.broadcast_to(np.asarray(v, dtype=float), (size,)).copy()
             except ValueError:
-                raise ValueError(f"EstimatorConfig: {name} has shape {np.shape(v)}, expected a "
-                                 f"scalar or ({size},) (Q and P0 must be diagonal for the C code)") from None
+                raise BadInputError(f"EstimatorConfig: {name} has shape {np.shape(v)}, expected a "
+                                    f"scalar or ({size},) (Q and P0 must be diagonal for the C code)") from None
             ok = (a > 0) & (np.isfinite(a) | (allow_inf & np.isposinf(a)))
             if name == "x0":
                 ok = np.isfinite(a)
             if not ok.all():
                 i = int(np.flatnonzero(~ok)[0])
-                raise ValueError(f"EstimatorConfig: {name}[{i}] = {float(a[i])!r}, must be finite"
-                                 f"{' and > 0' if name != 'x0' else ''}")
+                raise BadInputError(f"EstimatorConfig: {name}[{i}] = {float(a[i])!r}, must be finite"
+                                    f"{' and > 0' if name != 'x0' else ''}")
             return a
 
         for name, v in (("alpha", kw.get("alpha", 0.8)), ("beta", kw.get("beta", 0.1))):
             if not 0.0 <= v <= 1.0:
-                raise ValueError(f"EstimatorConfig: {name} = {v}, must lie in [0, 1] (eq. 3.2)")
+                raise BadInputError(f"EstimatorConfig: {name} = {v}, must lie in [0, 1] (eq. 3.2)")
         return cls(x0=vec(x0, n, "x0"), q=vec(Q, n, "Q"), r=vec(R, m, "R"), p0=vec(P0, n, "P0"),
                    lambda_max=vec(lambda_max, m, "lambda_max", allow_inf=True),
                    block_size=0 if block_size is None else int(block_size),
@@ -162,7 +165,7 @@ def generate_estimator_c(model: MeasurementModel, config: EstimatorConfig, out_d
     stamp of the h/H expressions and the configuration.
     """
     if not name.isidentifier():
-        raise ValueError(f"generate_estimator_c: name {name!r} must be a C identifier")
+        raise BadInputError(f"generate_estimator_c: name {name!r} must be a C identifier")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     n, m = model.n_states, model.n_measurements
@@ -289,9 +292,9 @@ def run_c_estimator(exe, frames, work_dir, *, mode: str = "exact", x0=None, alph
             cmd += [flag, repr(float(val))]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode == 2:
-        raise ValueError(res.stderr.strip())
+        raise BadInputError(res.stderr.strip())
     if res.returncode != 0:
-        raise ArithmeticError(res.stderr.strip() or f"estimator driver exit {res.returncode}")
+        raise NumericalFailure(res.stderr.strip() or f"estimator driver exit {res.returncode}")
     out = np.loadtxt(fout, delimiter=",", skiprows=1, ndmin=2)
     flags = np.loadtxt(fflags, delimiter=",", ndmin=2).astype(int)
     return CEstimate(x_hat=out[:, 7:], flags=flags, disturbance=out[:, 1] > 0, no_data=out[:, 2] > 0,

@@ -30,16 +30,21 @@ by name.  File format (TOML)::
     t = 5.0
     clear_after_s = 0.1     # or clear_after_cycles = 6
 
-Unknown keys, missing keys and bad values raise ``ValueError`` naming the file,
-the event and the key.
+Unknown keys, missing keys, values of the wrong type and bad values raise
+:class:`~cases.errors.BadInputError` (a ``ValueError``) naming the file, the event
+(``events[i]``, from 0) and the key.  Events after the simulated time are refused by
+:func:`analysis.simulate.simulate` (``t_end`` may be overridden there).
 """
 from __future__ import annotations
 
+import cmath
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
+
+from cases.errors import BadInputError, user_path_error
 
 __all__ = ["Fault", "BranchTrip", "BranchReclose", "LoadStep", "GeneratorTrip", "InputStep", "InputPulse",
            "Action", "Scenario", "load_scenario", "scenario_from_dict", "builtin_scenarios",
@@ -60,8 +65,8 @@ class Action:
 
 
 def _check_time(name: str, t: float) -> None:
-    if not (isinstance(t, (int, float)) and math.isfinite(t) and t >= 0):
-        raise ValueError(f"{name}: time t = {t!r} s, must be a finite number >= 0")
+    if not (_is_num(t) and t >= 0):
+        raise BadInputError(f"{name}: time t = {t!r} s, must be a finite number >= 0")
 
 
 @dataclass(frozen=True)
@@ -80,10 +85,13 @@ class Fault:
     def __post_init__(self):
         _check_time(f"fault at bus {self.bus}", self.t)
         if self.trip_branch is not None and len(self.trip_branch) not in (2, 3):
-            raise ValueError(f"fault at bus {self.bus}: trip_branch = {self.trip_branch!r}, must be "
-                             f"(from, to) or (from, to, circuit)")
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f"fault at bus {self.bus}: clearing time {self.duration!r} s, must be > 0")
+            raise BadInputError(f"fault at bus {self.bus}: trip_branch = {self.trip_branch!r}, must be "
+                                f"(from, to) or (from, to, circuit)")
+        if not (_is_num(self.duration) and self.duration > 0):
+            raise BadInputError(f"fault at bus {self.bus}: clearing time {self.duration!r} s, must be > 0")
+        if not isinstance(self.impedance, (int, float, complex)) or not cmath.isfinite(self.impedance):
+            raise BadInputError(f"fault at bus {self.bus}: impedance = {self.impedance!r} pu, must be a finite "
+                                f"complex number")
 
     @property
     def admittance(self) -> complex:
@@ -116,8 +124,8 @@ class BranchTrip:
 
     def __post_init__(self):
         _check_time(f"branch {self.from_bus}-{self.to_bus}", self.t)
-        if self.circuit < 1:
-            raise ValueError(f"branch {self.from_bus}-{self.to_bus}: circuit = {self.circuit}, must be >= 1")
+        if not (_is_int(self.circuit) and self.circuit >= 1):
+            raise BadInputError(f"branch {self.from_bus}-{self.to_bus}: circuit = {self.circuit}, must be >= 1")
 
     def actions(self) -> list[Action]:
         what = "reclosed" if self.on else "tripped"
@@ -142,8 +150,8 @@ class LoadStep:
 
     def __post_init__(self):
         _check_time(f"load step at bus {self.bus}", self.t)
-        if not (math.isfinite(self.scale) and self.scale >= 0):
-            raise ValueError(f"load step at bus {self.bus}: scale = {self.scale!r}, must be >= 0")
+        if not (_is_num(self.scale) and self.scale >= 0):
+            raise BadInputError(f"load step at bus {self.bus}: scale = {self.scale!r}, must be >= 0")
 
     def actions(self) -> list[Action]:
         return [Action(self.t, "load", {"bus": self.bus, "scale": self.scale},
@@ -176,7 +184,11 @@ class InputStep:
     def __post_init__(self):
         _check_time(f"input step {self.name}", self.t)
         if (self.value is None) == (self.delta is None):
-            raise ValueError(f"input step {self.name}: give exactly one of value and delta")
+            raise BadInputError(f"input step {self.name}: give exactly one of value and delta")
+        for key in ("value", "delta"):
+            v = getattr(self, key)
+            if v is not None and not _is_num(v):
+                raise BadInputError(f"input step {self.name}: {key} = {v!r}, must be a finite number")
 
     def actions(self) -> list[Action]:
         data = {"name": self.name, "value": self.value, "delta": self.delta}
@@ -195,8 +207,10 @@ class InputPulse:
 
     def __post_init__(self):
         _check_time(f"input pulse {self.name}", self.t)
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            raise ValueError(f"input pulse {self.name}: duration {self.duration!r} s, must be > 0")
+        if not (_is_num(self.duration) and self.duration > 0):
+            raise BadInputError(f"input pulse {self.name}: duration {self.duration!r} s, must be > 0")
+        if not _is_num(self.delta):
+            raise BadInputError(f"input pulse {self.name}: delta = {self.delta!r}, must be a finite number")
 
     def actions(self) -> list[Action]:
         return (InputStep(self.name, self.t, delta=self.delta).actions()
@@ -221,63 +235,134 @@ class Scenario:
     source: str = "<python>"
 
 
+_INT, _NUM, _STR, _PAIR, _BRANCH = "int", "num", "str", "pair", "branch"
+_RULES = {_INT: "an integer", _NUM: "a finite number", _STR: "a string",
+          _PAIR: "a pair [r, x] of finite numbers (pu)",
+          _BRANCH: "a list [from, to] or [from, to, circuit] of integers"}
+
+#: Keys of each event table in a scenario file and their types (``type`` aside).
+EVENT_KEYS = {
+    "fault": {"bus": _INT, "t": _NUM, "clear_after_s": _NUM, "clear_after_cycles": _NUM, "impedance_pu": _PAIR,
+              "trip_branch": _BRANCH},
+    "branch_trip": {"from_bus": _INT, "to_bus": _INT, "t": _NUM, "circuit": _INT},
+    "branch_reclose": {"from_bus": _INT, "to_bus": _INT, "t": _NUM, "circuit": _INT},
+    "load_step": {"bus": _INT, "t": _NUM, "scale": _NUM},
+    "generator_trip": {"bus": _INT, "t": _NUM},
+    "input_step": {"name": _STR, "t": _NUM, "value": _NUM, "delta": _NUM},
+    "input_pulse": {"name": _STR, "t": _NUM, "duration": _NUM, "delta": _NUM},
+}
+
+
+def _is_int(v) -> bool:
+    return not isinstance(v, bool) and (isinstance(v, int) or (isinstance(v, float) and v.is_integer()))
+
+
+def _is_num(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def _typed(kind: str, value) -> bool:
+    if kind == _INT:
+        return _is_int(value)
+    if kind == _NUM:
+        return _is_num(value)
+    if kind == _STR:
+        return isinstance(value, str)
+    if kind == _PAIR:
+        return isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_num(v) for v in value)
+    return isinstance(value, (list, tuple)) and len(value) in (2, 3) and all(_is_int(v) for v in value)
+
+
+def _check_keys(d: dict, kind: str, where: str) -> None:
+    """Unknown, missing and mistyped keys of one event table -> BadInputError naming the key."""
+    schema = EVENT_KEYS[kind]
+    unknown = sorted(set(d) - set(schema))
+    if unknown:
+        raise BadInputError(f"{where}: unknown key(s) {unknown} for a {kind} event; allowed: {sorted(schema)}")
+    cls = EVENT_TYPES[kind]
+    required = [f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING]
+    for key in required:
+        if key == "duration" and kind == "fault":
+            if "clear_after_s" not in d and "clear_after_cycles" not in d:
+                raise BadInputError(f"{where}: missing key 'clear_after_s' (or 'clear_after_cycles') for a "
+                                    f"fault event")
+        elif key not in d:
+            raise BadInputError(f"{where}: missing key {key!r} for a {kind} event")
+    for key, value in d.items():
+        if value is None and key in ("trip_branch", "value", "delta") and key not in required:
+            continue                                    # JSON null: the same as leaving the key out
+        if not _typed(schema[key], value):
+            raise BadInputError(f"{where}: {key} = {value!r}, must be {_RULES[schema[key]]}")
+
+
 def _event_from_dict(d: dict, where: str, frequency_hz: float = 60.0):
     d = dict(d)
     kind = d.pop("type", None)
-    if kind not in EVENT_TYPES:
-        raise ValueError(f"{where}: type = {kind!r}, must be one of {sorted(EVENT_TYPES)}")
-    cls = EVENT_TYPES[kind]
+    if not isinstance(kind, str) or kind not in EVENT_TYPES:
+        raise BadInputError(f"{where}: type = {kind!r}, must be one of {sorted(EVENT_TYPES)}")
+    _check_keys(d, kind, where)
     if kind == "fault":
         if "clear_after_cycles" in d and "clear_after_s" in d:
-            raise ValueError(f"{where}: give clear_after_s or clear_after_cycles, not both")
+            raise BadInputError(f"{where}: give clear_after_s or clear_after_cycles, not both")
         if "clear_after_cycles" in d:
             d["duration"] = float(d.pop("clear_after_cycles")) / frequency_hz
-        elif "clear_after_s" in d:
+        else:
             d["duration"] = float(d.pop("clear_after_s"))
         if "impedance_pu" in d:
             r, x = d.pop("impedance_pu")
             d["impedance"] = complex(r, x)
         if d.get("trip_branch") is not None:
             d["trip_branch"] = tuple(int(b) for b in d["trip_branch"])
-    allowed = {f.name for f in fields(cls)}
-    extra = {"fault": {"clear_after_s", "clear_after_cycles", "impedance_pu"}}.get(kind, set())
-    unknown = sorted(set(d) - allowed)
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {unknown} for a {kind} event; allowed: "
-                         f"{sorted((allowed - {'duration', 'impedance'}) | extra) if kind == 'fault' else sorted(allowed)}")
-    try:
-        return cls(**d)
-    except TypeError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+    for key in ("bus", "from_bus", "to_bus", "circuit"):
+        if key in d:
+            d[key] = int(d[key])
+    return EVENT_TYPES[kind](**d)
+
+
+def _scenario_value(data: dict, key: str, source: str, rule: str, ok) -> None:
+    if key in data and not ok(data[key]):
+        raise BadInputError(f"{source}: {key} = {data[key]!r}, must be {rule}")
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
-    """Build a :class:`Scenario` from parsed TOML/JSON (errors name ``source`` and the key)."""
+    """Build a :class:`Scenario` from parsed TOML/JSON.
+
+    Errors (:class:`~cases.errors.BadInputError`) name ``source``, the event number
+    (``events[i]``, from 0) and the key: unknown, missing and mistyped keys, values out of
+    range (times < 0, clearing time <= 0, ...).
+    """
+    if not isinstance(data, dict):
+        raise BadInputError(f"{source}: a scenario must be a table of keys, not {type(data).__name__}")
     allowed = {"name", "case", "op_mw", "t_end", "events", "description", "frequency_hz"}
     unknown = sorted(set(data) - allowed)
     if unknown:
-        raise ValueError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        raise BadInputError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
     for key in ("case", "t_end"):
         if key not in data:
-            raise ValueError(f"{source}: missing key {key!r}")
-    t_end = data["t_end"]
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"{source}: t_end = {t_end!r} s, must be > 0")
+            raise BadInputError(f"{source}: missing key {key!r}")
+    for key in ("name", "case", "description"):
+        _scenario_value(data, key, source, "a string", lambda v: isinstance(v, str))
+    _scenario_value(data, "t_end", source, "a finite number > 0 (s)", lambda v: _is_num(v) and v > 0)
+    _scenario_value(data, "op_mw", source, "a finite number > 0 (MW per swept machine)",
+                    lambda v: _is_num(v) and v > 0)
+    _scenario_value(data, "frequency_hz", source, "a finite number > 0 (Hz)", lambda v: _is_num(v) and v > 0)
+    _scenario_value(data, "events", source, "an array of event tables ([[events]] in TOML)",
+                    lambda v: isinstance(v, list))
     freq = float(data.get("frequency_hz", 60.0))
     events = []
     for i, ev in enumerate(data.get("events", [])):
         where = f"{source}: events[{i}]"
         if not isinstance(ev, dict):
-            raise ValueError(f"{where}: must be a table of keys")
+            raise BadInputError(f"{where}: must be a table of keys, not {ev!r}")
         try:
             events.append(_event_from_dict(ev, where, freq))
-        except ValueError as exc:
+        except BadInputError as exc:
             msg = str(exc)
-            raise ValueError(msg if msg.startswith(where) else f"{where}: {msg}") from None
+            raise BadInputError(msg if msg.startswith(where) else f"{where}: {msg}") from None
     op = data.get("op_mw")
-    return Scenario(name=str(data.get("name", Path(source).stem)), case=str(data["case"]),
-                    op_mw=None if op is None else float(op), t_end=float(t_end), events=events,
-                    description=str(data.get("description", "")), source=source)
+    return Scenario(name=str(data.get("name", Path(source).stem)), case=data["case"],
+                    op_mw=None if op is None else float(op), t_end=float(data["t_end"]), events=events,
+                    description=data.get("description", ""), source=source)
 
 
 def builtin_scenarios() -> list[str]:
@@ -291,14 +376,21 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if not path.suffix:
         cand = SCENARIO_DIR / f"{name_or_path}.toml"
         if not cand.is_file():
-            raise ValueError(f"unknown scenario {str(name_or_path)!r}; built-in: {builtin_scenarios()} "
-                             f"(or give a .toml/.json file)")
+            raise BadInputError(f"unknown scenario {str(name_or_path)!r}; built-in: {builtin_scenarios()} "
+                                f"(or give a .toml/.json file)")
         path = cand
-    if not path.is_file():
-        raise ValueError(f"scenario file {path} does not exist")
-    text = path.read_text()
+    if path.suffix not in (".toml", ".json"):
+        raise BadInputError(f"scenario file {path}: unknown type {path.suffix!r}; give a .toml or .json file")
+    if not path.exists():
+        raise BadInputError(f"scenario file {path} does not exist")
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise user_path_error(exc, "scenario file") from None
+    except UnicodeDecodeError as exc:
+        raise BadInputError(f"scenario file {path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     try:
         data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: cannot parse: {exc}") from None
+        raise BadInputError(f"{path}: cannot parse: {exc}") from None
     return scenario_from_dict(data, str(path))

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cases.errors import BadInputError, NumericalFailure
+
 __all__ = ["IdentifiedMode", "matrix_pencil", "dominant_mode"]
 
 
@@ -45,17 +47,17 @@ def matrix_pencil(y: np.ndarray, ts: float, order: int, *, pencil: int | None = 
     y = np.asarray(y, dtype=complex).ravel()
     n = len(y)
     if not (ts > 0):
-        raise ValueError(f"sampling interval ts = {ts!r} s, must be > 0")
+        raise BadInputError(f"sampling interval ts = {ts!r} s, must be > 0")
     if not np.all(np.isfinite(y)):
-        raise ValueError("signal contains non-finite samples")
+        raise BadInputError("signal contains non-finite samples")
     L = pencil if pencil is not None else n // 3
     if not (order >= 1 and order <= L <= n - order):
-        raise ValueError(f"matrix pencil: need 1 <= order ({order}) <= L ({L}) <= N - order "
-                         f"(N = {n} samples)")
+        raise BadInputError(f"matrix pencil: need 1 <= order ({order}) <= L ({L}) <= N - order "
+                            f"(N = {n} samples)")
     Y = np.lib.stride_tricks.sliding_window_view(y, L + 1)          # (N - L) x (L + 1) Hankel
     _, s, vh = np.linalg.svd(Y, full_matrices=False)
     if s[0] == 0:
-        raise ValueError("matrix pencil: the signal is identically zero")
+        raise BadInputError("matrix pencil: the signal is identically zero")
     V = vh[:order].conj().T                                          # (L + 1) x order
     z = np.linalg.eigvals(np.linalg.pinv(V[:-1]) @ V[1:])
     lam = np.log(z) / ts
@@ -84,6 +86,6 @@ def dominant_mode(y: np.ndarray, ts: float, order: int = 8, *, band_hz: tuple[fl
     modes = [m for m in matrix_pencil(y, ts, order, pencil=pencil)
              if m.eigenvalue.imag > 0 and band_hz[0] <= m.freq_hz <= band_hz[1]]
     if not modes:
-        raise ArithmeticError(f"no oscillatory mode between {band_hz[0]:g} and {band_hz[1]:g} Hz found "
-                              f"(order {order})")
+        raise NumericalFailure(f"no oscillatory mode between {band_hz[0]:g} and {band_hz[1]:g} Hz found "
+                               f"(order {order})")
     return modes[0]

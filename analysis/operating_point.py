@@ -14,21 +14,24 @@ balance) described by the case's ``[sweep]`` table.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from analysis.powerflow import PowerFlowResult, solve_power_flow
+from cases.errors import BadInputError, CaseDataError, NumericalFailure
 from cases.model import Case
 from modelgen.build import build_system
 from modelgen.system import System
 
-__all__ = ["OperatingPoint", "initialize", "dispatch_sweep", "operating_point", "InitializationError"]
+__all__ = ["OperatingPoint", "initialize", "dispatch_sweep", "op_mw_range", "check_op_mw", "operating_point",
+           "InitializationError"]
 
 log = logging.getLogger(__name__)
 
 
-class InitializationError(ArithmeticError):
+class InitializationError(NumericalFailure):
     """The initialized state is not an equilibrium (residual above tolerance)."""
 
 
@@ -130,6 +133,48 @@ def initialize(system: System, case: Case, pf: PowerFlowResult, tol: float = 1e-
     return z, u, f_norm, g_norm
 
 
+def op_mw_range(case: Case) -> tuple[float, float]:
+    """Feasible operating points ``(lo, hi)`` in MW per swept machine, ``lo < op_mw <= hi``.
+
+    ``lo = 0``.  Without a rating rule a swept machine may not exceed ``max_loading`` times
+    its MVA base, so ``hi`` is the smallest such rating of the swept machines.  With
+    ``rating_rule = "scale_mva_base"`` the ratings follow ``op_mw``, and the bound is the
+    system's: the swept machines together cannot supply more than the case's whole load
+    (the slack would have to absorb the excess), ``hi = sum(P_load) / n_swept``.
+    """
+    sweep = dict(case.sweep)
+    if not sweep:
+        raise BadInputError(f"case {case.name!r} defines no operating-point sweep ([sweep] in case.toml); "
+                            f"--op applies only to cases that do")
+    machines = [int(b) for b in sweep["machines"]]
+    if sweep.get("rating_rule") == "scale_mva_base":
+        return 0.0, float(np.sum(case.buses["p_load"])) * case.base_mva / len(machines)
+    max_loading = float(sweep.get("max_loading", 1.0))
+    mpos = {int(b): i for i, b in enumerate(case.machines["bus"])}
+    missing = [b for b in machines if b not in mpos]
+    if missing:
+        raise CaseDataError(f"{case.source}: [sweep] machines {missing} have no row in the machine table")
+    return 0.0, min(max_loading * float(case.machines["mva_base"][mpos[b]]) for b in machines)
+
+
+def check_op_mw(case: Case, op_mw, name: str = "op_mw") -> float:
+    """``op_mw`` as a float, or :class:`BadInputError` naming ``name`` when it is not a finite
+    number in the feasible range :func:`op_mw_range` of ``case``."""
+    lo, hi = op_mw_range(case)
+    try:
+        value = float(op_mw)
+    except (TypeError, ValueError):
+        raise BadInputError(f"{name} = {op_mw!r}: not a number (MW per swept machine)") from None
+    if not (math.isfinite(value) and lo < value <= hi):
+        raise BadInputError(f"{name} = {op_mw!r} MW per swept machine of case {case.name}: must be a finite "
+                            f"number in ({lo:g}, {hi:.6g}] MW")
+    p_mw = [float(p) for p in dict(case.sweep).get("p_mw", [])]
+    if p_mw and not min(p_mw) <= value <= max(p_mw):
+        log.warning("%s = %g MW lies outside the studied sweep %g..%g MW of case %s", name, value,
+                    min(p_mw), max(p_mw), case.name)
+    return value
+
+
 def dispatch_sweep(case: Case, op_mw: float) -> tuple[Case, list[str]]:
     """The case at one point of its ``[sweep]``: each swept machine at ``op_mw`` MW.
 
@@ -139,10 +184,8 @@ def dispatch_sweep(case: Case, op_mw: float) -> tuple[Case, list[str]]:
     ``P / max_loading`` (per-unit data on the machine base kept).
     Returns the new case and notes on what was changed.
     """
+    op_mw = check_op_mw(case, op_mw)
     sweep = dict(case.sweep)
-    if not sweep:
-        raise ValueError(f"case {case.name!r} defines no operating-point sweep ([sweep] in case.toml); "
-                         f"--op applies only to cases that do")
     machines = [int(b) for b in sweep["machines"]]
     notes = []
     buses = case.buses
@@ -150,7 +193,7 @@ def dispatch_sweep(case: Case, op_mw: float) -> tuple[Case, list[str]]:
     p_gen = buses["p_gen"].copy()
     for b in machines:
         if b not in pos:
-            raise ValueError(f"case {case.name}: swept machine bus {b} does not exist")
+            raise CaseDataError(f"{case.source}: [sweep] machine bus {b} does not exist in case {case.name}")
         p_gen[pos[b]] = op_mw / case.base_mva
     new_buses = buses.replace(p_gen=p_gen)
     machines_tab = case.machines

@@ -52,6 +52,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from cases.errors import BadInputError
 from cases.model import Case
 from modelgen.network import branch_admittances
 
@@ -65,7 +66,7 @@ log = logging.getLogger(__name__)
 NULL_SPACE_TOL = 1e-6
 
 
-class UnobservableError(ValueError):
+class UnobservableError(BadInputError):
     """The PMU set leaves some bus states undetermined (rank H < n).
 
     Attributes
@@ -99,14 +100,14 @@ class PmuSet:
     def __post_init__(self):
         buses = tuple(self.buses)
         if not buses:
-            raise ValueError("PmuSet: no buses given, need at least one PMU")
+            raise BadInputError("PmuSet: no buses given, need at least one PMU")
         for b in buses:
             if isinstance(b, bool) or not float(b).is_integer():
-                raise ValueError(f"PmuSet: bus {b!r} is not an integer bus number")
+                raise BadInputError(f"PmuSet: bus {b!r} is not an integer bus number")
         ints = tuple(int(b) for b in buses)
         dup = sorted({b for b in ints if ints.count(b) > 1})
         if dup:
-            raise ValueError(f"PmuSet: bus(es) {dup} listed more than once")
+            raise BadInputError(f"PmuSet: bus(es) {dup} listed more than once")
         object.__setattr__(self, "buses", ints)
 
     def positions(self, case: Case) -> np.ndarray:
@@ -114,8 +115,8 @@ class PmuSet:
         index = case.bus_index()
         unknown = [b for b in self.buses if b not in index]
         if unknown:
-            raise ValueError(f"PmuSet: bus(es) {unknown} are not buses of case {case.name!r} "
-                             f"({case.source})")
+            raise BadInputError(f"PmuSet: bus(es) {unknown} are not buses of case {case.name!r} "
+                                f"({case.source})")
         return np.array([index[b] for b in self.buses], dtype=np.int64)
 
 
@@ -246,8 +247,8 @@ class MeasurementModel:
     def _check_state(self, x) -> np.ndarray:
         x = np.ascontiguousarray(x, dtype=float).reshape(-1)
         if x.size != self.n_states:
-            raise ValueError(f"MeasurementModel {self.case.name!r}: state has {x.size} entries, "
-                             f"expected n_states = {self.n_states} ([theta, V] of all buses)")
+            raise BadInputError(f"MeasurementModel {self.case.name!r}: state has {x.size} entries, "
+                                f"expected n_states = {self.n_states} ([theta, V] of all buses)")
         return x
 
     def h(self, x) -> np.ndarray:
@@ -286,8 +287,8 @@ class MeasurementModel:
         try:
             return self.channels.index(name)
         except ValueError:
-            raise ValueError(f"MeasurementModel {self.case.name!r}: no channel {name!r}; "
-                             f"channels look like {self.channels[:3]} ...") from None
+            raise BadInputError(f"MeasurementModel {self.case.name!r}: no channel {name!r}; "
+                                f"channels look like {self.channels[:3]} ...") from None
 
     # ------------------------------------------------------------------ observability
     def observability(self, x=None) -> tuple[int, tuple[int, ...]]:
@@ -367,8 +368,8 @@ def rectangular_current_sigma(i_phasor, sigma_mag: float, sigma_angle: float) ->
         Angle accuracy :math:`\\sigma_{\\theta I}` (rad).
     """
     if sigma_mag < 0 or sigma_angle < 0:
-        raise ValueError(f"rectangular_current_sigma: sigma_mag = {sigma_mag}, sigma_angle = "
-                         f"{sigma_angle}, both must be >= 0")
+        raise BadInputError(f"rectangular_current_sigma: sigma_mag = {sigma_mag}, sigma_angle = "
+                            f"{sigma_angle}, both must be >= 0")
     i_phasor = np.asarray(i_phasor, dtype=complex)
     mag, ang = np.abs(i_phasor), np.angle(i_phasor)
     s_r = np.hypot(sigma_mag * np.cos(ang), sigma_angle * mag * np.sin(ang))
@@ -386,7 +387,7 @@ def channel_sigmas(model: "MeasurementModel", x, *, sigma_v: float, sigma_theta:
     """
     for name, val in (("sigma_v", sigma_v), ("sigma_theta", sigma_theta)):
         if not (np.isfinite(val) and val >= 0):
-            raise ValueError(f"channel_sigmas: {name} = {val}, must be finite and >= 0")
+            raise BadInputError(f"channel_sigmas: {name} = {val}, must be finite and >= 0")
     h = model.h(x)
     k, nc = len(model.pmu_pos), model.n_currents
     s_r, s_i = rectangular_current_sigma(h[2 * k:2 * k + nc] + 1j * h[2 * k + nc:], sigma_i,
@@ -408,7 +409,7 @@ def pink_noise(rng: np.random.Generator, n: int, sigma: float) -> np.ndarray:
     standard deviation over the ``n`` samples equals ``sigma``.
     """
     if n < 2:
-        raise ValueError(f"pink_noise: n = {n} samples, need >= 2 to shape a spectrum")
+        raise BadInputError(f"pink_noise: n = {n} samples, need >= 2 to shape a spectrum")
     spec = np.fft.rfft(rng.standard_normal(n))
     f = np.fft.rfftfreq(n)
     scale = np.zeros_like(f)
@@ -448,14 +449,14 @@ def synthesize_measurements(model: MeasurementModel, v_true, sigma, *, noise: st
     v_true = np.asarray(v_true, dtype=complex)
     nb = model.bus_numbers.size
     if v_true.ndim != 2 or v_true.shape[1] != nb:
-        raise ValueError(f"synthesize_measurements: v_true has shape {v_true.shape}, expected "
-                         f"(T, {nb}) bus voltages of case {model.case.name!r}")
+        raise BadInputError(f"synthesize_measurements: v_true has shape {v_true.shape}, expected "
+                            f"(T, {nb}) bus voltages of case {model.case.name!r}")
     if noise not in ("white", "pink"):
-        raise ValueError(f"synthesize_measurements: noise = {noise!r}, must be 'white' or 'pink'")
+        raise BadInputError(f"synthesize_measurements: noise = {noise!r}, must be 'white' or 'pink'")
     m, n_t = model.n_measurements, v_true.shape[0]
     sig = np.broadcast_to(np.asarray(sigma, dtype=float), (m,))
     if np.any(~np.isfinite(sig)) or np.any(sig < 0):
-        raise ValueError("synthesize_measurements: sigma must be finite and >= 0 for every channel")
+        raise BadInputError("synthesize_measurements: sigma must be finite and >= 0 for every channel")
     x_true = state_from_voltages(v_true)
     z_true = np.array([model.h(xk) for xk in x_true])
     gen = pink_noise if noise == "pink" else white_noise
@@ -463,11 +464,11 @@ def synthesize_measurements(model: MeasurementModel, v_true, sigma, *, noise: st
     z = z_true + np.column_stack([gen(rngs[i], n_t, sig[i]) for i in range(m)])
     for bd in bad_data:
         if not 0 <= bd.step < n_t:
-            raise ValueError(f"synthesize_measurements: bad datum on {bd.channel!r} at step "
-                             f"{bd.step}, outside 0..{n_t - 1}")
+            raise BadInputError(f"synthesize_measurements: bad datum on {bd.channel!r} at step "
+                                f"{bd.step}, outside 0..{n_t - 1}")
         z[bd.step, model.channel_index(bd.channel)] += bd.size
     for k in dropped:
         if not 0 <= k < n_t:
-            raise ValueError(f"synthesize_measurements: dropped frame {k} outside 0..{n_t - 1}")
+            raise BadInputError(f"synthesize_measurements: dropped frame {k} outside 0..{n_t - 1}")
         z[k, :] = np.nan
     return z, z_true

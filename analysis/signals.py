@@ -35,6 +35,7 @@ import numpy as np
 from analysis.linearize import linearize
 from analysis.modal import ModalResult, Mode, modal_analysis
 from analysis.operating_point import OperatingPoint
+from cases.errors import BadInputError
 from modelgen.network import branch_admittances
 from modelgen.outputs import OutputSignal, angle_combination, bus_frequency, branch_current
 
@@ -79,14 +80,14 @@ class SignalRanking:
             if c.local == local and (kind is None or c.kind == kind) and \
                     (measured_at is None or c.name.startswith(f"I{measured_at}-")):
                 return c
-        raise ValueError(f"no {'local' if local else 'remote'} candidate of kind {kind}"
-                         + (f" measured at bus {measured_at}" if measured_at is not None else ""))
+        raise BadInputError(f"no {'local' if local else 'remote'} candidate of kind {kind}"
+                            + (f" measured at bus {measured_at}" if measured_at is not None else ""))
 
     def get(self, name: str) -> SignalCandidate:
         for c in self.candidates:
             if c.name == name:
                 return c
-        raise ValueError(f"signal {name!r} is not among the ranked candidates")
+        raise BadInputError(f"signal {name!r} is not among the ranked candidates")
 
 
 def find_critical_mode(result: ModalResult, mode_hz: float | None = None,
@@ -98,11 +99,11 @@ def find_critical_mode(result: ModalResult, mode_hz: float | None = None,
     """
     if mode_hz is not None:
         if not mode_hz > 0:
-            raise ValueError(f"--mode-hz = {mode_hz}, must be > 0 Hz")
+            raise BadInputError(f"--mode-hz = {mode_hz}, must be > 0 Hz")
         return min(result.modes, key=lambda m: abs(m.freq_hz - mode_hz))
     cands = [m for m in result.modes if m.kind == "inter-area" and band_hz[0] <= m.freq_hz <= band_hz[1]]
     if not cands:
-        raise ValueError(f"no inter-area mode in {band_hz[0]}-{band_hz[1]} Hz; give --mode-hz")
+        raise BadInputError(f"no inter-area mode in {band_hz[0]}-{band_hz[1]} Hz; give --mode-hz")
     return min(cands, key=lambda m: m.damping)
 
 
@@ -127,8 +128,8 @@ def match_mode(result: ModalResult, reference: Mode) -> Mode:
     mac = lambda m: mode_mac(reference, m)  # noqa: E731
     cands = [(mac(m), m) for m in result.electromechanical()]
     if not cands or max(c[0] for c in cands) <= 0:
-        raise ValueError(f"no electromechanical mode shares a machine with the reference mode "
-                         f"at {reference.freq_hz:.3f} Hz")
+        raise BadInputError(f"no electromechanical mode shares a machine with the reference mode "
+                            f"at {reference.freq_hz:.3f} Hz")
     return max(cands, key=lambda c: c[0])[1]
 
 
@@ -141,8 +142,8 @@ def mode_shape_signal(mode: Mode, per_group: int = 2) -> OutputSignal:
     minus those of group 2 (group with the most participating machine first)."""
     g1, g2 = mode.groups
     if len(g1) < per_group or len(g2) < per_group:
-        raise ValueError(f"mode at {mode.freq_hz:.3f} Hz has groups {g1} / {g2}: fewer than {per_group} "
-                         "significant machines in a group")
+        raise BadInputError(f"mode at {mode.freq_hz:.3f} Hz has groups {g1} / {g2}: fewer than {per_group} "
+                            "significant machines in a group")
     top = lambda g: sorted(g, key=lambda lab: -mode.participation.get(lab, 0.0))[:per_group]  # noqa: E731
     a, b = top(g1), top(g2)
     if max(mode.participation.get(x, 0) for x in b) > max(mode.participation.get(x, 0) for x in a):
@@ -196,7 +197,7 @@ def rank_signals(op: OperatingPoint, mode_hz: float | None = None, input_name: s
                  extra: list[tuple[OutputSignal, str, tuple]] = ()) -> SignalRanking:
     """Residues and observabilities of all candidates for the critical mode (eq. 2.25)."""
     if input_name not in op.system.u_index:
-        raise ValueError(f"input {input_name!r} is not an exogenous input of {op.label}")
+        raise BadInputError(f"input {input_name!r} is not an exogenous input of {op.label}")
     from analysis.closed_loop import ensure_capacitive_svc
     ensure_capacitive_svc(op)
     lin0 = linearize(op, [input_name])

@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cases.errors import BadInputError
 from modelgen.system import device_functions
 
-__all__ = ["Trajectory", "build_trajectory", "load_trajectory"]
+__all__ = ["Trajectory", "build_trajectory", "load_trajectory", "snapshot"]
 
 
 @dataclass
@@ -70,8 +71,8 @@ class Trajectory:
             if tail in table:
                 arr, unit = table[tail]
                 return arr[:, k], unit
-        raise ValueError(f"unknown channel {name!r}; e.g. {self.z_names[0]!r}, 'V7.mag', 'V7.ang', "
-                         f"'I{self.branch_names[0]}.mag', '{self.machines[0]}.delta_rel', '{self.machines[0]}.P'")
+        raise BadInputError(f"unknown channel {name!r}; e.g. {self.z_names[0]!r}, 'V7.mag', 'V7.ang', "
+                            f"'I{self.branch_names[0]}.mag', '{self.machines[0]}.delta_rel', '{self.machines[0]}.P'")
 
     @property
     def _z_pos(self) -> dict:
@@ -209,7 +210,20 @@ def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, referenc
     if reference is None:
         reference = "G145" if "G145" in machines else (machines[0] if machines else "")
     elif reference not in machines:
-        raise ValueError(f"reference machine {reference!r} is not a machine of {case.name}")
+        raise BadInputError(f"reference machine {reference!r} is not a machine of {case.name}")
     rel = delta - delta[:, [machines.index(reference)]] if machines else delta
     return Trajectory(np.asarray(t), Z, list(system.z_names), U, list(system.u_names), nums, V, names,
                       i_from, i_to, machines, reference, rel, s.real, s.imag, list(log), dict(meta or {}))
+
+
+def snapshot(op, reference: str | None = None) -> Trajectory:
+    """A one-frame :class:`Trajectory` at the operating point ``op`` (t = 0), without simulating.
+
+    It has every channel a simulation of ``op`` records, so channel names (``--channels``)
+    can be checked before a run starts.
+    """
+    from modelgen.network import branch_admittances
+    br = branch_admittances(op.case)
+    return build_trajectory(op.system, op.case, None, np.zeros(1), np.asarray(op.z0)[None, :],
+                            np.asarray(op.u0)[None, :], np.ones((1, len(br.index)), bool), br,
+                            reference=reference)

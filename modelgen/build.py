@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from cases.errors import CaseDataError
 from cases.model import BUS_SLACK, Case
 from modelgen.devices.ac4a import AC4A
 from modelgen.devices.classical import ClassicalMachine
@@ -114,9 +115,9 @@ def build_system(case: Case, *, all_classical: bool = False, include_svc: bool =
     orphan = [int(b) for b, k, pg in zip(buses["number"], buses["kind"], buses["p_gen"])
               if int(b) not in machine_buses and (k != 3 or pg != 0)]
     if orphan:
-        raise ValueError(f"{case.source}: bus(es) {orphan[:8]}{' ...' if len(orphan) > 8 else ''} generate in "
-                         f"the power flow but the case has no machine there; a dynamic model needs machine "
-                         f"data (MATPOWER files carry none: use a PST file or a built-in case)")
+        raise CaseDataError(f"{case.source}: bus(es) {orphan[:8]}{' ...' if len(orphan) > 8 else ''} generate in "
+                            f"the power flow but the case has no machine there; a dynamic model needs machine "
+                            f"data (MATPOWER files carry none: use a PST file or a built-in case)")
     groups.extend(extra_groups)
     for g in groups:
         g.model.check_parameters(g.params, g.labels)

@@ -28,10 +28,12 @@ from typing import ClassVar, Mapping
 import casadi as ca
 import numpy as np
 
+from cases.errors import BadInputError
+
 __all__ = ["Parameter", "Variable", "DeviceModel", "DeviceInitError"]
 
 
-class DeviceInitError(ValueError):
+class DeviceInitError(BadInputError):
     """A device cannot be initialized at the given operating point (e.g. outside its limits)."""
 
 
@@ -93,16 +95,16 @@ class DeviceModel:
         """Range checks of numeric parameter arrays; errors name the device instance."""
         for par in cls.parameters:
             if par.name not in values:
-                raise ValueError(f"{cls.name}: parameter {par.name!r} ({par.meaning}) not given")
+                raise BadInputError(f"{cls.name}: parameter {par.name!r} ({par.meaning}) not given")
             arr = np.asarray(values[par.name], float)
             bad = np.flatnonzero(np.isnan(arr) | (arr < par.lo) | (arr > par.hi))
             if bad.size:
                 i = bad[0]
-                raise ValueError(f"{cls.name} {labels[i]}: {par.name} = {arr[i]:g} {par.unit}, "
-                                 f"must lie in [{par.lo:g}, {par.hi:g}] ({par.meaning})")
+                raise BadInputError(f"{cls.name} {labels[i]}: {par.name} = {arr[i]:g} {par.unit}, "
+                                    f"must lie in [{par.lo:g}, {par.hi:g}] ({par.meaning})")
         extra = set(values) - {p.name for p in cls.parameters}
         if extra:
-            raise ValueError(f"{cls.name}: unknown parameter(s) {sorted(extra)}")
+            raise BadInputError(f"{cls.name}: unknown parameter(s) {sorted(extra)}")
 
     @classmethod
     def symbols(cls):

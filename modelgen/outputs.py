@@ -21,6 +21,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from cases.errors import BadInputError
 from cases.model import Case
 from modelgen.network import branch_admittances
 from modelgen.system import System, bus_var
@@ -62,7 +63,7 @@ def find_branch(case: Case, from_bus: int, to_bus: int) -> tuple[int, bool]:
     for k in range(len(fb)):
         if fb[k] == to_bus and tb[k] == from_bus:
             return k, True
-    raise ValueError(f"case {case.name}: no in-service branch between buses {from_bus} and {to_bus}")
+    raise BadInputError(f"case {case.name}: no in-service branch between buses {from_bus} and {to_bus}")
 
 
 def branch_current(case: Case, from_bus: int, to_bus: int) -> OutputSignal:
@@ -117,7 +118,7 @@ def output_function(system: System, signals: list[OutputSignal]) -> tuple[ca.Fun
     for s in signals:
         missing = [n for n in s.variables if n not in system.z_index]
         if missing:
-            raise ValueError(f"output {s.name}: unknown variable(s) {missing}")
+            raise BadInputError(f"output {s.name}: unknown variable(s) {missing}")
         exprs.append(s.expression({n: z[system.z_index[n]] for n in s.variables}))
     y = ca.vertcat(*exprs) if exprs else ca.SX(0, 1)
     f = ca.Function("outputs", [z], [y], ["z"], ["y"])

@@ -65,14 +65,14 @@ def test_estimate_text_reports_bad_datum_drop_and_disturbance(capsys, pmu_file):
                       "--drop-frames", "20")
     assert rc == 0
     assert "V@13 at t = 0.5 s (+0.05): lambda =" in out and "flagged" in out
-    assert "frame at t = 0.2 s has no valid channel: prediction only" in out
+    assert "1 of 151 frames prediction only: 1 without any valid channel (t = 0.2 s)" in out
     assert "large disturbance declared" in out                  # the fault at 1 s
     assert "MAPE =" in out and "per-step time: median" in out
 
 
 def test_tune_lists_thesis_pairs_and_grid(capsys, pmu_file):
     rc, out, _ = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.5", "--tune", "--json")
+                      "--t-end", "0.5", "--allow-late-events", "--tune", "--json")
     rows = json.loads(out)["table"]
     pairs = [(r["alpha"], r["beta"]) for r in rows]
     for a, b, mp, ma in THESIS_TABLE_3_1:
@@ -91,7 +91,7 @@ def test_bad_input_messages(capsys, tmp_path, pmu_file):
     one = tmp_path / "one.txt"
     one.write_text("10\n")
     rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(one),
-                      "--t-end", "0.2")
+                      "--t-end", "0.2", "--allow-late-events")
     assert rc == 2 and "is not observable" in err and "unobservable bus(es)" in err
     case = load_case("kundur2")
     seen = {10} | {int(b) for f, t, st in zip(case.branches["from_bus"], case.branches["to_bus"],
@@ -99,38 +99,39 @@ def test_bad_input_messages(capsys, tmp_path, pmu_file):
                    for b in (f, t)}
     expected = sorted(set(int(b) for b in case.buses["number"]) - seen)
     assert f"unobservable bus(es) {expected}" in err
-    rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "0.2")
+    rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "0.2",
+                      "--allow-late-events")
     assert rc == 2 and "case 'kundur2' has no default PMU placement; give --pmus FILE" in err
     # frames file: wrong width, and a NaN-only frame (prediction only, reported)
     frames = tmp_path / "frames.csv"
     z = np.full((21, 48), 1.0)
     np.savetxt(frames, z[:, :47], delimiter=",")
     rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.2", "--frames", str(frames))
+                      "--t-end", "0.2", "--allow-late-events", "--frames", str(frames))
     assert rc == 2 and "line 1: frame has 47 fields, expected 48 channels" in err
     case = load_case("kundur2")
     model = MeasurementModel(case, PmuSet(KUNDUR_PMUS))
-    t, v, _ = true_trajectory(case, load_scenario("kundur2-fault"), t_end=0.2)
+    t, v, _ = true_trajectory(case, load_scenario("kundur2-fault"), t_end=0.2, allow_late_events=True)
     z = np.array([model.h(x) for x in state_from_voltages(v)])
     z[5] = np.nan
     np.savetxt(frames, z, delimiter=",")
     rc, out, _ = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.2", "--frames", str(frames))
-    assert rc == 0 and "frame at t = 0.05 s has no valid channel: prediction only" in out
+                      "--t-end", "0.2", "--allow-late-events", "--frames", str(frames))
+    assert rc == 0 and "1 of 21 frames prediction only: 1 without any valid channel (t = 0.05 s)" in out
     rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.1", "--frames", str(frames))
+                      "--t-end", "0.1", "--allow-late-events", "--frames", str(frames))
     assert rc == 2 and "21 frames, the simulation has 11" in err
     rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.2", "--bad-datum", "V@13")
+                      "--t-end", "0.2", "--allow-late-events", "--bad-datum", "V@13")
     assert rc == 2 and "expected CHANNEL@TIME=SIZE" in err
     rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.2", "--bad-datum", "V@99@0.1=0.1")
+                      "--t-end", "0.2", "--allow-late-events", "--bad-datum", "V@99@0.1=0.1")
     assert rc == 2 and "no channel 'V@99'" in err
 
 
 def test_rho_terms_equal_the_estimators_normalised_innovation():
     case = load_case("kundur2")
-    t, v, _ = true_trajectory(case, load_scenario("kundur2-fault"), t_end=0.5)
+    t, v, _ = true_trajectory(case, load_scenario("kundur2-fault"), t_end=0.5, allow_late_events=True)
     model = MeasurementModel(case, PmuSet(KUNDUR_PMUS))
     x = state_from_voltages(v)
     z, _ = synthesize_measurements(model, v, 1e-3, seed=2)

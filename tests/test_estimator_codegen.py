@@ -133,7 +133,7 @@ def test_pmu_file_format_and_errors(tmp_path):
         f.write_text(text)
         with pytest.raises(ValueError, match=msg):
             read_pmu_file(f, case)
-    with pytest.raises(ValueError, match=r"cannot read"):
+    with pytest.raises(ValueError, match=r"PMU file \S+missing\.txt: no such file or directory"):
         read_pmu_file(tmp_path / "missing.txt", case)
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from cases.errors import BadInputError
 from modelgen import blocks
 from modelgen.device import DeviceModel, Variable
 
@@ -32,9 +33,9 @@ __all__ = ["linear_controller_model", "branch_current_model"]
 def _mat(name, M, shape, label):
     M = np.atleast_2d(np.asarray(M, float))
     if M.shape != shape:
-        raise ValueError(f"linear controller {label}: matrix {name} has shape {M.shape}, expected {shape}")
+        raise BadInputError(f"linear controller {label}: matrix {name} has shape {M.shape}, expected {shape}")
     if not np.all(np.isfinite(M)):
-        raise ValueError(f"linear controller {label}: matrix {name} has non-finite entries")
+        raise BadInputError(f"linear controller {label}: matrix {name} has non-finite entries")
     return M
 
 
@@ -49,9 +50,9 @@ def linear_controller_model(name, A, B, C, D, inputs, ymin=-0.1, ymax=0.1, w0=No
     D = _mat("D", D, (1, m), name)
     w0 = np.zeros(m) if w0 is None else np.asarray(w0, float).reshape(-1)
     if w0.shape != (m,):
-        raise ValueError(f"linear controller {name}: w0 has {w0.size} values, expected {m}")
+        raise BadInputError(f"linear controller {name}: w0 has {w0.size} values, expected {m}")
     if not ymin < ymax:
-        raise ValueError(f"linear controller {name}: ymin = {ymin} must be < ymax = {ymax}")
+        raise BadInputError(f"linear controller {name}: ymin = {ymin} must be < ymax = {ymax}")
     local = [f"u{k}" for k in range(m)]
 
     class LinearController(DeviceModel):
