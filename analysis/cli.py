@@ -14,6 +14,9 @@ import time
 
 import numpy as np
 
+from analysis.cli_args import positive_float, positive_int
+from cases.errors import BadInputError, NumericalFailure, user_path_error
+
 __all__ = ["main"]
 
 log = logging.getLogger("factsdse")
@@ -37,12 +40,32 @@ def _load(args):
     return load_case(path)
 
 
+def check_op(args, case):
+    """``--op`` checked against the case (sweep present, feasible range) before any work."""
+    from analysis.operating_point import check_op_mw
+    op_mw = getattr(args, "op", None)
+    if op_mw is None:
+        return None
+    if not case.sweep:
+        raise BadInputError(f"--op applies only to cases with an operating-point sweep; {case.name} has none")
+    return check_op_mw(case, op_mw, "--op")
+
+
 def _op(args, case, **kw):
     from analysis.operating_point import operating_point
-    op_mw = getattr(args, "op", None)
-    if op_mw is not None and not case.sweep:
-        raise ValueError(f"--op applies only to cases with an operating-point sweep; {case.name} has none")
+    op_mw = check_op(args, case)
     return operating_point(case, op_mw, all_classical=getattr(args, "all_classical", False), **kw)
+
+
+def frequency_band(text: str) -> tuple[float, float]:
+    """``F1,F2`` in Hz with 0 <= F1 < F2 (argparse type of ``--band``)."""
+    try:
+        lo, hi = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected F1,F2 in Hz, e.g. 0.1,2") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise argparse.ArgumentTypeError(f"{text!r}: need finite 0 <= F1 < F2 Hz")
+    return lo, hi
 
 
 # --------------------------------------------------------------------------- pf
@@ -50,7 +73,7 @@ def cmd_pf(args) -> int:
     from analysis.powerflow import solve_power_flow
     from analysis.operating_point import dispatch_sweep
     case = _load(args)
-    if args.op is not None:
+    if check_op(args, case) is not None:
         case, _ = dispatch_sweep(case, args.op)
     t = time.perf_counter()
     pf = solve_power_flow(case)
@@ -108,7 +131,7 @@ def cmd_modes(args) -> int:
         lin = closed_loop_linear(op, controller, remote_lost=args.remote_lost)
     elif args.band:
         from analysis.modal import band_modal_analysis
-        lo, hi = (float(x) for x in args.band.split(","))
+        lo, hi = args.band
         jz, _ = op.system.jacobian(op.z0, op.u0)
         res = band_modal_analysis(jz, op.system.mass, op.system.z_names, (lo, hi), label=case.name)
         lin = None
@@ -167,7 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--json", action="store_true", help="print one JSON object")
         sp.add_argument("-v", "--verbose", action="store_true")
         if op:
-            sp.add_argument("--op", type=float, help="operating point: swept machines at OP MW each (ieee50: G93, G110)")
+            sp.add_argument("--op", type=positive_float,
+                            help="operating point: swept machines at OP MW each (ieee50: G93, G110)")
 
     sp = sub.add_parser("pf", help="power flow")
     case_args(sp)
@@ -179,10 +203,10 @@ def build_parser() -> argparse.ArgumentParser:
     case_args(sp)
     sp.add_argument("--all-classical", action="store_true",
                     help="every machine classical (x'd, H, D of the data), no exciters/PSS/SVC")
-    sp.add_argument("--limit", type=int, default=12, help="rows of the table")
+    sp.add_argument("--limit", type=positive_int, default=12, help="rows of the table")
     sp.add_argument("--controller", help="closed loop with this controller JSON")
     sp.add_argument("--remote-lost", action="store_true", help="with --controller: remote signal lost")
-    sp.add_argument("--band", metavar="F1,F2",
+    sp.add_argument("--band", metavar="F1,F2", type=frequency_band,
                     help="sparse shift-invert in the band F1-F2 Hz instead of all eigenvalues (large systems)")
     sp.set_defaults(func=cmd_modes)
 
@@ -197,7 +221,9 @@ def _extra_commands():
     for modname in ("analysis.cli_simulate", "analysis.cli_estimate", "analysis.cli_design", "analysis.cli_demo"):
         try:
             mod = __import__(modname, fromlist=["register"])
-        except ImportError:
+        except ModuleNotFoundError as exc:
+            if exc.name != modname:             # the module exists but an import inside it fails
+                raise
             continue
         out.append(mod.register)
     return out
@@ -208,14 +234,55 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    return run_command(args)
+
+
+def run_command(args) -> int:
+    """Run ``args.func`` and map the error families of :mod:`cases.errors` to exit statuses.
+
+    ``BadInputError`` (and an ``OSError`` on a path the user gave, or a missing third-party
+    package) -> 2; ``NumericalFailure`` and ``optim.lmi.SynthesisError`` -> 3; ``MemoryError``
+    -> 3 with what ran out.  Anything else (``TypeError``, ``KeyError``, ``AttributeError``...)
+    is a programming error and propagates as a traceback.
+    """
     try:
         return args.func(args)
-    except (ArithmeticError, RuntimeError) as exc:   # numerical failure: divergence, singular
-        print(f"factsdse: numerical failure: {exc}", file=sys.stderr)   # Jacobian, failed synthesis
-        return 3
-    except (ValueError, KeyError, FileNotFoundError) as exc:
+    except BadInputError as exc:
         print(f"factsdse: error: {exc}", file=sys.stderr)
         return 2
+    except NumericalFailure as exc:
+        print(f"factsdse: numerical failure: {exc}", file=sys.stderr)
+        return 3
+    except RuntimeError as exc:
+        # optim is a leaf package (it cannot import cases): its SynthesisError is a RuntimeError.
+        # One was raised only if optim.lmi is loaded, so the check costs no import (cvxpy: ~1 s).
+        lmi = sys.modules.get("optim.lmi")
+        if lmi is None or not isinstance(exc, lmi.SynthesisError):
+            raise
+        print(f"factsdse: numerical failure: {exc}", file=sys.stderr)
+        return 3
+    except OSError as exc:                      # permission denied, is a folder, exists, ...
+        msg = user_path_error(exc) if exc.filename is not None else (exc.strerror or str(exc))
+        print(f"factsdse: error: {msg}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"factsdse: out of memory while running '{_command_name(args)}'; shorten the run "
+              f"(--t-end), lower --sample-rate or use a smaller case", file=sys.stderr)
+        return 3
+    except ModuleNotFoundError as exc:
+        top = (exc.name or "").split(".")[0]
+        if not top or top in OWN_PACKAGES:
+            raise                               # one of ours missing: a broken install or a bug
+        print(f"factsdse: error: the Python package {top!r} is not installed (needed by "
+              f"'{_command_name(args)}'): pip install {top}", file=sys.stderr)
+        return 2
+
+
+OWN_PACKAGES = ("analysis", "modelgen", "optim", "cases")
+
+
+def _command_name(args) -> str:
+    return " ".join(str(x) for x in (getattr(args, "command", None), getattr(args, "target", None)) if x)
 
 
 if __name__ == "__main__":        # pragma: no cover

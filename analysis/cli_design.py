@@ -38,6 +38,8 @@ def cmd_signals(args) -> int:
 
 def cmd_design(args) -> int:
     from analysis.design import design_tiso, residue_tiso
+    from analysis.paths import check_output_path
+    check_output_path(args.out, "--out", "file")
     case = _case(args)
     try:
         ops = [float(x) for x in args.ops.split(",")]

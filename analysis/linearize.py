@@ -22,12 +22,13 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from analysis.operating_point import OperatingPoint
+from cases.errors import BadInputError, NumericalFailure
 from modelgen.outputs import OutputSignal, output_function
 
 __all__ = ["LinearModel", "linearize", "SingularJacobianError", "reduce_algebraic"]
 
 
-class SingularJacobianError(ArithmeticError):
+class SingularJacobianError(NumericalFailure):
     """The algebraic Jacobian g_y is singular at the operating point."""
 
 
@@ -89,8 +90,8 @@ def linearize(op: OperatingPoint, inputs: list[str] | tuple[str, ...] = (),
     s = op.system
     unknown = [n for n in inputs if n not in s.u_index]
     if unknown:
-        raise ValueError(f"unknown input(s) {unknown}; inputs of this system include "
-                         f"{[n for n in s.u_names if n.endswith('Vsup') or n.endswith('Vref')][:8]}")
+        raise BadInputError(f"unknown input(s) {unknown}; inputs of this system include "
+                            f"{[n for n in s.u_names if n.endswith('Vsup') or n.endswith('Vref')][:8]}")
     jz, ju = s.jacobian(op.z0, op.u0)
     d, a, j_dd, j_da, j_ad, lu = reduce_algebraic(jz, s.mass, s.z_names)
     x_a = lu.solve(j_ad.toarray()) if len(a) else np.zeros((0, len(d)))        # g_y^-1 g_x

@@ -33,6 +33,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from analysis.linearize import LinearModel
+from cases.errors import BadInputError, NumericalFailure
 
 __all__ = ["Mode", "ModalResult", "modal_analysis", "eigs_near", "damping_ratio", "residues", "band_modal_analysis"]
 
@@ -88,7 +89,7 @@ class ModalResult:
         """Least-damped mode of the given kind."""
         cands = [m for m in self.modes if m.kind == kind]
         if not cands:
-            raise ValueError(f"no {kind} mode found")
+            raise BadInputError(f"no {kind} mode found")
         return min(cands, key=lambda m: m.damping)
 
     def participation_matrix(self) -> np.ndarray:
@@ -104,15 +105,15 @@ def modal_analysis(lin: LinearModel) -> ModalResult:
     """All eigenvalues of ``lin.A`` with eigenvectors, participation and mode classification."""
     A = lin.A
     if not np.all(np.isfinite(A)):
-        raise ArithmeticError(f"{lin.label}: state matrix has non-finite entries")
+        raise NumericalFailure(f"{lin.label}: state matrix has non-finite entries")
     lam, W, V = la.eig(A, left=True, right=True)
     V = V / np.linalg.norm(V, axis=0)
     Psi = W.conj().T                                  # rows are left eigenvectors
     scale = np.einsum("ij,ji->i", Psi, V)
     defective = np.abs(scale) < 1e-10 * np.linalg.norm(Psi, axis=1)
     if np.any(defective & (lam.imag > 1e-9)):
-        raise ArithmeticError(f"{lin.label}: defective oscillatory eigenvalue (psi phi ~ 0) at "
-                              f"{lam[defective & (lam.imag > 1e-9)][0]:.4g}")
+        raise NumericalFailure(f"{lin.label}: defective oscillatory eigenvalue (psi phi ~ 0) at "
+                               f"{lam[defective & (lam.imag > 1e-9)][0]:.4g}")
     if np.any(defective):
         # a real eigenvalue of a Jordan block, e.g. cascaded identical lags of a controller path
         # that nothing drives (remote signal lost): no psi with psi phi = 1 exists; keep |psi| = 1

@@ -51,13 +51,16 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from analysis.events import Action, Scenario
+from analysis.limits import MAX_FRAME_BYTES, MAX_SAMPLE_RATE, MAX_SAMPLES, MAX_STEPS
 from analysis.operating_point import OperatingPoint
 from analysis.trajectory import Trajectory, build_trajectory
+from cases.errors import BadInputError, NumericalFailure
 from modelgen import blocks
 from modelgen.codegen import SystemFunctions, assemble, compile_devices, lu_kernel, network_matrix
 from modelgen.network import branch_admittances, build_ybus
 
-__all__ = ["Simulator", "simulate", "simulate_idas", "SimulationDivergence", "REFRESH_AFTER"]
+__all__ = ["Simulator", "simulate", "simulate_idas", "SimulationDivergence", "REFRESH_AFTER", "check_run_size",
+           "late_actions", "MAX_STEPS", "MAX_SAMPLES", "MAX_SAMPLE_RATE", "MAX_FRAME_BYTES"]
 
 log = logging.getLogger(__name__)
 
@@ -66,7 +69,7 @@ RATE_LIMIT = 0.1           # refactor when ||G|| does not drop by a factor 10 pe
 EVENT_EPS = 1e-9           # s: events closer than this to the current time are due
 
 
-class SimulationDivergence(ArithmeticError):
+class SimulationDivergence(NumericalFailure):
     """Newton's method failed at some time (the message names it and the worst equation)."""
 
 
@@ -100,10 +103,8 @@ class Simulator:
                  sample_rate: float = 100.0, tol: float = 1e-8, max_iter: int = 15,
                  reference: str | None = None, progress: Callable[[float], None] | None = None,
                  limiters: bool = True):
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"step dt = {dt!r} s, must be > 0")
-        if not (sample_rate > 0):
-            raise ValueError(f"sample_rate = {sample_rate!r} frames/s, must be > 0")
+        _check_positive("step dt", dt, "s")
+        _check_positive("sample_rate", sample_rate, "frames/s", MAX_SAMPLE_RATE)
         s = self.system = op.system
         self.case, self.op = op.case, op
         self.dt, self.tol, self.max_iter = float(dt), float(tol), int(max_iter)
@@ -188,7 +189,7 @@ class Simulator:
             return float(self.z[s.z_index[name]])
         if name in s.u_index:
             return float(self.u[s.u_index[name]])
-        raise ValueError(f"unknown variable or input {name!r}")
+        raise BadInputError(f"unknown variable or input {name!r}")
 
     def set_state(self, z: np.ndarray) -> None:
         """Replace the unknowns (states kept, algebraics re-solved)."""
@@ -205,8 +206,8 @@ class Simulator:
         """
         s = self.system
         if name not in s.u_index:
-            raise ValueError(f"unknown input {name!r}; inputs include "
-                             f"{[n for n in s.u_names if 'SVC' in n or 'Vref' in n][:6]}")
+            raise BadInputError(f"unknown input {name!r}; inputs include "
+                                f"{[n for n in s.u_names if 'SVC' in n or 'Vref' in n][:6]}")
         self.u[s.u_index[name]] = float(value)
         if continuous:
             self._consistent(reuse=True)
@@ -220,7 +221,7 @@ class Simulator:
         for act in event.actions():
             self._validate(act)
             if act.t < self.t - EVENT_EPS:
-                raise ValueError(f"{act.label}: at t = {act.t:g} s, before the current time {self.t:g} s")
+                raise BadInputError(f"{act.label}: at t = {act.t:g} s, before the current time {self.t:g} s")
             self._actions.append(act)
         self._actions.sort(key=lambda a: a.t)
 
@@ -229,24 +230,24 @@ class Simulator:
         s = self.system
         d = act.data
         if act.kind in ("shunt", "load", "generator") and int(d["bus"]) not in s.bus_pos:
-            raise ValueError(f"{act.label}: bus {d['bus']} does not exist in case {self.case.name}")
+            raise BadInputError(f"{act.label}: bus {d['bus']} does not exist in case {self.case.name}")
         if act.kind == "branch":
             self._branch_position(d["from"], d["to"], d["circuit"], act.label)
         elif act.kind == "load":
             if self._load_position(d["bus"]) is None:
-                raise ValueError(f"{act.label}: bus {d['bus']} has no load in case {self.case.name}")
+                raise BadInputError(f"{act.label}: bus {d['bus']} has no load in case {self.case.name}")
         elif act.kind == "generator":
             self._machine_position(d["bus"], act.label)
         elif act.kind == "input" and d["name"] not in s.u_index:
-            raise ValueError(f"{act.label}: unknown input {d['name']!r}")
+            raise BadInputError(f"{act.label}: unknown input {d['name']!r}")
 
     def _branch_position(self, f: int, t: int, circuit: int, label: str) -> int:
         nums = self.case.buses["number"]
         fb, tb = nums[self.branches.f], nums[self.branches.t]
         hits = np.flatnonzero(((fb == f) & (tb == t)) | ((fb == t) & (tb == f)))
         if len(hits) < circuit:
-            raise ValueError(f"{label}: case {self.case.name} has {len(hits)} in-service branch(es) between "
-                             f"buses {f} and {t}, circuit {circuit} requested")
+            raise BadInputError(f"{label}: case {self.case.name} has {len(hits)} in-service branch(es) between "
+                                f"buses {f} and {t}, circuit {circuit} requested")
         return int(hits[circuit - 1])
 
     def _load_position(self, bus: int):
@@ -263,7 +264,7 @@ class Simulator:
                 hit = np.flatnonzero(np.asarray(g.bus) == int(bus))
                 if hit.size:
                     return gi, int(hit[0])
-        raise ValueError(f"{label}: no machine at bus {bus} in case {self.case.name}")
+        raise BadInputError(f"{label}: no machine at bus {bus} in case {self.case.name}")
 
     def _apply(self, act: Action) -> None:
         d = act.data
@@ -542,8 +543,13 @@ class Simulator:
 
     def advance_to(self, t_target: float) -> None:
         """Integrate up to ``t_target`` (s), applying the events that fall on the way."""
+        if not (isinstance(t_target, (int, float, np.integer, np.floating)) and math.isfinite(t_target)):
+            raise BadInputError(f"advance_to({t_target!r}): the time must be a finite number (s)")
         if t_target < self.t - EVENT_EPS:
-            raise ValueError(f"advance_to({t_target:g}): before the current time {self.t:g} s")
+            raise BadInputError(f"advance_to({t_target:g}): before the current time {self.t:g} s")
+        check_run_size(t_target - self.t, self.dt, self.sample_rate, self.system.n_z + self.system.n_u)
+        if len(self._frames["t"]) + (t_target - self.t) * self.sample_rate > MAX_SAMPLES:
+            raise BadInputError(f"advance_to({t_target:g}): the run would record more than {MAX_SAMPLES:.0e} frames")
         self._apply_due()
         while self.t < t_target - EVENT_EPS:
             h = min(self.dt, t_target - self.t)
@@ -575,36 +581,102 @@ class Simulator:
                                 meta={**self.stats, **(meta or {})})
 
 
-def _setup(op: OperatingPoint, scenario: Scenario | list, t_end: float | None):
+def _check_positive(name: str, value, unit: str, hi: float = math.inf) -> float:
+    """A finite real number in (0, hi], else :class:`BadInputError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise BadInputError(f"{name} = {value!r}: not a number ({unit})")
+    if not (math.isfinite(value) and 0 < value <= hi):
+        raise BadInputError(f"{name} = {value!r} {unit}, must be a finite number > 0"
+                            + (f" and <= {hi:g}" if hi < math.inf else ""))
+    return float(value)
+
+
+def check_run_size(t_span: float, dt: float, sample_rate: float, n_values: int = 0) -> None:
+    """Refuse a run longer than :data:`MAX_STEPS` steps or :data:`MAX_SAMPLES` frames, or whose
+    recorded frames (``n_values`` float64 each) exceed :data:`MAX_FRAME_BYTES`."""
+    steps = t_span / dt
+    if steps > MAX_STEPS:
+        raise BadInputError(f"t_end = {t_span:g} s at dt = {dt:g} s is {steps:.3g} steps; at most {MAX_STEPS:.0e} "
+                            f"per run (shorten t_end or lengthen dt)")
+    frames = t_span * sample_rate
+    if frames > MAX_SAMPLES:
+        raise BadInputError(f"t_end = {t_span:g} s at sample_rate = {sample_rate:g} frames/s is {frames:.3g} "
+                            f"frames; at most {MAX_SAMPLES:.0e} per run (shorten t_end or lower sample_rate)")
+    size = frames * n_values * 8
+    if size > MAX_FRAME_BYTES:
+        raise BadInputError(f"t_end = {t_span:g} s at sample_rate = {sample_rate:g} frames/s records {frames:.3g} "
+                            f"frames of {n_values} values, {size / 2 ** 30:.1f} GiB; at most "
+                            f"{MAX_FRAME_BYTES / 2 ** 30:g} GiB per run (shorten t_end or lower sample_rate)")
+
+
+def late_actions(events, t_end: float) -> list[Action]:
+    """The actions of ``events`` that fall after ``t_end`` (they would not happen in the run)."""
+    return [a for ev in events for a in ev.actions() if a.t > t_end + EVENT_EPS]
+
+
+def _setup(op: OperatingPoint, scenario: Scenario | list, t_end: float | None, dt: float, sample_rate: float,
+           allow_late_events: bool):
+    """Events and ``t_end`` of a run, checked before any work (module limits, late events)."""
     events = scenario.events if isinstance(scenario, Scenario) else list(scenario)
     if t_end is None:
         if not isinstance(scenario, Scenario):
-            raise ValueError("t_end must be given when the scenario is a plain list of events")
+            raise BadInputError("t_end must be given when the scenario is a plain list of events")
         t_end = scenario.t_end
-    if not (t_end > 0 and math.isfinite(t_end)):
-        raise ValueError(f"t_end = {t_end!r} s, must be > 0")
-    return events, float(t_end)
+    t_end = _check_positive("t_end", t_end, "s")
+    dt = _check_positive("step dt", dt, "s")
+    sample_rate = _check_positive("sample_rate", sample_rate, "frames/s", MAX_SAMPLE_RATE)
+    check_run_size(t_end, dt, sample_rate, op.system.n_z + op.system.n_u)
+    late = late_actions(events, t_end)
+    where = f"{scenario.source}: " if isinstance(scenario, Scenario) else ""
+    if late:
+        listing = "; ".join(f"{a.label} at t = {a.t:g} s" for a in late)
+        if not allow_late_events:
+            raise BadInputError(f"{where}{len(late)} event action(s) after t_end = {t_end:g} s would not happen: "
+                                f"{listing} (lengthen t_end, or allow_late_events=True / --allow-late-events "
+                                f"to run without them)")
+        log.warning("%s%d event action(s) after t_end = %g s are not simulated: %s", where, len(late), t_end,
+                    listing)
+    return events, t_end, late
+
+
+def _add_events(sim: "Simulator", scenario, events) -> None:
+    """Schedule the events; an error names the scenario file and the event number (from 0)."""
+    where = f"{scenario.source}: " if isinstance(scenario, Scenario) else ""
+    for i, ev in enumerate(events):
+        try:
+            sim.add_event(ev)
+        except BadInputError as exc:
+            raise BadInputError(f"{where}events[{i}]: {exc}") from None
 
 
 def simulate(op: OperatingPoint, scenario: Scenario | list, *, dt: float = 1 / 120, t_end: float | None = None,
-             compiled: bool = True, sample_rate: float = 100.0, progress=None, **kwargs) -> Trajectory:
+             compiled: bool = True, sample_rate: float = 100.0, progress=None, allow_late_events: bool = False,
+             **kwargs) -> Trajectory:
     """Run ``scenario`` (a :class:`~analysis.events.Scenario` or a list of events) from ``op``.
+
+    Before any work: ``dt``, ``t_end`` and ``sample_rate`` must be finite and > 0 (the
+    rate at most :data:`MAX_SAMPLE_RATE`), the run within :data:`MAX_STEPS` steps,
+    :data:`MAX_SAMPLES` frames and :data:`MAX_FRAME_BYTES`, and every event action within
+    ``[0, t_end]`` -- else :class:`~cases.errors.BadInputError`.  With
+    ``allow_late_events`` the actions after ``t_end`` are only logged (one warning) and
+    listed in ``meta["late_events"]``.
 
     Returns the sampled :class:`~analysis.trajectory.Trajectory`; its ``meta``
     holds ``wall_s``, ``simulated_s``, ``steps``, ``newton_iterations``,
-    ``factorizations``, ``compiled``, ``setup_s`` and ``compile_s``.
+    ``factorizations``, ``compiled``, ``setup_s``, ``compile_s`` and ``late_events``
+    (``[t, label]`` of the actions not simulated).
     """
-    events, t_end = _setup(op, scenario, t_end)
+    events, t_end, late = _setup(op, scenario, t_end, dt, sample_rate, allow_late_events)
     t0 = time.perf_counter()
     sim = Simulator(op, dt=dt, compiled=compiled, sample_rate=sample_rate,
                     progress=None if progress is None else (lambda t: progress(t, t_end)), **kwargs)
-    for ev in events:
-        sim.add_event(ev)
+    _add_events(sim, scenario, events)
     t1 = time.perf_counter()
     sim.advance_to(t_end)
     wall = time.perf_counter() - t1
     return sim.trajectory({"wall_s": wall, "simulated_s": t_end, "compiled": sim.compiled, "dt": dt,
-                           "setup_s": t1 - t0, "compile_s": sim.compile_s, "method": "trapezoidal"})
+                           "setup_s": t1 - t0, "compile_s": sim.compile_s, "method": "trapezoidal",
+                           "late_events": [[a.t, a.label] for a in late]})
 
 
 def simulate_idas(op: OperatingPoint, scenario: Scenario | list, *, t_end: float | None = None,
@@ -618,10 +690,9 @@ def simulate_idas(op: OperatingPoint, scenario: Scenario | list, *, t_end: float
     :class:`Simulator`.  For accuracy comparisons only.
     """
     import casadi as ca
-    events, t_end = _setup(op, scenario, t_end)
+    events, t_end, _ = _setup(op, scenario, t_end, 1 / 120, sample_rate, False)
     sim = Simulator(op, compiled=False, sample_rate=sample_rate, limiters=False)
-    for ev in events:
-        sim.add_event(ev)
+    _add_events(sim, scenario, events)
     s = sim.system
     n = s.n_z
     d, a = np.flatnonzero(sim.mass != 0), np.flatnonzero(sim.mass == 0)
