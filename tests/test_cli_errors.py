@@ -9,6 +9,7 @@ must fail early replace the simulator by a function that fails the test when cal
 from __future__ import annotations
 
 import json
+import logging
 import re
 import time
 
@@ -45,6 +46,22 @@ def no_simulation(monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError("the simulation started although the input was bad")
     monkeypatch.setattr(simulate_mod, "simulate", forbidden)
+
+
+@pytest.fixture()
+def package_log():
+    """Records of the ``analysis`` loggers, whatever the command line does to the root handlers."""
+    records = []
+
+    class Keep(logging.Handler):
+        def emit(self, record):
+            records.append(record)
+
+    handler = Keep(logging.WARNING)
+    logger = logging.getLogger("analysis")
+    logger.addHandler(handler)
+    yield records
+    logger.removeHandler(handler)
 
 
 @pytest.fixture()
@@ -157,15 +174,15 @@ def test_events_after_t_end_are_an_error(capsys, no_simulation):
                      r"bus 3 applied at t = 1 s; fault at bus 3 cleared at t = 1\.1 s .*--allow-late-events", err)
 
 
-def test_allowed_late_events_are_listed_not_described(capsys):
-    rc, out, err = _run(capsys, "simulate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "0.5",
+def test_allowed_late_events_are_listed_not_described(capsys, package_log):
+    rc, out, _ = _run(capsys, "simulate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "0.5",
                         "--allow-late-events")
     assert rc == 0
     assert "bolted three-phase fault" not in out                 # the scenario description tells of it
     assert "fault at bus 3 applied" not in out.split("not simulated")[0]
     assert re.search(r"not simulated \(t = 1 s > t_end\): fault at bus 3 applied", out)
     assert re.search(r"not simulated \(t = 1\.1 s > t_end\): fault at bus 3 cleared", out)
-    assert len(re.findall(r"WARNING .*not simulated", err)) == 1         # one warning line
+    assert len([r for r in package_log if "not simulated" in r.getMessage()]) == 1     # one warning
     rc, out, _ = _run(capsys, "simulate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "0.5",
                       "--allow-late-events", "--json")
     res = json.loads(out)
@@ -299,7 +316,7 @@ def test_all_dropped_frames_are_an_error(capsys, pmu_file):
     assert rc == 2 and re.search(r"factsdse: error: no valid PMU frame in 11 frames", err)
 
 
-def test_blind_frames_predicted_counted_once(capsys, tmp_path, pmu_file):
+def test_blind_frames_predicted_counted_once(capsys, package_log, tmp_path, pmu_file):
     from analysis.estimation_study import true_trajectory
     from analysis.events import load_scenario
     from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages
@@ -312,13 +329,14 @@ def test_blind_frames_predicted_counted_once(capsys, tmp_path, pmu_file):
     z[30] = np.nan                   # one empty frame
     frames = tmp_path / "f.csv"
     np.savetxt(frames, z, delimiter=",")
-    rc, out, err = _run(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", pmu_file,
-                        "--t-end", "0.5", "--allow-late-events", "--frames", frames, "--max-blind-frames", "3",
-                        "--json")
+    package_log.clear()
+    rc, out, _ = _run(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", pmu_file,
+                      "--t-end", "0.5", "--allow-late-events", "--frames", frames, "--max-blind-frames", "3",
+                      "--json")
     assert rc == 0
     res = json.loads(out)
     assert (res["predicted_frames"], res["no_data_frames"], res["max_blind_frames"]) == (9, 1, 3)
-    assert len([ln for ln in err.splitlines() if "prediction only" in ln]) == 1     # not one line per frame
+    assert len([r for r in package_log if "prediction only" in r.getMessage()]) == 1   # not one per frame
     rc, out, _ = _run(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", pmu_file,
                       "--t-end", "0.5", "--allow-late-events", "--frames", frames, "--max-blind-frames", "3")
     lines = [ln for ln in out.splitlines() if "prediction only" in ln]
