@@ -46,14 +46,6 @@ class LinearModel:
     label: str = ""
     meta: dict = field(default_factory=dict)
 
-    def to_statespace(self):
-        """A ``control.StateSpace`` (python-control must be installed)."""
-        try:
-            import control
-        except ImportError as exc:       # pragma: no cover - depends on the environment
-            raise ImportError("python-control is not installed: pip install control") from exc
-        return control.StateSpace(self.A, self.B, self.C, self.D)
-
     def to_json(self) -> str:
         return json.dumps({k: (v.tolist() if isinstance(v, np.ndarray) else v)
                            for k, v in self.__dict__.items()})

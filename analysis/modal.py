@@ -117,7 +117,7 @@ def modal_analysis(lin: LinearModel) -> ModalResult:
     if np.any(defective):
         # a real eigenvalue of a Jordan block, e.g. cascaded identical lags of a controller path
         # that nothing drives (remote signal lost): no psi with psi phi = 1 exists; keep |psi| = 1
-        log.info("%s: %d defective real eigenvalue(s) (Jordan blocks), e.g. %.4g", lin.label,
+        log.debug("%s: %d defective real eigenvalue(s) (Jordan blocks), e.g. %.4g", lin.label,
                  int(defective.sum()), lam[defective][0].real)
         scale = np.where(defective, 1.0, scale)
     Psi = Psi / scale[:, None]

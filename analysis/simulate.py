@@ -292,7 +292,7 @@ class Simulator:
             self.v[k] = d["value"] if d["value"] is not None else self.v[k] + d["delta"]
         self.stats["events"] += 1
         self.log.append((float(self.t), act.label))
-        log.info("t = %.4f s: %s", self.t, act.label)
+        log.debug("t = %.4f s: %s", self.t, act.label)
 
     def _set_network(self) -> None:
         br = self.branches

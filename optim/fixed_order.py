@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import threading
 import time
 import warnings
 from typing import Sequence
@@ -201,13 +202,37 @@ _CLARABEL = dict(tol_gap_abs=1e-7, tol_gap_rel=1e-6, tol_feas=1e-7, max_iter=100
                  direct_solve_method="faer", max_threads=1)
 
 
+class _Heartbeat:
+    """Logs ``LMI solve k running, N s`` every ``every_s`` seconds while a solve lasts, so that a
+    long Clarabel call (15-20 s on ieee50) is not silence on the terminal."""
+
+    def __init__(self, label: str, every_s: float = 4.0):
+        self.label, self.every_s = label, every_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        t0 = time.perf_counter()
+        while not self._stop.wait(self.every_s):
+            _log.info("%s running, %.0f s", self.label, time.perf_counter() - t0)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        return False
+
+
 def _solve(cons, obj, times: list, btimes: list):
     """Solve with Clarabel; records solver time and construction (cvxpy) time separately."""
     t0 = time.perf_counter()
     prob = cp.Problem(obj, cons)
     solver_s = None
     try:
-        with warnings.catch_warnings():   # "may be inaccurate": every iterate is re-checked exactly
+        with warnings.catch_warnings(), _Heartbeat(f"LMI solve {len(times) + 1}"):   # "may be inaccurate": every iterate is re-checked exactly
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             prob.solve(solver=cp.CLARABEL, **_CLARABEL)
         status = prob.status
