@@ -16,6 +16,7 @@ import numpy as np
 
 from analysis.cli_args import positive_float, positive_int
 from cases.errors import BadInputError, NumericalFailure, user_path_error
+from cases.files import read_user_text
 
 __all__ = ["main"]
 
@@ -30,7 +31,7 @@ def _load(args):
     if not data:
         return load_case(args.case)
     path = Path(data)
-    if path.suffix == ".m" and path.is_file() and "mpc.bus" not in path.read_text(errors="replace"):
+    if path.suffix == ".m" and path.is_file() and "mpc.bus" not in read_user_text(path, "--data file"):
         # a PST file: exciters of other types than the simple one carry no AC4A data;
         # use the documented IEEE 421.5 / ESAC4A sample values for them, and say so
         from cases.convert import IEEE50_AC4A_FALLBACK
@@ -160,13 +161,15 @@ def cmd_modes(args) -> int:
         print("no inter-area mode found")
     if controller:
         from analysis.closed_loop import load_controller
+        from analysis.closed_loop import input_delay_of
         from analysis.design import closed_loop_critical
         from analysis.signals import find_critical_mode, mode_mac
         K, meta = load_controller(controller)
         try:
             open_crit = find_critical_mode(modal_analysis(linearize(op)))
             m = closed_loop_critical(op, K, meta.get("remote_inputs", []), args.remote_lost, res, open_crit,
-                                     meta.get("delay_s", 0.1), meta.get("pade_order", 2))
+                                     meta.get("delay_s", 0.1), meta.get("pade_order", 2),
+                                input_delay_s=input_delay_of(meta))
             print(f"critical mode (open loop {open_crit.damping * 100:.2f}% @ {open_crit.freq_hz:.3f} Hz, "
                   f"followed along the root locus): {m.damping * 100:.2f}% @ {m.freq_hz:.3f} Hz, "
                   f"shape MAC {mode_mac(open_crit, m):.2f}")
@@ -229,11 +232,58 @@ def _extra_commands():
     return out
 
 
+PACKAGE_LOGGERS = ("analysis", "optim", "modelgen", "cases", "factsdse")
+
+
+class _ProgressFormatter(logging.Formatter):
+    """``[  12.3 s] message`` for progress (INFO), ``WARNING name: message`` above it."""
+
+    def __init__(self):
+        super().__init__()
+        self.t0 = time.perf_counter()
+
+    def format(self, record):
+        if record.levelno == logging.INFO:
+            return f"[{time.perf_counter() - self.t0:6.1f} s] {record.getMessage()}"
+        return f"{record.levelname} {record.name}: {record.getMessage()}" + (
+            "\n" + self.formatException(record.exc_info) if record.exc_info else "")
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is at the time of the record (pytest swaps it)."""
+
+    def __init__(self):
+        super().__init__(sys.stderr)
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        pass
+
+
+def configure_logging(verbose: bool = False, quiet: bool = False) -> None:
+    """Progress on stderr: the package's INFO records (stage, LMI step k of N, run k of N),
+    silenced by ``quiet`` (``--json``); ``verbose`` adds DEBUG.  Other libraries: warnings only."""
+    handler = _StderrHandler()
+    handler.setFormatter(_ProgressFormatter())
+    root = logging.getLogger()
+    for h in list(root.handlers):            # ours from an earlier main() call; others are kept
+        if isinstance(h, _StderrHandler):
+            root.removeHandler(h)
+    root.addHandler(handler)
+    root.setLevel(logging.WARNING)
+    level = logging.DEBUG if verbose else (logging.WARNING if quiet else logging.INFO)
+    for name in PACKAGE_LOGGERS:
+        logging.getLogger(name).setLevel(level)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(verbose=getattr(args, "verbose", False), quiet=getattr(args, "json", False))
     return run_command(args)
 
 

@@ -13,11 +13,14 @@ Stages (each reported on the terminal as it runs):
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from analysis.cli_args import positive_int
+from cases.errors import BadInputError
 
 __all__ = ["register", "run_demo", "thesis_mode"]
 
@@ -87,8 +90,8 @@ def run_demo(case_name: str, out: Path, say=None) -> dict:
     from cases.catalog import load_case
     say = say or Progress()
     out = Path(out)
+    case = load_case(case_name)              # a bad case name leaves no report folder behind
     out.mkdir(parents=True, exist_ok=True)
-    case = load_case(case_name)
     summary: dict = {"case": case.name, "schema": "factsdse-demo-1"}
     say(f"case {case.name}: {case.buses.rows} buses, {case.machines.rows} machines")
     results = stage_modes(case, out, summary, say)
@@ -145,25 +148,38 @@ def cmd_batch(args) -> int:
     check_output_path(args.out, "--out", "file")
     for path in (args.controller, args.conventional):
         if path and not Path(path).is_file():
-            raise ValueError(f"controller file {path!r} does not exist")
+            raise BadInputError(f"controller file {path!r} does not exist")
     scenarios = [s for s in args.scenarios.split(",") if s]
     for sc in scenarios:
         load_scenario(sc)                     # unknown scenario / case / branch: fails before any run
     kinds = list(args.cases)
     bad = [k for k in kinds if k not in "ABCD"]
     if bad:
-        raise ValueError(f"--cases {args.cases!r}: unknown case(s) {bad}; use letters from ABCD")
+        raise BadInputError(f"--cases {args.cases!r}: unknown case(s) {bad}; use letters from ABCD")
     if any(k in "BC" for k in kinds) and not args.controller:
-        raise ValueError("cases B and C need --controller (a TISO SDC file from 'factsdse design')")
+        raise BadInputError("cases B and C need --controller (a TISO SDC file from 'factsdse design')")
     if "D" in kinds and not args.conventional:
-        raise ValueError("case D needs --conventional (a conventional SDC file)")
+        raise BadInputError("case D needs --conventional (a conventional SDC file)")
+    noises = _number_list(args.noise, "--noise", float, lambda x: math.isfinite(x) and x >= 0)
+    seeds = _number_list(args.seeds, "--seeds", int, lambda x: x >= 0)
     tasks = [{"scenario": sc, "kind": k, "controller": args.controller, "conventional": args.conventional,
-              "noise": float(nz), "noise_type": args.noise_type, "seed": int(seed)}
-             for sc in scenarios for k in kinds for nz in args.noise.split(",")
-             for seed in (args.seeds.split(",") if k == "C" else ["0"])]
+              "noise": nz, "noise_type": args.noise_type, "seed": seed}
+             for sc in scenarios for k in kinds for nz in noises
+             for seed in (seeds if k == "C" else [0])]
     out = run_batch(tasks, args.out, scheduler=args.scheduler, n_workers=args.workers, progress=Progress())
     print(f"{len(tasks)} tasks; results in {out}")
     return 0
+
+
+def _number_list(text: str, what: str, kind, ok) -> list:
+    try:
+        values = [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        values = []
+    if not values or not all(ok(v) for v in values):
+        raise BadInputError(f"{what} {text!r}: give comma-separated {'integers' if kind is int else 'numbers'} "
+                            f">= 0, e.g. {what} {'0,1,2' if kind is int else '0.001,0.01'}")
+    return values
 
 
 def register(sub, case_args):
@@ -180,6 +196,6 @@ def register(sub, case_args):
     sp.add_argument("--noise-type", default="white", choices=("white", "pink"))
     sp.add_argument("--seeds", default="0", help="comma-separated seeds for case C")
     sp.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
-    sp.add_argument("--workers", type=int, default=2, help="local cluster worker processes")
+    sp.add_argument("--workers", type=positive_int, default=2, help="local cluster worker processes")
     sp.add_argument("--out", default="batch.csv", help="result table (CSV); rerunning skips finished rows")
     sp.set_defaults(func=cmd_batch)

@@ -25,7 +25,8 @@ import numpy as np
 from analysis.cli_args import (fraction, int_list, nonnegative_int, positive_float, positive_int,
                                unit_interval)
 from analysis.limits import DEFAULT_MAX_BLIND_FRAMES
-from cases.errors import BadInputError, user_path_error
+from cases.errors import BadInputError
+from cases.files import read_user_text
 
 __all__ = ["register", "cmd_estimate", "cmd_codegen_estimator", "load_frames"]
 
@@ -36,9 +37,7 @@ def load_frames(path, m: int) -> np.ndarray:
     """Frames CSV -> (T, m); errors name the file, line and width."""
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise user_path_error(exc, "frames file") from None
+        lines = read_user_text(path, "frames file").splitlines()
     except UnicodeDecodeError as exc:
         raise BadInputError(f"frames file {path}: not a text file ({exc.reason} at byte {exc.start})") from None
     rows = []

@@ -39,7 +39,8 @@ import casadi as ca
 import numpy as np
 
 from analysis.pmu import MeasurementModel, PmuSet
-from cases.errors import BadInputError, NumericalFailure, user_path_error
+from cases.errors import BadInputError, NumericalFailure
+from cases.files import read_user_text
 
 __all__ = ["EstimatorConfig", "read_pmu_file", "generate_estimator_c", "compile_estimator",
            "find_compiler", "run_c_estimator", "CEstimate", "TEMPLATE_DIR"]
@@ -52,12 +53,7 @@ TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "modelgen" / "templates"
 def read_pmu_file(path, case) -> PmuSet:
     """PMU buses from a text file (module docstring), checked against ``case``."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise user_path_error(exc, "PMU file") from None
-    except UnicodeDecodeError as exc:
-        raise BadInputError(f"PMU file {path}: not a text file ({exc.reason} at byte {exc.start})") from None
+    text = read_user_text(path, "PMU file")
     known = set(int(b) for b in case.buses["number"])
     buses, where = [], {}
     for no, raw in enumerate(text.splitlines(), start=1):

@@ -44,7 +44,8 @@ import tomllib
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 
-from cases.errors import BadInputError, user_path_error
+from cases.errors import BadInputError
+from cases.files import read_user_text
 
 __all__ = ["Fault", "BranchTrip", "BranchReclose", "LoadStep", "GeneratorTrip", "InputStep", "InputPulse",
            "Action", "Scenario", "load_scenario", "scenario_from_dict", "builtin_scenarios",
@@ -383,14 +384,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise BadInputError(f"scenario file {path}: unknown type {path.suffix!r}; give a .toml or .json file")
     if not path.exists():
         raise BadInputError(f"scenario file {path} does not exist")
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise user_path_error(exc, "scenario file") from None
-    except UnicodeDecodeError as exc:
-        raise BadInputError(f"scenario file {path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    text = read_user_text(path, "scenario file")      # regular files only, size capped
     try:
         data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise BadInputError(f"{path}: cannot parse: {exc}") from None
+    except (ValueError, RecursionError) as exc:       # TOML/JSON syntax, 4300-digit integers, deep nesting
+        raise BadInputError(f"{path}: cannot parse: {exc if not isinstance(exc, RecursionError) else 'nested too deeply'}") from None
     return scenario_from_dict(data, str(path))

@@ -107,7 +107,7 @@ def test_scenario_that_is_a_folder_names_it(capsys, tmp_path):
     d = tmp_path / "dir.toml"
     d.mkdir()
     rc, _, err = _run(capsys, "simulate", "kundur2", "--scenario", d)
-    assert rc == 2 and re.search(rf"factsdse: error: scenario file {re.escape(str(d))}: is a directory", err)
+    assert rc == 2 and re.search(rf"factsdse: error: {re.escape(str(d))}: is a folder, expected a scenario file", err)
 
 
 # ------------------------------------------------------------------ bounds on arguments
