@@ -64,6 +64,22 @@ def oscillation_metrics(t: np.ndarray, y: np.ndarray, t_last_event: float, f_tar
     return out
 
 
+def vsup_windows(t, vsup, limits, t_events, t_end) -> dict:
+    """V_sup RMS, peak and fraction of frames at a limit before the first event (``pre``), over
+    the 3 s from it (``first_swing``), from 10 s after the last event (``after``) and over the
+    last 5 s (``last5``): the figures that show whether the SDC acts only in the transient."""
+    from analysis.loop_check import vsup_stats
+    t0 = min(t_events) if t_events else 0.0
+    t1 = max(t_events) if t_events else 0.0
+    out = {}
+    for key, win in (("pre", (0.0, t0)), ("first_swing", (t0, t0 + 3.0)), ("after", (t1 + 10.0, t_end + 1e-9)),
+                     ("last5", (t_end - 5.0, t_end + 1e-9))):
+        st = vsup_stats(t, vsup, limits, win)
+        out.update({f"vsup_rms_{key}": st["rms"], f"vsup_peak_{key}": st["peak"],
+                    f"vsup_at_limit_{key}": st["at_limit"]})
+    return out
+
+
 def critical_frequency(op) -> tuple[float, float]:
     """(frequency Hz, damping) of the thesis's critical inter-area mode at ``op`` (open loop)."""
     from analysis.cli_demo import thesis_mode
@@ -115,6 +131,7 @@ def run_task(task: dict, *, keep_run: bool = False):
     row.update({"op_mw": op_mw, "case": case.name, "f_target_hz": f_target})
     row.update(oscillation_metrics(tr.t, delta, t_last, f_target))
     row["effort"] = float(np.sqrt(np.mean(run.signals["Vsup"] ** 2)))
+    row.update(vsup_windows(run.t, run.signals["Vsup"], cfg.vsup_limits, t_events, t_end))
     row["mape_percent"] = float(np.mean(run.mape_k)) if run.mape_k is not None else math.nan
     if run.mape_k is not None:
         # eq. 3.25 divides by the true |V|: at a bolted fault's bus it is ~0 for the fault-on frames

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 import math
+from analysis.cli_args import bounded_float, fraction, positive_int
+from cases.errors import BadInputError
 
 __all__ = ["register"]
 
@@ -44,7 +46,10 @@ def cmd_design(args) -> int:
     try:
         ops = [float(x) for x in args.ops.split(",")]
     except ValueError:
-        raise ValueError(f"--ops {args.ops!r}: give MW per swept machine as numbers, e.g. --ops 1600,1700,1800")
+        ops = []
+    if not ops or not all(math.isfinite(x) and x > 0 for x in ops):
+        raise BadInputError(f"--ops {args.ops!r}: give MW per swept machine as positive numbers, "
+                            f"e.g. --ops 1600,1700,1800")
     if args.method == "residue":
         r = residue_tiso(case, ops, remote=args.remote, local=args.local, out=args.out,
                          reason="residue-angle TISO requested with --method residue")
@@ -83,29 +88,59 @@ def cmd_design(args) -> int:
               f"{v['critical_damping'] * 100:7.2f}% @{v['critical_freq_hz']:5.3f} Hz "
               f"{v['min_inter_area_damping'] * 100:7.2f}% @{v['min_inter_area_freq_hz']:5.3f} Hz "
               f"{v['min_em_damping'] * 100:7.2f}% @{v['min_em_freq_hz']:5.3f} Hz")
-    print(f"  total {r.timing['total_s']:.1f} s")
+    for line in three_way_table(r.verification, s.get("sampled_verification", []),
+                                s.get("nonlinear_verification", [])):
+        print("  " + line)
+    impl = s.get("implementation", {})
+    if impl:
+        print(f"  design model of the implementation: {1e3 * impl['ts']:g} ms frames, ZOH + "
+              f"{impl['compute_frames']} frame(s) computation delay (Pade of {1e3 * impl['input_delay_s']:g} ms), "
+              f"remote delay {impl['delay_s']:g} s as Pade order {impl['pade_order']} (phase error <= "
+              f"{impl['pade_phase_error_deg']:.2g} deg up to {impl['rolloff_hz'] or 3:g} Hz), roll-off "
+              f"{impl['rolloff_hz']} Hz")
+    print(f"  total {r.timing['total_s']:.1f} s (sampled + nonlinear checks "
+          f"{r.timing.get('sampled_and_nonlinear_verification_s', 0):.1f} s)")
     return 0
+
+
+def three_way_table(cont: list[dict], sampled: list[dict], nonlinear: list[dict]) -> list[str]:
+    """Critical-mode damping by the continuous model (b), the sampled loop (a) and the nonlinear
+    co-simulation (c), with V_sup figures of (c), one row per op and remote state."""
+    lines = [f"{'op MW':>6} {'remote':>7} {'(b) continuous':>15} {'(a) sampled':>12} {'|z| max':>8} "
+             f"{'(c) identified':>15} {'noise gain l/r':>15} {'C: Vsup RMS':>12} {'at limit':>9}"]
+    for k, v in enumerate(cont):
+        a = sampled[k] if k < len(sampled) else {}
+        c = nonlinear[k] if k < len(nonlinear) else {}
+        ng = a.get("noise_gain", {})
+        gains = "/".join(f"{g:.2f}" for g in list(ng.values())[::-1]) if ng else "-"
+        lines.append(f"{v['op_mw']:6g} {'lost' if v['remote_lost'] else 'ok':>7} "
+                     f"{v['critical_damping'] * 100:14.2f}% "
+                     + (f"{a['critical_damping'] * 100:11.2f}% {a['max_abs_z']:8.5f} " if a else f"{'-':>12} {'-':>8} ")
+                     + (f"{c['identified_damping'] * 100:14.2f}% " if c else f"{'-':>15} ")
+                     + f"{gains:>15} "
+                     + (f"{c['c_vsup_rms']:12.4f} {100 * c['c_at_limit']:8.1f}%" if c else ""))
+    return lines
 
 
 def register(sub, case_args) -> None:
     sp = sub.add_parser("signals", help="rank stabilizing signals by modal residue (Table 2.2)")
     case_args(sp)
-    sp.add_argument("--mode-hz", type=float, help="critical mode frequency (default: found automatically)")
-    sp.add_argument("--limit", type=int, default=8, help="remote rows shown")
+    sp.add_argument("--mode-hz", type=bounded_float(0.0, 50.0, unit="Hz"), help="critical mode frequency (default: found automatically)")
+    sp.add_argument("--limit", type=positive_int, default=8, help="remote rows shown")
     sp.add_argument("--extra", action="append", help="also rank this signal, e.g. th93+th110-th137-th140")
     sp.set_defaults(func=cmd_signals)
     sp = sub.add_parser("design", help="robust TISO SDC for the SVC by fixed-order LMI synthesis")
     case_args(sp)
     sp.add_argument("--ops", default="1600,1700,1800", help="operating points, MW per swept machine")
-    sp.add_argument("--zeta", type=float, default=0.12,
+    sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=0.12,
                     help="damping ratio sought for every design-plant mode with both signals")
-    sp.add_argument("--max-iter", type=int, default=10, help="H-inf (performance) steps of the LMI sequence")
-    sp.add_argument("--alpha", type=float, default=0.05, help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
+    sp.add_argument("--max-iter", type=positive_int, default=10, help="H-inf (performance) steps of the LMI sequence")
+    sp.add_argument("--alpha", type=bounded_float(0.0, 10.0, lo_open=False, unit="1/s"), default=0.05, help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
     sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
     sp.add_argument("--local", help="local signal (default: best local current)")
-    sp.add_argument("--residue-fraction", type=float, default=0.05,
+    sp.add_argument("--residue-fraction", type=fraction, default=0.05,
                     help="plant reduction keeps in-band modes with residue >= this fraction of the largest")
-    sp.add_argument("--zeta-lost", type=float, help="damping sought with the remote signal lost (default min(zeta, 0.08))")
+    sp.add_argument("--zeta-lost", type=bounded_float(0.0, 0.9), help="damping sought with the remote signal lost (default min(zeta, 0.08))")
     sp.add_argument("--method", choices=("lmi", "residue"), default="lmi",
                     help="lmi: fixed-order multi-plant LMI synthesis; residue: residue-angle lead-lags, verified")
     sp.add_argument("--out", default="ctrl.json", help="controller JSON")

@@ -35,8 +35,9 @@ from modelgen.outputs import (OutputSignal, angle_combination, branch_current, b
                               state_signal, voltage_magnitude)
 from optim.controller import Controller, closed_loop
 from optim.plant import Plant, append, pade, series, static_gain, zero_channels
+from cases.errors import BadInputError
 
-__all__ = ["closed_loop_linear", "signal_from_name", "measured_plant", "load_controller",
+__all__ = ["closed_loop_linear", "signal_from_name", "measured_plant", "load_controller", "input_delay_of",
            "save_controller", "ensure_capacitive_svc"]
 
 log = logging.getLogger(__name__)
@@ -93,18 +94,22 @@ def signal_from_name(case, name: str, system=None) -> OutputSignal:
     if coeffs is not None:
         return angle_combination(coeffs, name=name)
     if system is not None and name not in system.z_index:
-        raise ValueError(f"controller input {name!r}: not a signal name (I<p>-<q>, f<bus>, V<bus>, "
+        raise BadInputError(f"controller input {name!r}: not a signal name (I<p>-<q>, f<bus>, V<bus>, "
                          f"th<a>+th<b>-...) nor a variable of {system.name}")
     return state_signal(name)
 
 
 def measured_plant(op: OperatingPoint, signals: list[str], remote: list[str], *, delay_s: float = 0.1,
-                   pade_order: int = 2, remote_lost: bool = False, input_name: str = "SVC44.Vsup"):
-    """``(Plant u -> y, LinearModel)``: the grid with the remote measurements behind the delay."""
+                   pade_order: int = 2, remote_lost: bool = False, input_name: str = "SVC44.Vsup",
+                   input_delay_s: float = 0.0):
+    """``(Plant u -> y, LinearModel)``: the grid with the remote measurements behind the delay.
+
+    ``input_delay_s`` puts a second-order Pade delay in front of the control input: the
+    sampled implementation's zero-order hold (half a frame) plus its computation delay."""
     ensure_capacitive_svc(op)
     unknown = [r for r in remote if r not in signals]
     if unknown:
-        raise ValueError(f"remote input(s) {unknown} are not controller inputs {signals}")
+        raise BadInputError(f"remote input(s) {unknown} are not controller inputs {signals}")
     lin = linearize(op, [input_name], [signal_from_name(op.case, s, op.system) for s in signals])
     G = Plant(lin.A, lin.B, lin.C, lin.D, [input_name], list(signals), lin.state_names)
     meas = []
@@ -115,9 +120,18 @@ def measured_plant(op: OperatingPoint, signals: list[str], remote: list[str], *,
         else:
             meas.append(static_gain(1.0, [s], [s]))
     P = series(G, append(*meas))
+    if input_delay_s > 0:
+        d = pade(input_delay_s, 2)
+        P = series(Plant(d.A, d.B, d.C, d.D, [input_name], [input_name], ["pade_u_0", "pade_u_1"]), P)
     if remote_lost and remote:
         P = zero_channels(P, outputs=remote)
     return P, lin
+
+
+def input_delay_of(meta: dict) -> float:
+    """The continuous-time equivalent (s) of a sampled controller's hold and computation delay,
+    ``T_s (c + 1/2)``, from its file's ``sample_s`` and ``compute_delay_frames`` (0 if absent)."""
+    return meta["sample_s"] * (meta.get("compute_delay_frames", 0) + 0.5) if meta.get("sample_s") else 0.0
 
 
 def save_controller(K: Controller, path, *, remote_inputs, vsup_limits=(-0.1, 0.1), delay_s=0.1,
@@ -134,9 +148,17 @@ def save_controller(K: Controller, path, *, remote_inputs, vsup_limits=(-0.1, 0.
 
 def load_controller(path) -> tuple[Controller, dict]:
     """``(Controller, factsdse block)`` of a controller file (the block may be empty)."""
-    K = Controller.from_json(path)
-    with open(os.fspath(path), encoding="utf-8") as fh:
-        meta = json.load(fh).get("factsdse", {})
+    try:
+        K = Controller.from_json(path)
+        with open(os.fspath(path), encoding="utf-8") as fh:
+            meta = json.load(fh).get("factsdse", {})
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:   # JSONDecodeError is a ValueError
+        if isinstance(exc, BadInputError):
+            raise
+        raise BadInputError(f"controller file {path}: not a factsdse controller ({type(exc).__name__}: "
+                            f"{exc})") from None
+    if not isinstance(meta, dict):
+        raise BadInputError(f"controller file {path}: 'factsdse' must be an object")
     return K, meta
 
 
@@ -158,13 +180,15 @@ def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool
     pade_order = meta.get("pade_order", 2) if pade_order is None else pade_order
     remote = list(meta.get("remote_inputs", [])) if remote_inputs is None else list(remote_inputs)
     if K.D.shape[0] != 1:
-        raise ValueError(f"controller has {K.D.shape[0]} outputs; one (V_sup) expected")
+        raise BadInputError(f"controller has {K.D.shape[0]} outputs; one (V_sup) expected")
     svc = meta.get("svc", K.output_names[0].split(".")[0] if "." in K.output_names[0] else "SVC44")
+    # a controller designed for the sampled loop records its frame and computation delay
+    input_delay_s = input_delay_of(meta)
     P, _ = measured_plant(op, list(K.input_names), remote, delay_s=delay_s, pade_order=pade_order,
-                          remote_lost=remote_lost, input_name=f"{svc}.Vsup")
+                          remote_lost=remote_lost, input_name=f"{svc}.Vsup", input_delay_s=input_delay_s)
     label = f"{op.label} closed loop" + (" (remote lost)" if remote_lost else "")
     return closed_loop_model(P, K, svc, label, {"remote_lost": remote_lost, "delay_s": delay_s,
-                                                "pade_order": pade_order})
+                                                "pade_order": pade_order, "input_delay_s": input_delay_s})
 
 
 def closed_loop_model(P, K: Controller, svc: str, label: str, meta: dict) -> LinearModel:

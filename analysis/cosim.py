@@ -10,8 +10,12 @@ Every PMU period ``ts`` (10 ms):
    default; Pade appears only inside the controller design);
 4. the local signal comes from the PMU at the SVC bus (its measured branch current);
 5. the SDC -- discretized with the bilinear (Tustin) rule at ``ts`` -- updates and
-   its output, limited to [V_sup,min, V_sup,max], is held on ``SVC.Vsup`` until the
-   next frame.
+   its output, limited to [V_sup,min, V_sup,max], is applied to ``SVC.Vsup``
+   ``compute_delay_frames`` frames later (1 by default: the computation of frame k is
+   ready for frame k+1) and held there until the next frame (zero-order hold).
+
+:mod:`analysis.sampled` is the exact linear model of this loop (its eigenvalues are the
+check that the controller design must pass).
 
 Cases (thesis Chapter 4): ``A`` SVC without SDC; ``B`` SDC with the true signals;
 ``C`` SDC with the estimated wide-area signal and the PMU local signal; ``D`` the
@@ -31,12 +35,13 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal as ss
 
 from analysis.operating_point import OperatingPoint
+from analysis.sampled import discretize_controller
 from cases.model import Case
 from modelgen.network import branch_admittances
 from modelgen.outputs import find_branch, parse_angle_combination
+from cases.errors import BadInputError
 
 __all__ = ["LoopConfig", "ClosedLoopRun", "run_closed_loop", "signal_function", "THESIS_PMUS"]
 
@@ -65,7 +70,7 @@ def signal_function(case: Case, name: str):
     if coeffs is not None:
         coef = [(c, pos[b]) for b, c in coeffs.items()]
         return lambda v: float(sum(c * np.angle(v[i]) for c, i in coef))
-    raise ValueError(f"signal {name!r}: not a signal name (I<p>-<q> or th<a>+th<b>-th<c>...)")
+    raise BadInputError(f"signal {name!r}: not a signal name (I<p>-<q> or th<a>+th<b>-th<c>...)")
 
 
 @dataclass
@@ -90,16 +95,19 @@ class LoopConfig:
     lambda_max: float = np.inf
     fast_estimator: bool = False
     pmus: tuple[int, ...] = THESIS_PMUS
+    compute_delay_frames: int = 1               # frames between a measurement and its V_sup
 
     def __post_init__(self):
         if self.kind not in ("A", "B", "C", "D"):
-            raise ValueError(f"closed-loop case {self.kind!r}: must be A, B, C or D")
+            raise BadInputError(f"closed-loop case {self.kind!r}: must be A, B, C or D")
         if self.kind != "A" and self.controller is None:
-            raise ValueError(f"closed-loop case {self.kind}: needs a controller")
+            raise BadInputError(f"closed-loop case {self.kind}: needs a controller")
         if self.remote_lost_mode not in ("hold", "zero"):
-            raise ValueError(f"remote_lost_mode = {self.remote_lost_mode!r}: must be 'hold' or 'zero'")
+            raise BadInputError(f"remote_lost_mode = {self.remote_lost_mode!r}: must be 'hold' or 'zero'")
         if self.delay_s < 0:
-            raise ValueError(f"delay_s = {self.delay_s} s, must be >= 0")
+            raise BadInputError(f"delay_s = {self.delay_s} s, must be >= 0")
+        if self.compute_delay_frames not in (0, 1, 2, 3):
+            raise BadInputError(f"compute_delay_frames = {self.compute_delay_frames}: must be 0..3")
 
 
 @dataclass
@@ -116,13 +124,6 @@ class ClosedLoopRun:
     meta: dict = field(default_factory=dict)
 
 
-def _discretize(K, ts: float):
-    if K.A.shape[0] == 0:
-        return K.A, K.B, K.C, K.D
-    Ad, Bd, Cd, Dd, _ = ss.cont2discrete((K.A, K.B, K.C, K.D), ts, method="bilinear")
-    return Ad, Bd, Cd, Dd
-
-
 def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float, ts: float = 0.01,
                     dt: float = 0.005, compiled: bool = True, progress=None) -> ClosedLoopRun:
     """Co-simulate ``cfg`` on ``op`` with ``events`` for ``t_end`` seconds (module docstring)."""
@@ -134,12 +135,12 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
     case = op.case
     n_frames = int(round(t_end / ts))
     if abs(n_frames * ts - t_end) > 1e-9 or n_frames < 1:
-        raise ValueError(f"t_end = {t_end} s must be a positive multiple of the PMU period {ts} s")
+        raise BadInputError(f"t_end = {t_end} s must be a positive multiple of the PMU period {ts} s")
     if abs(round(ts / dt) * dt - ts) > 1e-12:
-        raise ValueError(f"the step dt = {dt} s must divide the PMU period {ts} s")
+        raise BadInputError(f"the step dt = {dt} s must divide the PMU period {ts} s")
     vsup_name = f"{cfg.svc}.Vsup"
     if cfg.kind != "A" and vsup_name not in op.system.u_index:
-        raise ValueError(f"{case.name}: no input {vsup_name!r} (is there an SVC at that bus?)")
+        raise BadInputError(f"{case.name}: no input {vsup_name!r} (is there an SVC at that bus?)")
     sim = Simulator(op, dt=dt, compiled=compiled, sample_rate=1.0 / ts)
     for ev in events:
         sim.add_event(ev)
@@ -148,7 +149,7 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
     remote = set(cfg.remote_inputs) if K is not None else set()
     unknown = remote - set(inputs)
     if unknown:
-        raise ValueError(f"remote input(s) {sorted(unknown)} are not controller inputs {inputs}")
+        raise BadInputError(f"remote input(s) {sorted(unknown)} are not controller inputs {inputs}")
     fns = {name: signal_function(case, name) for name in inputs}
     v0 = op.power_flow.v
     w0 = np.array([fns[n](v0) for n in inputs])
@@ -176,18 +177,19 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
                 continue
             m = re.fullmatch(r"I(\d+)-(\d+)", name)
             if not m:
-                raise ValueError(f"local controller input {name!r}: must be a branch current I<p>-<q> "
+                raise BadInputError(f"local controller input {name!r}: must be a branch current I<p>-<q> "
                                  "measured by the PMU at its first bus")
             cands = [c for c in model.channels if re.fullmatch(rf"Ir@{m.group(1)}-{m.group(2)}(#1)?", c)]
             if not cands:
-                raise ValueError(f"local signal {name}: no PMU measures the current {m.group(1)}-{m.group(2)} "
+                raise BadInputError(f"local signal {name}: no PMU measures the current {m.group(1)}-{m.group(2)} "
                                  f"at bus {m.group(1)}")
             ir = model.channel_index(cands[0])
             ii = model.channel_index(cands[0].replace("Ir@", "Ii@"))
             local_channels[name] = (ir, ii)
     if K is not None:
-        Ad, Bd, Cd, Dd = _discretize(K, ts)
+        Ad, Bd, Cd, Dd = discretize_controller(K, ts)
         xc = np.zeros(Ad.shape[0])
+        pending = deque([0.0] * cfg.compute_delay_frames)    # outputs computed, not yet applied
     n_delay = int(round(cfg.delay_s / ts))
     buffers = {n: deque([w0[i]] * (n_delay + 1), maxlen=n_delay + 1) for i, n in enumerate(inputs) if n in remote}
     lo, hi = cfg.vsup_limits
@@ -238,6 +240,9 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         y = Cd @ xc + Dd @ du
         xc = Ad @ xc + Bd @ du
         vsup = float(np.clip(y[0], lo, hi))
+        if cfg.compute_delay_frames:
+            pending.append(vsup)
+            vsup = pending.popleft()
         sim.set_input(vsup_name, vsup, continuous=True)
         for i, n in enumerate(inputs):
             rec[f"{n}.true"][k] = w_true[i]

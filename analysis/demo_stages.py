@@ -124,10 +124,12 @@ def _followed_mode(op, controller, remote_lost, res, open_mode):
     """The closed-loop mode the open-loop critical mode becomes (root-locus continuation): a
     damping controller may move it out of the thesis's band or mix its shape.
     ``controller``: ``load_controller``'s ``(K, meta)``."""
+    from analysis.closed_loop import input_delay_of
     from analysis.design import closed_loop_critical
     K, meta = controller
     return closed_loop_critical(op, K, meta.get("remote_inputs", []), remote_lost, res, open_mode,
-                                meta.get("delay_s", 0.1), meta.get("pade_order", 2))
+                                meta.get("delay_s", 0.1), meta.get("pade_order", 2),
+                                input_delay_s=input_delay_of(meta))
 
 
 def stage_design(case, out: Path, summary: dict, say, results) -> None:
@@ -321,7 +323,7 @@ def case_tasks(controllers: dict) -> list[dict]:
 def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     from analysis.batch import run_batch
     from analysis.case_studies import run_task
-    from analysis.report import time_plot, write_csv
+    from analysis.report import stacked_plot, time_plot, write_csv
     ctrls = summary.get("controllers")
     if not ctrls:
         say("case studies skipped: no controller")
@@ -336,7 +338,8 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
                                                         "remote_lost_at", "damping", "freq_hz", "peak_deg",
                                                         "settling_s", "effort", "mape_percent", "mae_rad",
                                                         "mape_percent_fault_off", "mae_rad_fault_off",
-                                                        "signal", "error")} for r in rows]
+                                                        "signal", "error", *VSUP_KEYS)} for r in rows]
+    _vsup_table(summary, out)
     lines = summary.setdefault("terminal_lines", [])
     lines += ["", "case studies: identified post-fault inter-area damping (G93-G145 angle)",
               f"{'scenario':>14} {'noise':>10} {'A':>7} {'B':>7} {'C':>7} {'D':>7}"]
@@ -364,8 +367,9 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
             ch[name] = curves
             time_plot(out / f"{sc}_{name.replace('.', '_')}.png", tr.t, curves,
                       f"{name} ({unit})", f"{sc}: {name}, cases A-D")
-        time_plot(out / f"{sc}_vsup.png", runs["B"].t, {labels[k]: runs[k].signals["Vsup"] for k in "BCD"},
-                  "V_sup (pu)", f"{sc}: SDC output")
+        lim = runs["B"].config.vsup_limits
+        stacked_plot(out / f"{sc}_vsup.png", runs["B"].t, {labels[k]: runs[k].signals["Vsup"] for k in "BCD"},
+                     "V_sup (pu)", f"{sc}: SDC output per case (dashed: limits)", limits=lim)
         remote = [n for n in runs["C"].config.remote_inputs][:1]
         if remote:
             n = remote[0]
@@ -376,6 +380,36 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
         write_csv(out / f"{sc}_curves.csv", ["t"] + [f"{name}|{lab}" for name, c in ch.items() for lab in c],
                   zip(tr.t, *[v for c in ch.values() for v in c.values()]))
         say(f"figures for {sc} written")
+
+
+VSUP_KEYS = tuple(f"vsup_{m}_{w}" for w in ("pre", "first_swing", "after", "last5")
+                  for m in ("rms", "peak", "at_limit"))
+
+
+def _vsup_table(summary: dict, out: Path) -> None:
+    """The report's V_sup table: RMS, peak and fraction of frames at a limit per case and window."""
+    from analysis.report import write_csv
+    rows = [r for r in summary["case_studies"] if r.get("remote_lost_at") is None and r["kind"] != "A"
+            and not r.get("signal")]
+    head = ["scenario", "case", "noise"] + [f"{w} {m}" for w in ("pre-fault", "first swing", "last 5 s")
+                                           for m in ("RMS pu", "peak pu", "at limit %")]
+    body = []
+    for r in rows:
+        cells = []
+        for w in ("pre", "first_swing", "last5"):
+            rms, pk, al = (r.get(f"vsup_{m}_{w}") for m in ("rms", "peak", "at_limit"))
+            cells += [f"{rms:.4f}" if isinstance(rms, float) else "-", f"{pk:.3f}" if isinstance(pk, float) else "-",
+                      f"{100 * al:.1f}" if isinstance(al, float) else "-"]
+        body.append([r["scenario"], r["kind"], f"{r['noise']:g} {r['noise_type']}"] + cells)
+    write_csv(out / "vsup_table.csv", head, body)
+    md = ["## SDC output V_sup per case (is it quiet where the system is at rest?)", "",
+          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    md += ["| " + " | ".join(map(str, b)) + " |" for b in body]
+    md += ["", "![V_sup, bus 7 fault](fault-bus7_vsup.png)", "", "![V_sup, bus 33 fault](fault-bus33_vsup.png)", ""]
+    summary.setdefault("report_sections", []).append(md)
+    lines = summary.setdefault("terminal_lines", [])
+    lines += ["", "V_sup per case: RMS pu (at limit %) pre-fault | first swing | last 5 s"]
+    lines += [f"{b[0]:>14} {b[1]} {b[2]:>11}  {b[3]} ({b[5]}) | {b[6]} ({b[8]}) | {b[9]} ({b[11]})" for b in body]
 
 
 def _undelay(y: np.ndarray, delay_s: float, ts: float) -> np.ndarray:

@@ -39,8 +39,8 @@ from analysis.signals import find_critical_mode, mode_mac, rank_signals
 from optim.controller import Controller
 from optim.fixed_order import fixed_order_synthesis, with_output_filter
 from optim.lmi import PoleRegion, SynthesisError
-from optim.plant import (Plant, frequency_response, input_disturbance_plant, select, series, washout,
-                         zero_channels)
+from optim.plant import (Plant, frequency_response, input_disturbance_plant, lowpass, pade, select,
+                         series, washout, zero_channels)
 from optim.reduction import additive_split, balanced_reduction
 
 __all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
@@ -126,7 +126,7 @@ def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0), keep
 
 
 def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_order=2,
-                  method="modal", residue_fraction=0.05):
+                  method="modal", residue_fraction=0.05, input_delay_s=0.0):
     """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op).
 
     ``method="balanced"``: balanced truncation to ``order``; ``"modal"``: keep the in-band modes
@@ -136,8 +136,10 @@ def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_
     """
     plants, info = [], []
     for mw in ops_mw:
+        log.info("design plants: linearizing and reducing at 2x%g MW", mw)
         op = operating_point(case, mw)
-        P, _ = measured_plant(op, list(signals), [remote], delay_s=delay_s, pade_order=pade_order)
+        P, _ = measured_plant(op, list(signals), [remote], delay_s=delay_s, pade_order=pade_order,
+                              input_delay_s=input_delay_s)
         G = _drop_rigid_mode(P, op.label)
         red = (balanced_reduction(G, min(order, G.n_states), unstable_margin=1e-6) if method == "balanced"
                else _residue_modal_reduction(G, residue_fraction))
@@ -227,18 +229,19 @@ def track_eigenvalue(P: Plant, K: Controller, lam0: complex, max_halvings: int =
 
 
 def closed_loop_critical(op, K: Controller, remote: list[str], remote_lost: bool, res, open_crit,
-                         delay_s=0.1, pade_order=2, plant: Plant | None = None):
+                         delay_s=0.1, pade_order=2, plant: Plant | None = None, input_delay_s: float = 0.0):
     """The closed-loop mode (of the modal result ``res``) that the open-loop critical mode
     ``open_crit`` becomes under ``K``, followed along the root locus (``plant``: the measured
     plant of ``op`` when the caller has it already)."""
     P = plant if plant is not None else measured_plant(
         op, list(K.input_names), list(remote), delay_s=delay_s, pade_order=pade_order,
-        remote_lost=remote_lost, input_name=K.output_names[0])[0]
+        remote_lost=remote_lost, input_name=K.output_names[0], input_delay_s=input_delay_s)[0]
     lam = track_eigenvalue(P, K, open_crit.eigenvalue)
     return min(res.modes, key=lambda m: abs(m.eigenvalue - lam))
 
 
-def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2):
+def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2,
+                      input_delay_s: float = 0.0):
     """Full-model closed-loop figures at every op, with and without the remote signal.
 
     The critical mode is the open-loop one followed along the root locus
@@ -250,8 +253,10 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
         op = operating_point(case, mw)
         open_crit = find_critical_mode(modal_analysis(linearize(op)))
         for lost in (False, True):
+            log.info("verification on the full model: 2x%g MW, %s", mw,
+                     "remote signal lost" if lost else "both signals")
             P, _ = measured_plant(op, list(K.input_names), [remote], delay_s=delay_s, pade_order=pade_order,
-                                  remote_lost=lost, input_name=K.output_names[0])
+                                  remote_lost=lost, input_name=K.output_names[0], input_delay_s=input_delay_s)
             svc = K.output_names[0].split(".")[0]
             res = modal_analysis(closed_loop_model(P, K, svc, f"{op.label} closed loop", {}))
             crit = closed_loop_critical(op, K, [remote], lost, res, open_crit, plant=P)
@@ -285,11 +290,13 @@ def _unstable(ver: list[dict]) -> list[dict]:
 
 
 def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None, order=16,
-                Tw=10.0, delay_s=0.1, pade_order=2, sdc_zeta=0.18, out=None, max_iter=10,
+                Tw=10.0, delay_s=0.1, pade_order=4, sdc_zeta=0.18, out=None, max_iter=10,
                 residue_fraction=0.05, zeta_lost=0.08, max_iter_region=60,
                 warm_start: bool = False, remote_zeta: float | None = 0.20, performance: bool = True,
                 u_weight: float = 0.3, reduction: str = "modal", controller_order: int = 4,
-                alpha: float = 0.05) -> DesignResult:
+                alpha: float = 0.05, ts: float = 0.01, compute_frames: int = 1,
+                rolloff_hz: float | None = 3.0, nonlinear: bool = True,
+                vsup_limits=(-0.1, 0.1)) -> DesignResult:
     """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
     constraint family in the message) or ``ArithmeticError``, never returns an unverified controller.
 
@@ -297,13 +304,18 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     lost the remote signal) and the half-plane shift Re s <= -``alpha`` (1/s; 0.05: every closed-loop
     time constant under 20 s, which the 10 s washout's pole at -0.1 1/s leaves reachable)."""
     t0 = time.perf_counter()
+    log.info("design: signal ranking and the conventional SDC on the local signal")
     op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
     t1 = time.perf_counter()
+    # the sampled implementation: zero-order hold (half a frame) + the computation delay
+    input_delay_s = ts * (compute_frames + 0.5)
     plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,
                                      delay_s=delay_s, pade_order=pade_order,
-                                     residue_fraction=residue_fraction, method=reduction)
+                                     residue_fraction=residue_fraction, method=reduction,
+                                     input_delay_s=input_delay_s)
     t2 = time.perf_counter()
-    wash = washout(Tw)
+    # fixed blocks in front of V_sup: the washout and the roll-off (strictly proper controller)
+    wash = washout(Tw) if rolloff_hz is None else series(lowpass(rolloff_hz), washout(Tw))
     y_weights = performance_weights([p for _, lost, p in plants if not lost])
     design = [with_output_filter(input_disturbance_plant(p, y_weights, u_weight), wash, 1)
               for _, _, p in plants]
@@ -320,26 +332,37 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     # the remote signal (only the local signal acts there, so a lower target is reachable)
     zeta_lost = zeta if zeta_lost is None else zeta_lost
     regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta, alpha=alpha) for _, lost, _ in plants]
+    log.info("design: fixed-order LMI synthesis on %d plants (order %d)", len(design), K0.order)
     K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
                                    max_iter=max_iter, max_iter_region=max_iter_region,
                                    warm_start=warm_start)
     t3 = time.perf_counter()
     names = dict(inputs=[remote, local], outputs=[f"{sdc.svc}.Vsup"])
     full = _with_washout(K, wash, names, f"TISO SDC: fixed-order ICO LMI design on {len(plants)} reduced "
-                                         f"plants, zeta_min {zeta} ({zeta_lost} remote lost), washout Tw = {Tw} s")
-    ver_full = verify_controller(case, ops_mw, full, remote, delay_s, pade_order)
+                                         f"plants, zeta_min {zeta} ({zeta_lost} remote lost), washout Tw = {Tw} s"
+                                         + (f", roll-off {rolloff_hz} Hz" if rolloff_hz else ""))
+    ver_full = verify_controller(case, ops_mw, full, remote, delay_s, pade_order, input_delay_s)
     _raise_if_unstable(ver_full, f"order-{K.order} controller")
     K_r, order_info = reduce_controller(K, design, regions)
     if K_r.order < K.order:
         total = _with_washout(K_r, wash, names, full.notes + f"; order {K.order} -> {K_r.order} by balanced "
                                                              f"truncation")
-        ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order)
+        ver = verify_controller(case, ops_mw, total, remote, delay_s, pade_order, input_delay_s)
         if _unstable(ver):    # keep the full order rather than an unverified one
             total, ver, K_r = full, ver_full, K
             order_info["note"] = "reduced controller unstable on the full model; full order kept"
     else:
         total, ver = full, ver_full
     t4 = time.perf_counter()
+    # the loop that runs: sampled (a) and nonlinear (c), beside the continuous check (b) above
+    impl = dict(ts=ts, delay_s=delay_s, compute_frames=compute_frames, vsup_limits=vsup_limits)
+    sampled = verify_sampled_rows(case, ops_mw, total, remote, ver, **{k: impl[k] for k in
+                                                                        ("ts", "delay_s", "compute_frames")})
+    _raise_if_disagrees(ver, sampled, "sampled-loop (10 ms, exact delays)", tol=0.02)
+    nl = verify_nonlinear_rows(case, ops_mw, total, remote, **impl) if nonlinear else []
+    if nl:
+        _raise_if_nonlinear_fails(nl, sampled)
+    t5 = time.perf_counter()
     synth = {"method": "lmi", "iterations_region": rep.iterations_region,
              "iterations_performance": rep.iterations_performance,
              "n_solves": len(rep.solve_times_s), "solve_times_s": list(rep.solve_times_s),
@@ -354,15 +377,106 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
                          {"K": remote_sdc.K, "T1": remote_sdc.T1, "T2": remote_sdc.T2,
                           "stages": remote_sdc.stages}},
              "conventional": sdc_rep, "order_reduction": order_info, "verification_full_order": ver_full}
+    synth.update({"sampled_verification": sampled, "nonlinear_verification": nl,
+                  "implementation": {**impl, "input_delay_s": input_delay_s, "rolloff_hz": rolloff_hz,
+                                     "pade_order": pade_order,
+                                     "pade_phase_error_deg": pade_phase_error(delay_s, pade_order,
+                                                                              rolloff_hz or 3.0)}})
     timing = {"signals_and_sdc_s": t1 - t0, "plants_s": t2 - t1, "synthesis_s": t3 - t2,
-              "reduction_and_verification_s": t4 - t3, "total_s": t4 - t0}
+              "reduction_and_verification_s": t4 - t3, "sampled_and_nonlinear_verification_s": t5 - t4,
+              "total_s": t5 - t0}
     if out is not None:
         save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
-                        svc=sdc.svc, extra={"ops_mw": list(ops_mw), "design": "fixed-order LMI (ICO)",
-                                            "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
-                                            "gamma": rep.gamma, "lmi_solves": len(rep.solve_times_s),
-                                            "order_reduction": order_info, "verification": ver})
+                        vsup_limits=vsup_limits, svc=sdc.svc,
+                        extra={"ops_mw": list(ops_mw), "design": "fixed-order LMI (ICO)",
+                               "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
+                               "gamma": rep.gamma, "lmi_solves": len(rep.solve_times_s),
+                               "order_reduction": order_info, "verification": ver,
+                               "sampled_verification": sampled, "nonlinear_verification": nl,
+                               "sample_s": ts, "compute_delay_frames": compute_frames,
+                               "rolloff_hz": rolloff_hz})
     return DesignResult(total, K_r, (remote, local), ver, red_info, synth, timing)
+
+
+def pade_phase_error(delay_s: float, order: int, f_max_hz: float, n: int = 200) -> float:
+    """Largest phase error (degrees) of the Pade approximant of ``exp(-s delay_s)`` over 0..f_max_hz."""
+    d = pade(delay_s, order)
+    f = np.linspace(1e-3, f_max_hz, n)
+    h = frequency_response(d, f)[:, 0, 0]
+    err = np.angle(h * np.exp(1j * 2 * np.pi * f * delay_s), deg=True)
+    return float(np.max(np.abs(err)))
+
+
+def _lam(row: dict) -> complex:
+    z, f = row["critical_damping"], row["critical_freq_hz"]
+    wn = 2 * np.pi * f / np.sqrt(max(1 - z * z, 1e-12))
+    return complex(-z * wn, 2 * np.pi * f)
+
+
+def verify_sampled_rows(case, ops_mw, K: Controller, remote: str, ver: list[dict], *, ts: float,
+                        delay_s: float, compute_frames: int) -> list[dict]:
+    """(a) of the module docstring: the discrete-time closed loop at every op, both signals and
+    remote lost; the critical mode is the one nearest the continuous check's (``ver``)."""
+    from analysis.sampled import verify_sampled
+    rows = []
+    for mw in ops_mw:
+        op = operating_point(case, mw)
+        for lost in (False, True):
+            v = next(r for r in ver if r["op_mw"] == mw and r["remote_lost"] == lost)
+            log.info("sampled-loop check (%g ms frames, exact delays): 2x%g MW, %s", 1e3 * ts, mw,
+                     "remote signal lost" if lost else "both signals")
+            r = verify_sampled(op, K, [remote], ts=ts, delay_s=delay_s, compute_frames=compute_frames,
+                               remote_lost=lost, critical=_lam(v))
+            rows.append({"op_mw": mw, "remote_lost": lost, **r})
+    return rows
+
+
+def verify_nonlinear_rows(case, ops_mw, K: Controller, remote: str, *, ts: float, delay_s: float,
+                          compute_frames: int, vsup_limits) -> list[dict]:
+    """(c): :func:`analysis.loop_check.nonlinear_check` at every op, both signals and remote lost."""
+    from analysis.loop_check import nonlinear_check
+    rows = []
+    for mw in ops_mw:
+        op = operating_point(case, mw)
+        op.op_mw = mw
+        open_crit = find_critical_mode(modal_analysis(linearize(op)))
+        for lost in (False, True):
+            log.info("nonlinear co-simulation check (limits %s pu, noise): 2x%g MW, %s", vsup_limits[1], mw,
+                     "remote signal lost" if lost else "both signals")
+            rows.append(nonlinear_check(op, K, [remote], open_crit, delay_s=delay_s, ts=ts,
+                                        compute_frames=compute_frames, remote_lost=lost,
+                                        vsup_limits=vsup_limits))
+    return rows
+
+
+def _raise_if_disagrees(ver: list[dict], sampled: list[dict], what: str, tol: float) -> None:
+    for v, s in zip(ver, sampled):
+        if not s["stable"]:
+            raise SynthesisError(f"{what} check failed: unstable at {s['op_mw']} MW (remote lost: "
+                                 f"{s['remote_lost']}), max |z| = {s['max_abs_z']:.6f}")
+        if abs(s["critical_damping"] - v["critical_damping"]) > tol:
+            raise SynthesisError(f"{what} check disagrees with the continuous-time one at {s['op_mw']} MW "
+                                 f"(remote lost: {s['remote_lost']}): critical-mode damping "
+                                 f"{100 * s['critical_damping']:.2f} % vs {100 * v['critical_damping']:.2f} %")
+
+
+NONLINEAR_TOL = 0.05      # identified (matrix pencil, 15 s) vs linear critical-mode damping
+QUIET_RMS_C = 0.01        # V_sup RMS in case C at sigma = 0.001, no disturbance (pu)
+
+
+def _raise_if_nonlinear_fails(nl: list[dict], sampled: list[dict]) -> None:
+    for r, s in zip(nl, sampled):
+        where = f"at {r['op_mw']} MW (remote lost: {r['remote_lost']})"
+        if r["b_at_limit"] > 0 or r["c_at_limit"] > 0.01 or r["c_vsup_rms"] > QUIET_RMS_C:
+            raise SynthesisError(f"nonlinear co-simulation check failed {where}: V_sup at a limit in "
+                                 f"{100 * r['b_at_limit']:.1f} % of frames after a small pulse, "
+                                 f"{100 * r['c_at_limit']:.1f} % with noise only; noise RMS "
+                                 f"{r['c_vsup_rms']:.4f} pu (limit {QUIET_RMS_C})")
+        if not np.isfinite(r["identified_damping"]) or \
+                abs(r["identified_damping"] - s["critical_damping"]) > NONLINEAR_TOL:
+            raise SynthesisError(f"nonlinear co-simulation check disagrees {where}: identified damping "
+                                 f"{100 * r['identified_damping']:.2f} % vs {100 * s['critical_damping']:.2f} % "
+                                 f"of the sampled linear loop")
 
 
 def _with_washout(K: Controller, wash: Plant, names: dict, notes: str) -> Controller:

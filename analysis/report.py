@@ -103,3 +103,25 @@ def time_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabel: 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def stacked_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabel: str, title: str,
+                 limits: tuple[float, float] | None = None) -> Path:
+    """One curve per axis (shared time and value axes), so that no curve hides another; the
+    ``limits`` as dashed lines."""
+    n = len(curves)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 0.8), sharex=True, sharey=True, squeeze=False)
+    for ax, (label, y) in zip(axes[:, 0], curves.items()):
+        ax.plot(t, y, lw=0.8, color="C0")
+        if limits is not None:
+            for v in limits:
+                ax.axhline(v, color="k", ls="--", lw=0.7)
+        ax.set_ylabel(ylabel)
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

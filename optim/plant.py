@@ -37,6 +37,7 @@ __all__ = [
     "Plant",
     "pade",
     "washout",
+    "lowpass",
     "static_gain",
     "series",
     "append",
@@ -223,6 +224,23 @@ def washout(Tw_s: float, gain: float = 1.0) -> Plant:
     # K s Tw/(1+s Tw) = K - K/(1 + s Tw):  x' = (u - x)/Tw, y = K (u - x)
     return Plant([[-1.0 / Tw_s]], [[1.0 / Tw_s]], [[-gain]], [[gain]],
                  ["in"], ["out"], ["washout"])
+
+
+def lowpass(fc_hz: float, order: int = 1) -> Plant:
+    """Low-pass filter :math:`1/(1 + s/\\omega_c)^N`, :math:`\\omega_c = 2\\pi f_c` (unit DC gain).
+
+    A fixed roll-off block: in series with a proper controller it makes the product
+    strictly proper, its gain falling by ``20 N`` dB/decade above ``fc_hz``.
+    """
+    if not (isinstance(fc_hz, (int, float)) and math.isfinite(fc_hz) and fc_hz > 0):
+        raise ValueError(f"lowpass: fc_hz = {fc_hz!r}, must be a finite number > 0 Hz")
+    if not isinstance(order, (int, np.integer)) or not 1 <= order <= 4:
+        raise ValueError(f"lowpass: order = {order!r}, must be an integer in 1..4")
+    wc = 2.0 * math.pi * fc_hz
+    out = Plant([[-wc]], [[wc]], [[1.0]], [[0.0]], ["in"], ["out"], ["lowpass0"])
+    for k in range(1, int(order)):
+        out = series(out, Plant([[-wc]], [[wc]], [[1.0]], [[0.0]], ["in"], ["out"], [f"lowpass{k}"]))
+    return out
 
 
 def series(first: Plant, second: Plant) -> Plant:
