@@ -100,7 +100,7 @@ def load_loop_config(task: dict):
     elif kind == "D":
         K, meta = load_controller(task["conventional"])
     return LoopConfig(kind, K, remote_inputs=tuple(meta.get("remote_inputs", ())),
-                      vsup_limits=tuple(meta.get("vsup_limits", (-0.1, 0.1))),
+                      vsup_limits=tuple(task.get("vsup_limits") or meta.get("vsup_limits", (-0.1, 0.1))),
                       delay_s=float(task.get("delay_s", meta.get("delay_s", 0.1))),
                       noise_sigma=float(task.get("noise", 0.001)), noise=task.get("noise_type", "white"),
                       seed=int(task.get("seed", 0)), remote_lost_at=task.get("remote_lost_at"),

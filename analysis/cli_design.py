@@ -135,7 +135,7 @@ def register(sub, case_args) -> None:
     sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=0.12,
                     help="damping ratio sought for every design-plant mode with both signals")
     sp.add_argument("--max-iter", type=positive_int, default=10, help="H-inf (performance) steps of the LMI sequence")
-    sp.add_argument("--alpha", type=bounded_float(0.0, 10.0, lo_open=False, unit="1/s"), default=0.05, help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
+    sp.add_argument("--alpha", type=bounded_float(0.0, 10.0, lo_open=False, unit="1/s"), default=0.2, help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
     sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
     sp.add_argument("--local", help="local signal (default: best local current)")
     sp.add_argument("--residue-fraction", type=fraction, default=0.05,

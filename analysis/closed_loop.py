@@ -30,7 +30,7 @@ import numpy as np
 
 from analysis.linearize import LinearModel, linearize
 from analysis.operating_point import OperatingPoint
-from modelgen.outputs import (OutputSignal, angle_combination, branch_current, bus_frequency,
+from modelgen.outputs import (OutputSignal, angle_combination, branch_current, branch_power, bus_frequency,
                               parse_angle_combination,
                               state_signal, voltage_magnitude)
 from optim.controller import Controller, closed_loop
@@ -84,6 +84,9 @@ def signal_from_name(case, name: str, system=None) -> OutputSignal:
     m = re.fullmatch(r"I(\d+)-(\d+)", name)
     if m:
         return branch_current(case, int(m.group(1)), int(m.group(2)))
+    m = re.fullmatch(r"P(\d+)-(\d+)", name)
+    if m:
+        return branch_power(case, int(m.group(1)), int(m.group(2)))
     m = re.fullmatch(r"f(\d+)", name)
     if m:
         return bus_frequency(int(m.group(1)), 2 * math.pi * case.frequency_hz)

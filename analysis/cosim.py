@@ -55,16 +55,19 @@ def signal_function(case: Case, name: str):
     """``f(v) -> value`` for a signal name, from complex bus voltages (bus-table order).
 
     ``I<p>-<q>``: current magnitude at the p end of branch p-q (two-port model);
+    ``P<p>-<q>``: active power leaving bus p on it;
     ``th93+th110-th137-th140``: an angle combination (rad).
     """
     pos = case.bus_index()
-    m = re.fullmatch(r"I(\d+)-(\d+)", name)
+    m = re.fullmatch(r"([IP])(\d+)-(\d+)", name)
     if m:
-        p, q = int(m.group(1)), int(m.group(2))
+        p, q = int(m.group(2)), int(m.group(3))
         k, rev = find_branch(case, p, q)
         br = branch_admittances(case)
         ys, ym = (br.ytt[k], br.ytf[k]) if rev else (br.yff[k], br.yft[k])
         ip, iq = pos[p], pos[q]
+        if m.group(1) == "P":
+            return lambda v: float(np.real(v[ip] * np.conj(ys * v[ip] + ym * v[iq])))
         return lambda v: float(abs(ys * v[ip] + ym * v[iq]))
     coeffs = parse_angle_combination(name)
     if coeffs is not None:
@@ -175,17 +178,19 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         for name in inputs:
             if name in remote:
                 continue
-            m = re.fullmatch(r"I(\d+)-(\d+)", name)
+            m = re.fullmatch(r"([IP])(\d+)-(\d+)", name)
             if not m:
-                raise BadInputError(f"local controller input {name!r}: must be a branch current I<p>-<q> "
-                                 "measured by the PMU at its first bus")
-            cands = [c for c in model.channels if re.fullmatch(rf"Ir@{m.group(1)}-{m.group(2)}(#1)?", c)]
+                raise BadInputError(f"local controller input {name!r}: must be a branch current I<p>-<q> or "
+                                    "an active power P<p>-<q> measured by the PMU at its first bus")
+            cands = [c for c in model.channels if re.fullmatch(rf"Ir@{m.group(2)}-{m.group(3)}(#1)?", c)]
             if not cands:
-                raise BadInputError(f"local signal {name}: no PMU measures the current {m.group(1)}-{m.group(2)} "
-                                 f"at bus {m.group(1)}")
+                raise BadInputError(f"local signal {name}: no PMU measures the current {m.group(2)}-{m.group(3)} "
+                                    f"at bus {m.group(2)}")
             ir = model.channel_index(cands[0])
             ii = model.channel_index(cands[0].replace("Ir@", "Ii@"))
-            local_channels[name] = (ir, ii)
+            vm = model.channel_index(f"V@{m.group(2)}")
+            va = model.channel_index(f"theta@{m.group(2)}")
+            local_channels[name] = (m.group(1), ir, ii, vm, va)
     if K is not None:
         Ad, Bd, Cd, Dd = discretize_controller(K, ts)
         xc = np.zeros(Ad.shape[0])
@@ -232,8 +237,11 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
                     delayed = held[name] if cfg.remote_lost_mode == "hold" else w0[i]
                 w[i] = delayed
             elif cfg.kind in ("C", "D"):
-                ir, ii = local_channels[name]
-                w[i] = float(np.hypot(z[ir], z[ii]))
+                what, ir, ii, vm, va = local_channels[name]
+                if what == "P":       # P = Re(V conj(I)) from the same PMU's phasors
+                    w[i] = float(z[vm] * (np.cos(z[va]) * z[ir] + np.sin(z[va]) * z[ii]))
+                else:
+                    w[i] = float(np.hypot(z[ir], z[ii]))
             else:
                 w[i] = w_true[i]
         du = w - w0

@@ -52,8 +52,12 @@ def stage_signals(case, out: Path, summary: dict, say, results) -> None:
     write_csv(out / "table_2_2_signals.csv", ["rank", "signal", "kind", "local", "residue_re", "residue_im",
                                               "residue_abs", "observability_abs"], rows)
 
+    # Table 2.2 ranks the thesis's kinds of candidate (currents, angles, frequencies); the active
+    # power flows, ranked too since they became the local signal's kind, are left out of its ranks
+    thesis_set = [c for c in rk.candidates if c.kind != "power"]
+
     def entry(name):
-        for rank, c in enumerate(rk.candidates, 1):
+        for rank, c in enumerate(thesis_set, 1):
             if c.name == name:
                 return {"rank": rank, "residue": [c.residue.real, c.residue.imag],
                         "observability_abs": abs(c.observability), "local": c.local}
@@ -63,7 +67,9 @@ def stage_signals(case, out: Path, summary: dict, say, results) -> None:
                           "best_remote": best_remote.name, "best_local_at_svc_bus": best_local.name,
                           "mode_shape_signal": rk.best(local=False, kind="mode-shape").name,
                           "thesis_signals": {n: entry(n) for n in thesis},
-                          "top_remote": [c.name for c in rk.candidates if not c.local][:8]}
+                          "top_remote": [c.name for c in thesis_set if not c.local][:8],
+                          "best_local_power_at_svc_bus": rk.best(local=True, kind="power",
+                                                                  measured_at=svc_bus).name}
     say(f"signals: best remote {best_remote.name}, best local at the SVC bus {best_local.name}; "
         f"thesis I63-66 ranks {summary['signals']['thesis_signals']['I63-66']['rank']}")
 
@@ -74,10 +80,10 @@ def _design_key(case, remote, local, zeta) -> str:
     for t in (case.buses, case.branches, case.machines, case.exciters, case.stabilizers, case.svcs):
         for k in t:
             h.update(np.asarray(t[k]).tobytes())
-    for mod in ("analysis/design.py", "optim/fixed_order.py", "optim/lmi.py", "analysis/conventional_sdc.py",
-                "modelgen/devices/svc_type1.py"):
-        p = Path(__file__).resolve().parent.parent / mod
-        if p.exists():
+    root = Path(__file__).resolve().parent.parent
+    for pkg in ("analysis", "optim", "modelgen", "cases"):     # every source the design depends on
+        for p in sorted((root / pkg).rglob("*.py")):
+            h.update(p.relative_to(root).as_posix().encode())
             h.update(p.read_bytes())
     h.update(f"{remote}|{local}|{zeta}|{DESIGN_OPS}".encode())
     return h.hexdigest()[:16]

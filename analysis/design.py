@@ -280,7 +280,9 @@ def _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw):
     rk = rank_signals(op_mid)
     remote = remote or rk.best(local=False, kind="current").name
     svc_bus = int(case.svcs["bus"][0])
-    local = local or rk.best(local=True, kind="current", measured_at=svc_bus).name
+    # the local signal is an active power flow at the SVC bus: the current magnitudes there
+    # rectify the SVC's own reactive action (docs/design.md, section 4)
+    local = local or rk.best(local=True, kind="power", measured_at=svc_bus).name
     sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
     return op_mid, remote, local, sdc, sdc_rep
 
@@ -290,19 +292,25 @@ def _unstable(ver: list[dict]) -> list[dict]:
 
 
 def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None, order=16,
-                Tw=10.0, delay_s=0.1, pade_order=4, sdc_zeta=0.18, out=None, max_iter=10,
+                Tw=3.0, delay_s=0.1, pade_order=4, sdc_zeta=0.18, out=None, max_iter=10,
                 residue_fraction=0.05, zeta_lost=0.08, max_iter_region=60,
                 warm_start: bool = False, remote_zeta: float | None = 0.20, performance: bool = True,
                 u_weight: float = 0.3, reduction: str = "modal", controller_order: int = 4,
-                alpha: float = 0.05, ts: float = 0.01, compute_frames: int = 1,
+                alpha: float = 0.2, ts: float = 0.01, compute_frames: int = 1,
                 rolloff_hz: float | None = 3.0, nonlinear: bool = True,
                 vsup_limits=(-0.1, 0.1)) -> DesignResult:
     """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
     constraint family in the message) or ``ArithmeticError``, never returns an unverified controller.
 
     Pole region of every design plant: damping cone ``zeta`` (``zeta_lost`` for the plants that
-    lost the remote signal) and the half-plane shift Re s <= -``alpha`` (1/s; 0.05: every closed-loop
-    time constant under 20 s, which the 10 s washout's pole at -0.1 1/s leaves reachable)."""
+    lost the remote signal) and the half-plane shift Re s <= -``alpha`` (1/s; 0.2: every closed-loop
+    time constant under 5 s, so that V_sup returns to rest within the acceptance window after a
+    fault; the 3 s washout's pole at -0.33 1/s leaves it reachable).
+
+    The plants describe the loop that runs (docs/design.md section 4): ZOH and ``compute_frames``
+    frames of computation delay at the frame ``ts`` on V_sup, the remote delay as a Pade of order
+    ``pade_order``, a fixed ``rolloff_hz`` low-pass in series with the washout; the result is
+    checked on the sampled loop and, with ``nonlinear``, in the co-simulation."""
     t0 = time.perf_counter()
     log.info("design: signal ranking and the conventional SDC on the local signal")
     op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
@@ -361,7 +369,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     _raise_if_disagrees(ver, sampled, "sampled-loop (10 ms, exact delays)", tol=0.02)
     nl = verify_nonlinear_rows(case, ops_mw, total, remote, **impl) if nonlinear else []
     if nl:
-        _raise_if_nonlinear_fails(nl, sampled)
+        _raise_if_nonlinear_fails(nl, zeta, zeta_lost)
     t5 = time.perf_counter()
     synth = {"method": "lmi", "iterations_region": rep.iterations_region,
              "iterations_performance": rep.iterations_performance,
@@ -460,23 +468,27 @@ def _raise_if_disagrees(ver: list[dict], sampled: list[dict], what: str, tol: fl
                                  f"{100 * s['critical_damping']:.2f} % vs {100 * v['critical_damping']:.2f} %")
 
 
-NONLINEAR_TOL = 0.05      # identified (matrix pencil, 15 s) vs linear critical-mode damping
+NONLINEAR_TOL = 0.02      # identification tolerance (matrix pencil on a 15 s record)
 QUIET_RMS_C = 0.01        # V_sup RMS in case C at sigma = 0.001, no disturbance (pu)
 
 
-def _raise_if_nonlinear_fails(nl: list[dict], sampled: list[dict]) -> None:
-    for r, s in zip(nl, sampled):
+def _raise_if_nonlinear_fails(nl: list[dict], zeta: float, zeta_lost: float) -> None:
+    """(c) refutes the design when V_sup reaches a limit after a small pulse, is noisy at rest,
+    or the dominant post-pulse oscillation is damped less than the region the design claims
+    (``zeta``, ``zeta_lost`` with the remote signal lost).  The identified mode is not compared
+    with (a)'s critical mode one to one: above 15 % the critical mode no longer dominates the
+    monitored angle, and the pencil picks the neighbouring 0.3 Hz mode (both are reported)."""
+    for r in nl:
         where = f"at {r['op_mw']} MW (remote lost: {r['remote_lost']})"
         if r["b_at_limit"] > 0 or r["c_at_limit"] > 0.01 or r["c_vsup_rms"] > QUIET_RMS_C:
             raise SynthesisError(f"nonlinear co-simulation check failed {where}: V_sup at a limit in "
                                  f"{100 * r['b_at_limit']:.1f} % of frames after a small pulse, "
                                  f"{100 * r['c_at_limit']:.1f} % with noise only; noise RMS "
                                  f"{r['c_vsup_rms']:.4f} pu (limit {QUIET_RMS_C})")
-        if not np.isfinite(r["identified_damping"]) or \
-                abs(r["identified_damping"] - s["critical_damping"]) > NONLINEAR_TOL:
+        claim = zeta_lost if r["remote_lost"] else zeta
+        if not np.isfinite(r["identified_damping"]) or r["identified_damping"] < claim - NONLINEAR_TOL:
             raise SynthesisError(f"nonlinear co-simulation check disagrees {where}: identified damping "
-                                 f"{100 * r['identified_damping']:.2f} % vs {100 * s['critical_damping']:.2f} % "
-                                 f"of the sampled linear loop")
+                                 f"{100 * r['identified_damping']:.2f} % < the claimed {100 * claim:.0f} %")
 
 
 def _with_washout(K: Controller, wash: Plant, names: dict, notes: str) -> Controller:

@@ -37,7 +37,7 @@ from analysis.modal import ModalResult, Mode, modal_analysis
 from analysis.operating_point import OperatingPoint
 from cases.errors import BadInputError
 from modelgen.network import branch_admittances
-from modelgen.outputs import OutputSignal, angle_combination, bus_frequency, branch_current
+from modelgen.outputs import OutputSignal, angle_combination, bus_frequency, branch_current, branch_power
 
 __all__ = ["SignalCandidate", "SignalRanking", "find_critical_mode", "match_mode", "mode_mac", "candidate_signals",
            "mode_shape_signal", "rank_signals", "ranking_table", "CRITICAL_BAND_HZ"]
@@ -52,7 +52,7 @@ class SignalCandidate:
     """One ranked output: residue :math:`R_i` (per unit of V_sup input) and :math:`|c\\phi_i|`."""
 
     name: str
-    kind: str                 # "current", "angle", "frequency", "mode-shape"
+    kind: str                 # "current", "power", "angle", "frequency", "mode-shape"
     local: bool
     buses: tuple[int, ...]
     residue: complex
@@ -78,7 +78,7 @@ class SignalRanking:
         bus (what the PMU at the SVC bus measures: the thesis's local signal is I44-45)."""
         for c in self.candidates:
             if c.local == local and (kind is None or c.kind == kind) and \
-                    (measured_at is None or c.name.startswith(f"I{measured_at}-")):
+                    (measured_at is None or c.name.startswith((f"I{measured_at}-", f"P{measured_at}-"))):
                 return c
         raise BadInputError(f"no {'local' if local else 'remote'} candidate of kind {kind}"
                             + (f" measured at bus {measured_at}" if measured_at is not None else ""))
@@ -164,6 +164,7 @@ def candidate_signals(op: OperatingPoint, mode: Mode, n_angle: int = 4):
             if (p, q) not in seen:
                 seen.add((p, q))
                 out.append((branch_current(case, p, q), "current", (p, q)))
+                out.append((branch_power(case, p, q), "power", (p, q)))
     g1, g2 = mode.groups
     for a in g1[:n_angle]:
         for b in g2[:n_angle]:

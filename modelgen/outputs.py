@@ -26,7 +26,7 @@ from cases.model import Case
 from modelgen.network import branch_admittances
 from modelgen.system import System, bus_var
 
-__all__ = ["OutputSignal", "branch_current", "angle_combination", "voltage_magnitude", "state_signal",
+__all__ = ["OutputSignal", "branch_current", "branch_power", "angle_combination", "voltage_magnitude", "state_signal",
            "output_function", "find_branch", "bus_frequency", "parse_angle_combination"]
 
 _ANGLE_TERM = re.compile(r"([+-]?)(\d*(?:\.\d+)?)th(\d+)")
@@ -80,6 +80,27 @@ def branch_current(case: Case, from_bus: int, to_bus: int) -> OutputSignal:
         return ca.sqrt(i_re ** 2 + i_im ** 2)
 
     return OutputSignal(f"I{from_bus}-{to_bus}", names, expr)
+
+
+def branch_power(case: Case, from_bus: int, to_bus: int) -> OutputSignal:
+    """:math:`P_{pq} = \\mathrm{Re}(V_p I_{pq}^*)` leaving bus ``from_bus`` towards ``to_bus`` (pu).
+
+    Unlike :math:`|I_{pq}|`, it stays linear when a shunt device at ``from_bus`` changes the
+    voltage: a reactive injection moves the current phasor almost perpendicular to itself, so the
+    current *magnitude* responds to it mainly at second order (it rectifies), the active power not.
+    """
+    k, rev = find_branch(case, from_bus, to_bus)
+    br = branch_admittances(case)
+    y_self, y_mutual = (br.ytt[k], br.ytf[k]) if rev else (br.yff[k], br.yft[k])
+    names = (bus_var(from_bus, "re"), bus_var(from_bus, "im"), bus_var(to_bus, "re"), bus_var(to_bus, "im"))
+
+    def expr(v):
+        vp_re, vp_im, vq_re, vq_im = (v[n] for n in names)
+        i_re = y_self.real * vp_re - y_self.imag * vp_im + y_mutual.real * vq_re - y_mutual.imag * vq_im
+        i_im = y_self.real * vp_im + y_self.imag * vp_re + y_mutual.real * vq_im + y_mutual.imag * vq_re
+        return vp_re * i_re + vp_im * i_im
+
+    return OutputSignal(f"P{from_bus}-{to_bus}", names, expr)
 
 
 def angle_combination(coefficients: dict[int, float], name: str | None = None) -> OutputSignal:

@@ -60,7 +60,7 @@ def test_bad_input_is_rejected_before_simulating(ieee50):
     with pytest.raises(ValueError, match="multiple of the PMU period"):
         run_closed_loop(op, [], LoopConfig("B", K), t_end=0.105)
     with pytest.raises(ValueError, match="not a signal name"):
-        signal_function(ieee50, "P63-66")
+        signal_function(ieee50, "Q63-66")
     with pytest.raises(ValueError, match="no in-service branch"):
         signal_function(ieee50, "I1-145")
 
@@ -97,3 +97,22 @@ def test_estimated_signal_tracks_the_true_signal(ieee50, op_mw, bus, sigma):
         run = run_closed_loop(operating_point(ieee50, op_mw), events, cfg, t_end=20.0)
         out[kind] = _identified(run, 5.1, f_target)
     assert abs(out["B"]["damping"] - out["C"]["damping"]) < 0.02, out
+
+
+def test_active_power_signal_from_the_pmu_equals_the_network_value(ieee50):
+    """P44-45 computed from the PMU phasors at bus 44 (noise-free frames) equals
+    Re(V_44 conj(I_44-45)) of the network, and the co-simulation's signal function."""
+    from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages
+    from analysis.cosim import THESIS_PMUS
+    op = operating_point(ieee50, 1700)
+    mm = MeasurementModel(ieee50, PmuSet(THESIS_PMUS))
+    v = op.power_flow.v
+    z = mm.h(state_from_voltages(v[None, :])[0])
+    ir = mm.channel_index(next(c for c in mm.channels if c.startswith("Ir@44-45")))
+    ii = mm.channel_index(next(c for c in mm.channels if c.startswith("Ii@44-45")))
+    vm, va = mm.channel_index("V@44"), mm.channel_index("theta@44")
+    p_pmu = z[vm] * (np.cos(z[va]) * z[ir] + np.sin(z[va]) * z[ii])
+    pos = ieee50.bus_index()
+    i = np.array([z[ir] + 1j * z[ii]])[0]
+    assert p_pmu == pytest.approx(float(np.real(v[pos[44]] * np.conj(i))), abs=1e-12)
+    assert p_pmu == pytest.approx(signal_function(ieee50, "P44-45")(v), abs=1e-12)

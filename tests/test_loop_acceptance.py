@@ -1,10 +1,13 @@
 """Issue-16 acceptance in the nonlinear loop that runs (10 ms frames, exact delays, limits, noise).
 
-On ieee50 at 2x1700 MW with the bus-7 fault (cases B and C, sigma = 0.001): before the fault and
-from 10 s after it, V_sup is at a limit in < 1 % of the frames and its RMS is <= 0.005 pu (B) and
-<= 0.01 pu (C).  The controller of the previous landing (``tests/data/tiso_sdc_limit_cycling.json``,
-no roll-off) limit-cycles at its +/-0.1 pu limits and must fail; the controller that
-``design_tiso`` produces now must pass.
+On ieee50 (the scenarios' operating points) with the bus 7, 33, 67 and 142 faults, cases B and C at
+sigma = 0.001: before the fault and from 10 s after it, V_sup is at a limit in < 1 % of the frames
+and its RMS is <= 0.005 pu (B) and <= 0.01 pu (C); with the limits removed the peak rotor-angle
+swing stays within 2x the limited one and V_sup is quiet again from 10 s after the fault; the
+remote signal lost during the first swing keeps the loop quiet.  The controller of the previous
+landing (``tests/data/tiso_sdc_limit_cycling.json``, current-magnitude local signal, no roll-off)
+limit-cycles at its +/-0.1 pu limits and must fail; the controller ``design_tiso`` produces now
+must pass.
 """
 from __future__ import annotations
 
@@ -14,19 +17,33 @@ import pytest
 
 DATA = Path(__file__).parent / "data"
 LIMITS = {"B": 0.005, "C": 0.01}
+FAULTS = ("fault-bus7", "fault-bus33", "fault-bus67", "fault-bus142")
 
 
-def _acceptance(controller: str) -> list[str]:
+def _row(controller, scenario, kind, **extra):
     from analysis.case_studies import run_task
+    return run_task({"scenario": scenario, "kind": kind, "controller": controller, "noise": 0.001,
+                     "seed": 0, "fast_estimator": True, **extra})
+
+
+def _acceptance(controller: str, scenario: str = "fault-bus7") -> list[str]:
     bad = []
     for kind in "BC":
-        row = run_task({"scenario": "fault-bus7", "kind": kind, "controller": controller, "noise": 0.001,
-                        "seed": 0, "fast_estimator": True})
+        row = _row(controller, scenario, kind)
         for win in ("pre", "after"):
             if row[f"vsup_at_limit_{win}"] >= 0.01 or row[f"vsup_rms_{win}"] > LIMITS[kind]:
-                bad.append(f"case {kind} {win}: at limit {100 * row[f'vsup_at_limit_{win}']:.1f} %, "
+                bad.append(f"{scenario} case {kind} {win}: at limit {100 * row[f'vsup_at_limit_{win}']:.1f} %, "
                            f"RMS {row[f'vsup_rms_{win}']:.4f} pu")
     return bad
+
+
+@pytest.fixture(scope="module")
+def designed(tmp_path_factory):
+    from analysis.design import design_tiso
+    from cases.catalog import load_case
+    out = tmp_path_factory.mktemp("design") / "ctrl.json"
+    design_tiso(load_case("ieee50"), (1600, 1700, 1800), out=out)
+    return str(out)
 
 
 @pytest.mark.slow
@@ -36,12 +53,16 @@ def test_previous_controller_limit_cycles_in_the_loop_that_runs():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 16 open: the roll-off design is quiet before the fault but "
-                   "V_sup RMS from 10 s after the bus-7 fault is 0.030 pu (B and C), above 0.005/0.01: "
-                   "the washout tail after the first-swing saturation")
-def test_designed_controller_is_quiet_in_the_loop_that_runs(tmp_path):
-    from analysis.design import design_tiso
-    from cases.catalog import load_case
-    out = tmp_path / "ctrl.json"
-    design_tiso(load_case("ieee50"), (1600, 1700, 1800), out=out)
-    assert _acceptance(str(out)) == []
+@pytest.mark.parametrize("scenario", FAULTS)
+def test_designed_controller_is_quiet_in_the_loop_that_runs(designed, scenario):
+    assert _acceptance(designed, scenario) == []
+
+
+@pytest.mark.slow
+def test_designed_controller_without_limits_and_with_the_remote_lost(designed):
+    limited = _row(designed, "fault-bus33", "B")
+    free = _row(designed, "fault-bus33", "B", vsup_limits=[-10.0, 10.0])
+    assert free["peak_deg"] <= 2 * limited["peak_deg"]
+    assert free["vsup_rms_after"] <= LIMITS["B"] and free["vsup_at_limit_after"] == 0
+    lost = _row(designed, "fault-bus33", "C", remote_lost_at=6.0)
+    assert lost["vsup_rms_after"] <= LIMITS["C"] and lost["vsup_at_limit_after"] < 0.01
