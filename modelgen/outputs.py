@@ -66,17 +66,30 @@ def find_branch(case: Case, from_bus: int, to_bus: int) -> tuple[int, bool]:
     raise BadInputError(f"case {case.name}: no in-service branch between buses {from_bus} and {to_bus}")
 
 
-def branch_current(case: Case, from_bus: int, to_bus: int) -> OutputSignal:
-    """:math:`|I_{pq}|` leaving bus ``from_bus`` towards ``to_bus`` (first parallel circuit)."""
+def _branch_phasors(case: Case, from_bus: int, to_bus: int):
+    """``(names, phasors)``: the four voltage variables of branch ``from_bus``-``to_bus`` and a
+    function of them giving ``(vp_re, vp_im, i_re, i_im)``, the sending-end voltage and the current
+    leaving ``from_bus`` (two-port model, first parallel circuit)."""
     k, rev = find_branch(case, from_bus, to_bus)
     br = branch_admittances(case)
     y_self, y_mutual = (br.ytt[k], br.ytf[k]) if rev else (br.yff[k], br.yft[k])
     names = (bus_var(from_bus, "re"), bus_var(from_bus, "im"), bus_var(to_bus, "re"), bus_var(to_bus, "im"))
 
-    def expr(v):
+    def phasors(v):
         vp_re, vp_im, vq_re, vq_im = (v[n] for n in names)
         i_re = y_self.real * vp_re - y_self.imag * vp_im + y_mutual.real * vq_re - y_mutual.imag * vq_im
         i_im = y_self.real * vp_im + y_self.imag * vp_re + y_mutual.real * vq_im + y_mutual.imag * vq_re
+        return vp_re, vp_im, i_re, i_im
+
+    return names, phasors
+
+
+def branch_current(case: Case, from_bus: int, to_bus: int) -> OutputSignal:
+    """:math:`|I_{pq}|` leaving bus ``from_bus`` towards ``to_bus`` (first parallel circuit)."""
+    names, phasors = _branch_phasors(case, from_bus, to_bus)
+
+    def expr(v):
+        _, _, i_re, i_im = phasors(v)
         return ca.sqrt(i_re ** 2 + i_im ** 2)
 
     return OutputSignal(f"I{from_bus}-{to_bus}", names, expr)
@@ -89,15 +102,10 @@ def branch_power(case: Case, from_bus: int, to_bus: int) -> OutputSignal:
     voltage: a reactive injection moves the current phasor almost perpendicular to itself, so the
     current *magnitude* responds to it mainly at second order (it rectifies), the active power not.
     """
-    k, rev = find_branch(case, from_bus, to_bus)
-    br = branch_admittances(case)
-    y_self, y_mutual = (br.ytt[k], br.ytf[k]) if rev else (br.yff[k], br.yft[k])
-    names = (bus_var(from_bus, "re"), bus_var(from_bus, "im"), bus_var(to_bus, "re"), bus_var(to_bus, "im"))
+    names, phasors = _branch_phasors(case, from_bus, to_bus)
 
     def expr(v):
-        vp_re, vp_im, vq_re, vq_im = (v[n] for n in names)
-        i_re = y_self.real * vp_re - y_self.imag * vp_im + y_mutual.real * vq_re - y_mutual.imag * vq_im
-        i_im = y_self.real * vp_im + y_self.imag * vp_re + y_mutual.real * vq_im + y_mutual.imag * vq_re
+        vp_re, vp_im, i_re, i_im = phasors(v)
         return vp_re * i_re + vp_im * i_im
 
     return OutputSignal(f"P{from_bus}-{to_bus}", names, expr)
