@@ -16,6 +16,7 @@ import os
 from pathlib import Path
 
 from cases.errors import BadInputError
+from analysis.case_studies import VSUP_KEYS
 
 __all__ = ["run_batch", "task_key", "completed_keys"]
 
@@ -24,7 +25,7 @@ log = logging.getLogger(__name__)
 FIELDS = ["scenario", "kind", "signal", "op_mw", "noise", "noise_type", "seed", "remote_lost_at", "case", "f_target_hz",
           "damping", "freq_hz", "peak_deg", "settling_s", "effort", "mape_percent", "mae_rad",
           "mape_percent_fault_off", "mae_rad_fault_off",
-          "step_ms_median", "wall_s", "error", "task"]
+          "step_ms_median", "wall_s", *VSUP_KEYS, "error", "task"]
 
 
 def task_key(task: dict) -> str:

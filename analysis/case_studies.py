@@ -64,6 +64,10 @@ def oscillation_metrics(t: np.ndarray, y: np.ndarray, t_last_event: float, f_tar
     return out
 
 
+VSUP_WINDOWS = ("pre", "first_swing", "after", "last5")
+VSUP_KEYS = tuple(f"vsup_{m}_{w}" for w in VSUP_WINDOWS for m in ("rms", "peak", "at_limit"))
+
+
 def vsup_windows(t, vsup, limits, t_events, t_end) -> dict:
     """V_sup RMS, peak and fraction of frames at a limit before the first event (``pre``), over
     the 3 s from it (``first_swing``), from 10 s after the last event (``after``) and over the

@@ -164,7 +164,10 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
         f"(thesis 9.64 %)")
     ctrl_path = out / "tiso_sdc.json"
     try:
-        meta = _cached_design(case, remote, local, DESIGN_ZETA, ctrl_path, say)
+        # the TISO's local signal: the active power flow at the SVC bus (docs/design.md section 4);
+        # the conventional SDC above keeps the thesis's current signal for Table 4.1
+        tiso_local = sig.get("best_local_power_at_svc_bus", local)
+        meta = _cached_design(case, remote, tiso_local, DESIGN_ZETA, ctrl_path, say)
     except (ArithmeticError, RuntimeError, ValueError) as exc:
         say(f"design FAILED: {exc}")
         summary["tiso_design"] = {"error": str(exc)}
@@ -200,7 +203,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                "thesis_remote_lost", "thesis_both"],
               [[r["op_mw"], r["open_loop"]["damping"], r["remote_lost"]["damping"], r["both_signals"]["damping"],
                 *THESIS_TABLE_2_3[r["op_mw"]]] for r in rows])
-    summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": local,
+    summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": tiso_local,
                               "method": meta.get("design", "LMI fixed-order"),
                               "zeta_min": meta.get("zeta_min"), "zeta_min_remote_lost": meta.get("zeta_min_remote_lost"),
                               "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
@@ -209,7 +212,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     # the thesis's alternative wide-area signal (sec. 2.7, Table 2.4): same design, angle signal
     angle_path = out / "tiso_sdc_angle_signal.json"
     try:
-        _cached_design(case, ANGLE_SIGNAL, local, DESIGN_ZETA, angle_path, say)
+        _cached_design(case, ANGLE_SIGNAL, tiso_local, DESIGN_ZETA, angle_path, say)
         rows_a = []
         angle = load_controller(angle_path)
         for mw in DESIGN_OPS:
@@ -228,7 +231,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     except (ArithmeticError, RuntimeError, ValueError) as exc:
         say(f"angle-signal design FAILED: {exc}")
     lines = summary.setdefault("terminal_lines", [])
-    lines += ["", f"closed loop, critical mode (TISO: {remote} + {local}; {summary['tiso_design']['method']})",
+    lines += ["", f"closed loop, critical mode (TISO: {remote} + {tiso_local}; {summary['tiso_design']['method']})",
               f"{'op':>8} {'both signals':>14} {'remote lost':>12} {'thesis both':>12} {'thesis lost':>12}"]
     lines += [f"{'2x' + str(r['op_mw']):>8} {100 * r['both_signals']['damping']:13.2f}% "
               f"{100 * r['remote_lost']['damping']:11.2f}% {100 * r['thesis']['both_signals']:11.2f}% "
@@ -329,6 +332,7 @@ def case_tasks(controllers: dict) -> list[dict]:
 def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     from analysis.batch import run_batch
     from analysis.case_studies import run_task
+    from analysis.case_studies import VSUP_KEYS
     from analysis.report import stacked_plot, time_plot, write_csv
     ctrls = summary.get("controllers")
     if not ctrls:
@@ -388,15 +392,11 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
         say(f"figures for {sc} written")
 
 
-VSUP_KEYS = tuple(f"vsup_{m}_{w}" for w in ("pre", "first_swing", "after", "last5")
-                  for m in ("rms", "peak", "at_limit"))
-
-
 def _vsup_table(summary: dict, out: Path) -> None:
     """The report's V_sup table: RMS, peak and fraction of frames at a limit per case and window."""
     from analysis.report import write_csv
-    rows = [r for r in summary["case_studies"] if r.get("remote_lost_at") is None and r["kind"] != "A"
-            and not r.get("signal")]
+    rows = sorted((r for r in summary["case_studies"] if r.get("remote_lost_at") is None and r["kind"] != "A"
+                   and not r.get("signal")), key=lambda r: (r["scenario"], r["noise"], r["noise_type"], r["kind"]))
     head = ["scenario", "case", "noise"] + [f"{w} {m}" for w in ("pre-fault", "first swing", "last 5 s")
                                            for m in ("RMS pu", "peak pu", "at limit %")]
     body = []
