@@ -416,15 +416,6 @@ def test_block_comments_hide_exactly_their_rows(matrix, hidden, nested, indent):
 
 # --------------------------------------------------------------------------- scenario files
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.toml"))
-SCENARIO_XFAIL = ("analysis/events.py (being fixed in parallel): load_scenario catches only "
-                  "TOMLDecodeError/JSONDecodeError around tomllib.loads/json.loads, so an integer "
-                  "literal of more than 4300 digits gives a bare ValueError (int_max_str_digits) and "
-                  "'[' nested ~8000 deep a RecursionError")
-FIFO_XFAIL = ("analysis/events.py load_scenario, analysis/estimator_codegen.py read_pmu_file and "
-              "analysis/cli_estimate.py load_frames open the path without checking that it is a "
-              "regular file: a FIFO blocks forever (and /dev/zero would be read without end); "
-              "cases.files.read_user_text does the check")
-
 
 def check_scenario(src: Path, ops) -> None:
     from analysis.events import Scenario, load_scenario
@@ -445,14 +436,12 @@ def check_scenario(src: Path, ops) -> None:
         event("loaded")
 
 
-@pytest.mark.xfail(strict=False, reason=SCENARIO_XFAIL)
 @fast(250)
 @given(src=st.sampled_from(SCENARIOS), ops=st.lists(TOML_OPS, min_size=1, max_size=3))
 def test_scenario_file_mutations(src, ops):
     check_scenario(src, ops)
 
 
-@pytest.mark.xfail(strict=False, reason=SCENARIO_XFAIL)
 @slow
 @given(src=st.sampled_from(SCENARIOS), ops=st.lists(TOML_OPS, min_size=1, max_size=3))
 def test_scenario_file_mutations_slow(src, ops):
@@ -550,7 +539,6 @@ def test_fifo_is_refused_without_blocking(tmp_path, reader):
              "pst": lambda: read_pst(fifo)}[reader]()
 
 
-@pytest.mark.xfail(strict=False, reason=FIFO_XFAIL)
 @pytest.mark.parametrize("reader", ["scenario", "pmus", "frames"])
 def test_fifo_is_refused_by_the_other_readers(tmp_path, reader, ieee50):
     from analysis.cli_estimate import load_frames
