@@ -43,7 +43,7 @@ import numpy as np
 from cases.errors import CaseDataError
 from cases.files import read_user_text
 from cases.mfile import parse_matrices, parse_scalars
-from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, ID_MAX, SCHEMAS, Case, Table
+from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, ID_MAX, SCHEMAS, Case, Table, non_integer_rows
 
 __all__ = ["read_matpower", "empty_table"]
 
@@ -77,9 +77,7 @@ def _int_column(arr: np.ndarray, col: int, name: str, field: str, source: str,
                 lo: int = 1, hi: int = ID_MAX) -> np.ndarray:
     """1-based column ``col`` of ``arr`` checked to hold integers in ``lo..hi``."""
     values = arr[:, col - 1]
-    with np.errstate(invalid="ignore"):
-        bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values))
-                             | (values < lo) | (values > hi))
+    bad = non_integer_rows(values, lo, hi)
     if bad.size:
         i = bad[0]
         raise CaseDataError(f"{source}: {name} row {i + 1}, field {field}: {float(values[i])!r} is "

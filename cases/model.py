@@ -27,13 +27,20 @@ import numpy as np
 
 from cases.errors import CaseDataError
 
-__all__ = ["Column", "SCHEMAS", "Table", "Case", "BUS_SLACK", "BUS_PV", "BUS_PQ", "ID_MAX",
+__all__ = ["Column", "SCHEMAS", "Table", "Case", "BUS_SLACK", "BUS_PV", "BUS_PQ", "ID_MAX", "non_integer_rows",
            "SWEEP_RULES", "check_topology"]
 
 BUS_SLACK, BUS_PV, BUS_PQ = 1, 2, 3
 INF = math.inf
 #: Largest bus number (and any other integer id): 2**31 - 1, so ids fit every integer type.
 ID_MAX = 2 ** 31 - 1
+
+
+def non_integer_rows(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Indices of ``values`` that are not finite integers in ``lo..hi`` (every reader's id check)."""
+    with np.errstate(invalid="ignore"):
+        return np.flatnonzero(~np.isfinite(values) | (values != np.round(values)) | (values < lo)
+                              | (values > hi))
 
 
 @dataclass(frozen=True)
@@ -293,9 +300,7 @@ def _check_column(col: Column, arr: np.ndarray, where) -> None:
     if bad.size:
         fail(bad[0], "nan is not a number")
     if col.integer:
-        with np.errstate(invalid="ignore"):
-            bad = np.flatnonzero(~np.isfinite(arr) | (arr != np.round(arr)) | (arr < col.lo)
-                                 | (arr > col.hi))
+        bad = non_integer_rows(arr, col.lo, col.hi)
         if bad.size:
             fail(bad[0], f"{_fmt(arr[bad[0]])} is not an integer in {_fmt(col.lo)}..{_fmt(col.hi)}")
         return

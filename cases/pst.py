@@ -73,7 +73,7 @@ import numpy as np
 from cases.errors import CaseDataError
 from cases.files import read_user_text
 from cases.mfile import parse_matrices
-from cases.model import ID_MAX, SCHEMAS, Case, Table
+from cases.model import ID_MAX, SCHEMAS, Case, Table, non_integer_rows
 
 __all__ = ["read_pst", "case_from_pst_matrices", "PST_MATRICES", "empty_table"]
 
@@ -140,9 +140,7 @@ _INTEGER_COLUMNS = {
 def _check_integers(mat: np.ndarray, name: str, src: str) -> None:
     for j, (label, lo) in _INTEGER_COLUMNS.get(name, {}).items():
         values = _col(mat, j)
-        with np.errstate(invalid="ignore"):
-            bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values))
-                                 | (values < lo) | (values > ID_MAX))
+        bad = non_integer_rows(values, lo, ID_MAX)
         if bad.size:
             r = bad[0]
             raise CaseDataError(f"{src}: matrix {name!r} row {r + 1}, col {j} ({label}): "
