@@ -131,10 +131,17 @@ def measured_plant(op: OperatingPoint, signals: list[str], remote: list[str], *,
     return P, lin
 
 
+def hold_and_compute_delay(ts: float, compute_frames: int) -> float:
+    """The continuous-time equivalent (s) of a zero-order hold at ``ts`` plus ``compute_frames``
+    frames of computation delay: ``T_s (c + 1/2)``."""
+    return ts * (compute_frames + 0.5)
+
+
 def input_delay_of(meta: dict) -> float:
-    """The continuous-time equivalent (s) of a sampled controller's hold and computation delay,
-    ``T_s (c + 1/2)``, from its file's ``sample_s`` and ``compute_delay_frames`` (0 if absent)."""
-    return meta["sample_s"] * (meta.get("compute_delay_frames", 0) + 0.5) if meta.get("sample_s") else 0.0
+    """:func:`hold_and_compute_delay` of a controller file's ``sample_s`` and
+    ``compute_delay_frames`` (0 for a controller designed in continuous time)."""
+    return hold_and_compute_delay(meta["sample_s"], meta.get("compute_delay_frames", 0)) \
+        if meta.get("sample_s") else 0.0
 
 
 def save_controller(K: Controller, path, *, remote_inputs, vsup_limits=(-0.1, 0.1), delay_s=0.1,

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from analysis.closed_loop import closed_loop_model, measured_plant, save_controller
+from analysis.closed_loop import closed_loop_model, hold_and_compute_delay, measured_plant, save_controller
 from analysis.linearize import linearize
 from analysis.conventional_sdc import LeadLagSDC, tune_conventional_sdc
 from analysis.modal import modal_analysis
@@ -316,7 +316,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
     t1 = time.perf_counter()
     # the sampled implementation: zero-order hold (half a frame) + the computation delay
-    input_delay_s = ts * (compute_frames + 0.5)
+    input_delay_s = hold_and_compute_delay(ts, compute_frames)
     plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,
                                      delay_s=delay_s, pade_order=pade_order,
                                      residue_fraction=residue_fraction, method=reduction,
