@@ -462,41 +462,37 @@ def ieee50():
     return load_case("ieee50")
 
 
-def check_pmu_file(case, ops) -> None:
-    from analysis.estimator_codegen import read_pmu_file
-    from analysis.pmu import PmuSet
-    data = PMU_BASE
+def _load_mutated(base: bytes, ops, name: str, loader):
+    """Write ``base`` mutated by ``ops`` to a temporary ``name`` and load it: the result, or None
+    after checking that the loader's exception is a clear error naming the file."""
+    data = base
     for op in ops:
         data = mutate_lines(data, op)
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "pmus.txt"
+        path = Path(tmp) / name
         path.write_bytes(data)
         try:
             with time_limit():
-                pmus = read_pmu_file(path, case)
+                return loader(path)
         except Exception as exc:  # noqa: BLE001
             expect_clear_error(exc, path)
             event(type(exc).__name__)
-            return
+            return None
+
+
+def check_pmu_file(case, ops) -> None:
+    from analysis.estimator_codegen import read_pmu_file
+    from analysis.pmu import PmuSet
+    pmus = _load_mutated(PMU_BASE, ops, "pmus.txt", lambda path: read_pmu_file(path, case))
+    if pmus is not None:
         assert isinstance(pmus, PmuSet) and set(pmus.buses) <= set(case.bus_index())
         event("loaded")
 
 
 def check_frames_file(ops) -> None:
     from analysis.cli_estimate import load_frames
-    data = FRAMES_BASE
-    for op in ops:
-        data = mutate_lines(data, op)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "frames.csv"
-        path.write_bytes(data)
-        try:
-            with time_limit():
-                frames = load_frames(path, FRAMES_M)
-        except Exception as exc:  # noqa: BLE001
-            expect_clear_error(exc, path)
-            event(type(exc).__name__)
-            return
+    frames = _load_mutated(FRAMES_BASE, ops, "frames.csv", lambda path: load_frames(path, FRAMES_M))
+    if frames is not None:
         assert frames.ndim == 2 and frames.shape[1] == FRAMES_M and not np.any(np.isinf(frames))
         event("loaded")
 
