@@ -9,7 +9,7 @@ LMI sequence costs on top of building and verifying plants.
 import sys
 import time
 
-from analysis.design import design_tiso, residue_tiso
+from analysis.control.design import design_tiso, residue_tiso
 from cases.catalog import load_case
 
 TARGET_S = 120.0

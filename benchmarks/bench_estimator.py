@@ -2,7 +2,7 @@
 
 Compares, on the same frames in the same run:
 
-* ``exact``: :class:`analysis.estimator.TrackingEstimator` (block-sequential, default block 64);
+* ``exact``: :class:`analysis.estimation.estimator.TrackingEstimator` (block-sequential, default block 64);
 * ``batch``: the same with ``block_size=None`` (one Cholesky of the full m x m S);
 * ``filterpy``: ``filterpy.kalman.ExtendedKalmanFilter`` with F = alpha(1+beta) I, B = I and the
   Holt offset g (eq. 3.3) as control input, H and h from the same CasADi functions;
@@ -23,13 +23,11 @@ import time
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from analysis.estimator import TrackingEstimator
-from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
-from analysis.powerflow import solve_power_flow
+from analysis.estimation.estimator import TrackingEstimator
+from analysis.estimation.pmu import MeasurementModel, case_placement, state_from_voltages, synthesize_measurements
+from analysis.steady.powerflow import solve_power_flow
 from cases.catalog import load_case
 
-THESIS_PMUS = (1, 7, 13, 22, 25, 28, 29, 33, 36, 43, 44, 47, 51, 58, 59, 60, 61, 69, 76, 81, 84,
-               85, 88, 96, 102, 105, 106, 111, 113, 114, 121, 126, 140, 142)
 ALPHA, BETA, SIGMA = 0.8, 0.1, 1e-3
 
 
@@ -109,13 +107,13 @@ def main() -> None:
 
     case = load_case("ieee50")
     v = solve_power_flow(case).v
-    model = MeasurementModel(case, PmuSet(THESIS_PMUS))
+    model = MeasurementModel(case, case_placement(case))
     n, m = model.n_states, model.n_measurements
     frames, _ = synthesize_measurements(model, trajectory(v, args.steps), SIGMA, seed=args.seed)
     x0 = state_from_voltages(v)
     P0 = Q = R = SIGMA ** 2                       # Section 3.4: P0 = Q = 0.001^2 I, sigma = 0.001
-    print(f"ieee50, thesis placement: {len(THESIS_PMUS)} PMUs, n_states = {n}, "
-          f"n_measurements = {m} ({2 * len(THESIS_PMUS)} voltage + {2 * model.n_currents} current)"
+    print(f"ieee50, thesis placement: {len(model.pmu_set.buses)} PMUs, n_states = {n}, "
+          f"n_measurements = {m} ({2 * len(model.pmu_set.buses)} voltage + {2 * model.n_currents} current)"
           f", nnz(H) = {model.jac_rows.size}")
     print(f"load average {os.getloadavg()}, OPENBLAS_NUM_THREADS = "
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")

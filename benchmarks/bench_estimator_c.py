@@ -6,7 +6,7 @@ Same frames for every variant: the fault-bus7 simulation (2x1700 MW), white nois
 * C exact (block 64), C exact (one Cholesky of the full S), C fast (frozen gain; the median
   is over the steps that did not refresh), timed inside the driver per step
   (clock_gettime around ``<name>_step``, so file I/O is excluded);
-* Python :class:`analysis.estimator.TrackingEstimator` exact and fast, timed per ``step``.
+* Python :class:`analysis.estimation.estimator.TrackingEstimator` exact and fast, timed per ``step``.
 
 Targets: exact within the 10 ms PMU frame, fast <= 0.1 ms.  The machine is shared: the load
 average is printed.  Run: ``python benchmarks/bench_estimator_c.py [--t-end 6] [--steps 600]``.
@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.estimation_study import THESIS_PMUS_IEEE50, true_trajectory
-from analysis.estimator import TrackingEstimator
-from analysis.estimator_codegen import EstimatorConfig, compile_estimator, generate_estimator_c, run_c_estimator
-from analysis.events import load_scenario
-from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
+from analysis.dynamics.events import load_scenario
+from analysis.estimation.codegen import EstimatorConfig, compile_estimator, generate_estimator_c, run_c_estimator
+from analysis.estimation.estimator import TrackingEstimator
+from analysis.estimation.pmu import MeasurementModel, case_placement, state_from_voltages, synthesize_measurements
+from analysis.studies.estimation_study import true_trajectory
 from cases.catalog import load_case
 
 
@@ -48,11 +48,11 @@ def main() -> None:
     args = ap.parse_args()
     case = load_case("ieee50")
     t, v, _ = true_trajectory(case, load_scenario("fault-bus7"), t_end=args.t_end)
-    model = MeasurementModel(case, PmuSet(THESIS_PMUS_IEEE50))
+    model = MeasurementModel(case, case_placement(case))
     frames, _ = synthesize_measurements(model, v, 1e-3, seed=1)
     x0 = state_from_voltages(v[0])
     kw = dict(alpha=0.8, beta=0.1, P0=1e-6, Q=1e-6, R=1e-6)
-    print(f"ieee50, {len(THESIS_PMUS_IEEE50)} PMUs: n = {model.n_states}, m = {model.n_measurements}, "
+    print(f"ieee50, {len(model.pmu_set.buses)} PMUs: n = {model.n_states}, m = {model.n_measurements}, "
           f"nnz(H) = {model.jac_rows.size}; {len(frames)} frames (fault at bus 7, 5.0-5.1 s)")
     print(f"load average {os.getloadavg()}")
     rows = []

@@ -8,7 +8,6 @@ LMIs alone (slower: each region step is a 6-plant SDP).
 """
 
 import sys
-
 import time
 
 import numpy as np

@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 import timeit
 
-from analysis.powerflow import solve_power_flow
+from analysis.steady.powerflow import solve_power_flow
 from cases.matpower import read_matpower
 
 

@@ -18,9 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from analysis.events import load_scenario
-from analysis.operating_point import operating_point
-from analysis.simulate import Simulator
+from analysis.dynamics.events import load_scenario
+from analysis.dynamics.simulate import Simulator
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 from modelgen.codegen import assemble, compile_devices
 

@@ -233,6 +233,7 @@ same layout can be loaded with `cases.catalog.load_case(path)`):
 |---|---|
 | `case.toml` | `name`, `title`, `base_mva`, `frequency_hz`; tables `[citation]`, `[sweep]` (optional), `[notes]` (optional) |
 | `buses.csv`, `branches.csv`, `machines.csv`, `exciters.csv`, `stabilizers.csv`, `svcs.csv` | one CSV per non-empty table |
+| `pmus.txt` (optional) | the case's PMU placement: one bus number per line, `#` starts a comment |
 | `README.md` | every modelling choice made for the case |
 | `CITATION.md` | where the data come from (repository, path, commit, licence) |
 
@@ -271,6 +272,23 @@ def format_md() -> str:
             + schema_markdown())
 
 
+#: PMU placements shipped with a case (``pmus.txt``): case name -> (source, bus numbers).
+PLACEMENTS: dict[str, tuple[str, tuple[int, ...]]] = {
+    "ieee50": ("the 34 multichannel PMUs of the thesis, section 3.4 (bus voltage phasor and the "
+               "currents of every branch at the bus)",
+               (1, 7, 13, 22, 25, 28, 29, 33, 36, 43, 44, 47, 51, 58, 59, 60, 61, 69, 76, 81, 84, 85, 88,
+                96, 102, 105, 106, 111, 113, 114, 121, 126, 140, 142)),
+}
+
+
+def write_placement(folder: Path, source: str, buses) -> Path:
+    """``folder/pmus.txt``: one bus number per line, the placement's source as a comment."""
+    path = folder / "pmus.txt"
+    path.write_text(f"# PMU placement: {source}.\n# One bus number per line; read by "
+                    f"analysis.estimation.pmu.case_placement.\n" + "".join(f"{b}\n" for b in buses))
+    return path
+
+
 #: Case name -> builder ``(data_dir) -> (case, readme, title)``.
 BUILDERS: dict[str, Callable[[Path], tuple[Case, str, str]]] = {
     "ieee50": build_ieee50, "kundur2": build_kundur2, "smib": build_smib}
@@ -294,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.names or sorted(BUILDERS):
         case, readme, title = BUILDERS[name](data_dir)
         folder = write_case(case, args.out / name, readme, title=title)
+        if name in PLACEMENTS:
+            write_placement(folder, *PLACEMENTS[name])
         print(f"{name}: {case.buses.rows} buses, {case.branches.rows} branches, "
               f"{case.machines.rows} machines, {case.exciters.rows} exciters, "
               f"{case.stabilizers.rows} stabilizers, {case.svcs.rows} SVCs -> {folder}")

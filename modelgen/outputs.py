@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import casadi as ca
-import numpy as np
 
 from cases.errors import BadInputError
 from cases.model import Case

@@ -82,9 +82,9 @@ import cvxpy as cp
 import numpy as np
 
 from .controller import Controller, closed_loop
+from .ico import Frame, brl_lmi, region_lmis, region_measure
 from .lmi import PoleRegion, SynthesisError, closed_loop_performance, partition, region_margin
 from .norms import hinf_norm
-from .ico import Frame, brl_lmi, region_lmis, region_measure
 from .plant import Plant, with_output_filter  # noqa: F401  (re-exported)
 from .region_search import region_search
 
@@ -95,7 +95,7 @@ _log = logging.getLogger(__name__)
 
 @dataclasses.dataclass(frozen=True)
 class FixedOrderReport:
-    """Iteration record of :func:`fixed_order_synthesis`.
+    r"""Iteration record of :func:`fixed_order_synthesis`.
 
     Attributes
     ----------

@@ -154,10 +154,10 @@ def modal_basis(A: np.ndarray, cluster_tol: float = 1e-2) -> tuple[np.ndarray, f
 
     ``blocks`` lists the column indices of each real pole / complex pair / cluster.
 
-    A complex pair :math:`\lambda = \sigma \pm j\omega` with eigenvector
+    A complex pair :math:`\\lambda = \\sigma \\pm j\\omega` with eigenvector
     :math:`v = a + jb` gives the columns ``[a, b]`` and the block
-    :math:`\begin{bmatrix}\sigma & \omega \\ -\omega & \sigma\end{bmatrix}`; the phase
-    of :math:`v` is chosen so that :math:`a \perp b`.  In these coordinates
+    :math:`\begin{bmatrix}\\sigma & \\omega \\ -\\omega & \\sigma\\end{bmatrix}`; the phase
+    of :math:`v` is chosen so that :math:`a \\perp b`.  In these coordinates
     the certificate :math:`P = I` gives region LMIs whose margin is exactly
     the eigenvalue margin (normal matrix), i.e. :math:`P = T^{-T}T^{-1}` is
     the least conservative certificate of the current closed loop.
@@ -166,7 +166,7 @@ def modal_basis(A: np.ndarray, cluster_tol: float = 1e-2) -> tuple[np.ndarray, f
     (repeated lead-lag poles, the Jordan block of an uncontrollable series of
     equal stages) have nearly parallel eigenvectors; such a cluster gets an
     orthonormal basis of its invariant subspace (null space of
-    :math:`\prod (A - \lambda_i I)` over the cluster) in real Schur form,
+    :math:`\\prod (A - \\lambda_i I)` over the cluster) in real Schur form,
     diagonally scaled so that its off-diagonal coupling is small against the
     eigenvalues (:func:`_cluster_columns`).  The block is then nearly normal:
     :math:`P = I` is a certificate close to the least conservative one.
@@ -264,7 +264,7 @@ def _sym(M):
 
 
 def _overbound(F, U, V, w: float):
-    """``[[F, sqrt(w) U, V^T / sqrt(w)], [., -I, 0], [., 0, -I]] <= 0`` implies ``F + He(UV) <= 0``.
+    r"""``[[F, sqrt(w) U, V^T / sqrt(w)], [., -I, 0], [., 0, -I]] <= 0`` implies ``F + He(UV) <= 0``.
 
     Schur complement of :math:`F + w UU^T + w^{-1}V^TV \preceq 0`, written with
     identity blocks (scaled by :math:`\sqrt w`) to keep the solver data balanced.

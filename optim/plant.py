@@ -386,8 +386,8 @@ def input_disturbance_plant(plant: Plant, y_weights, u_weight: float) -> Plant:
 
     .. math::
 
-        \\dot x = A x + B (w + u),\quad z_y = W_y (C x + D(w + u)),\quad
-        z_u = \\rho\\, u,\quad y = C x + D (w + u),
+        \\dot x = A x + B (w + u),\\quad z_y = W_y (C x + D(w + u)),\\quad
+        z_u = \\rho\\, u,\\quad y = C x + D (w + u),
 
     so that with ``u = K y`` the ``w -> z`` map is :math:`[W_y G S_i;\\; \\rho K G S_i]`
     (:math:`S_i = (I - K G)^{-1}`): its H-infinity norm bounds the resonance peaks of the

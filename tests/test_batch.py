@@ -5,8 +5,8 @@ import csv
 
 import pytest
 
-from analysis.batch import run_batch, task_key
-from analysis.cli import main as cli_main
+from analysis.cli.main import main as cli_main
+from analysis.studies.batch import run_batch, task_key
 
 pytest.importorskip("dask.distributed")
 

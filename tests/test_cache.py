@@ -22,9 +22,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import modelgen.codegen as cg
-from analysis.events import Fault
-from analysis.operating_point import operating_point
-from analysis.simulate import simulate
+from analysis.dynamics.events import Fault
+from analysis.dynamics.simulate import simulate
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 
 pytestmark = pytest.mark.skipif(cg._compiler() is None, reason="no C compiler")
@@ -39,7 +39,7 @@ import json, logging, sys
 import numpy as np, scipy.sparse as sp, scipy.sparse.linalg as spla
 logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
 import modelgen.codegen as cg
-from analysis.operating_point import operating_point
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 op = operating_point(load_case("smib"))
 s = op.system

@@ -10,13 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP
+from conftest import SHARED_DATA as DATA
 
 from cases.catalog import list_cases, load_case
 from cases.convert import BUILDERS
 from cases.mfile import parse_matrices
 from cases.store import TABLE_FILES
 
-from conftest import DATA_SKIP, SHARED_DATA as DATA
 needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason=f"{DATA_SKIP}: {DATA}")
 
 

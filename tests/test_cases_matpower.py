@@ -3,12 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA, needs_data
 
 from cases.errors import BadInputError, CaseDataError
 from cases.matpower import read_matpower
 from cases.model import BUS_PQ, BUS_PV, BUS_SLACK
-
-from conftest import SHARED_DATA, needs_data
 
 DATA = SHARED_DATA / "matpower"
 

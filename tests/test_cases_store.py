@@ -4,12 +4,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP
+from conftest import SHARED_DATA as DATA
 
 from cases.errors import CaseDataError
 from cases.pst import read_pst
 from cases.store import TABLE_FILES, read_case, write_case
 
-from conftest import DATA_SKIP, SHARED_DATA as DATA
 FALLBACK = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64, "VRmin": -4.53,
             "VImax": 1.0, "VImin": -1.0, "KC": 0.0}
 needs_data = pytest.mark.skipif(not (DATA / "pstess").is_dir(), reason=f"{DATA_SKIP}: {DATA}")

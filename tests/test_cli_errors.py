@@ -1,6 +1,6 @@
 """One error path: exit statuses and messages of ``factsdse`` for bad input, failed numerics and bugs.
 
-``analysis.cli.main`` runs in-process; each test pins the exit status and the message (regex):
+``analysis.cli.main.main`` runs in-process; each test pins the exit status and the message (regex):
 2 for bad input (``BadInputError``, an ``OSError`` on a user path, an argparse range), 3 for a
 numerical failure or exhausted memory; a programming error (``KeyError``, ``TypeError``)
 propagates as a traceback.  Bounds and output paths are checked before any work: tests that
@@ -16,9 +16,9 @@ import time
 import numpy as np
 import pytest
 
-import analysis.cli as cli
-import analysis.simulate as simulate_mod
-from analysis.cli import main
+import analysis.cli.pf as pf_command
+import analysis.dynamics.simulate as simulate_mod
+from analysis.cli.main import main
 from cases.errors import BadInputError, NumericalFailure
 
 KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)
@@ -191,8 +191,8 @@ def test_allowed_late_events_are_listed_not_described(capsys, package_log):
 
 
 def test_library_checks_protect_python_callers(kundur_op):
-    from analysis.events import Fault
-    from analysis.simulate import simulate
+    from analysis.dynamics.events import Fault
+    from analysis.dynamics.simulate import simulate
     with pytest.raises(BadInputError, match=r"sample_rate = inf frames/s, must be a finite number > 0 and <= 10000"):
         simulate(kundur_op, [], t_end=1.0, sample_rate=float("inf"))
     with pytest.raises(BadInputError, match=r"t_end = 1e\+09 s at dt"):
@@ -208,7 +208,7 @@ def test_library_checks_protect_python_callers(kundur_op):
 
 @pytest.fixture(scope="module")
 def kundur_op():
-    from analysis.operating_point import operating_point
+    from analysis.steady.operating_point import operating_point
     from cases.catalog import load_case
     return operating_point(load_case("kundur2"))
 
@@ -269,7 +269,7 @@ def test_batch_and_design_and_demo_out_checked_first(capsys, tmp_path):
 
 
 def test_check_output_path_rules(tmp_path):
-    from analysis.paths import StagedOutputs, check_output_path
+    from analysis.cli.paths import StagedOutputs, check_output_path
     assert check_output_path(tmp_path / "a", "--save", default_suffix=".npz") == tmp_path / "a.npz"
     assert check_output_path(tmp_path / "new" / "deeper", "--out", "dir") == tmp_path / "new" / "deeper"
     (tmp_path / "f.json").write_text("{}")
@@ -288,7 +288,7 @@ def test_check_output_path_rules(tmp_path):
 
 
 def test_batch_table_with_a_foreign_header_is_refused(tmp_path):
-    from analysis.batch import completed_keys
+    from analysis.studies.batch import completed_keys
     t = tmp_path / "other.csv"
     t.write_text("a,b\n1,2\n")
     with pytest.raises(BadInputError, match=r"batch table \S+other\.csv: header \['a', 'b'\]\.\.\. is not the one"):
@@ -317,9 +317,9 @@ def test_all_dropped_frames_are_an_error(capsys, pmu_file):
 
 
 def test_blind_frames_predicted_counted_once(capsys, package_log, tmp_path, pmu_file):
-    from analysis.estimation_study import true_trajectory
-    from analysis.events import load_scenario
-    from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages
+    from analysis.dynamics.events import load_scenario
+    from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages
+    from analysis.studies.estimation_study import true_trajectory
     from cases.catalog import load_case
     case = load_case("kundur2")
     model = MeasurementModel(case, PmuSet(KUNDUR_PMUS))
@@ -345,10 +345,9 @@ def test_blind_frames_predicted_counted_once(capsys, package_log, tmp_path, pmu_
 
 
 def test_estimator_marks_blind_frames_and_refuses_none_observable():
-    from analysis.estimator import TrackingEstimator
-    from analysis.pmu import MeasurementModel, PmuSet
-    from analysis.powerflow import solve_power_flow
-    from analysis.pmu import state_from_voltages
+    from analysis.estimation.estimator import TrackingEstimator
+    from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages
+    from analysis.steady.powerflow import solve_power_flow
     from cases.catalog import load_case
     case = load_case("kundur2")
     model = MeasurementModel(case, PmuSet(KUNDUR_PMUS))
@@ -372,13 +371,13 @@ def _raise(exc):
 
 
 def test_programming_error_propagates(monkeypatch):
-    monkeypatch.setattr(cli, "cmd_pf", _raise(KeyError(1)))
+    monkeypatch.setattr(pf_command, "cmd_pf", _raise(KeyError(1)))
     with pytest.raises(KeyError):
         main(["pf", "kundur2"])
-    monkeypatch.setattr(cli, "cmd_pf", _raise(TypeError("unsupported operand")))
+    monkeypatch.setattr(pf_command, "cmd_pf", _raise(TypeError("unsupported operand")))
     with pytest.raises(TypeError):
         main(["pf", "kundur2"])
-    monkeypatch.setattr(cli, "cmd_pf", _raise(ValueError("plain ValueError: an internal contract")))
+    monkeypatch.setattr(pf_command, "cmd_pf", _raise(ValueError("plain ValueError: an internal contract")))
     with pytest.raises(ValueError):
         main(["pf", "kundur2"])
 
@@ -395,38 +394,38 @@ def test_programming_error_propagates(monkeypatch):
      r"^factsdse: error: the Python package 'dask' is not installed .*pip install dask"),
 ])
 def test_error_families_map_to_exit_status(monkeypatch, capsys, exc, rc, pattern):
-    monkeypatch.setattr(cli, "cmd_pf", _raise(exc))
+    monkeypatch.setattr(pf_command, "cmd_pf", _raise(exc))
     got, _, err = _run(capsys, "pf", "kundur2")
     assert got == rc and re.search(pattern, err, re.M), err
 
 
 def test_synthesis_error_and_divergences_are_numerical_failures(monkeypatch, capsys):
-    from analysis.powerflow import PowerFlowDivergence
-    from analysis.simulate import SimulationDivergence
+    from analysis.dynamics.simulate import SimulationDivergence
+    from analysis.steady.powerflow import PowerFlowDivergence
     from optim.lmi import SynthesisError
     for exc in (SynthesisError("pole-region LMI stalled"), SimulationDivergence("Newton diverged at t = 1 s"),
                 PowerFlowDivergence("did not converge")):
-        monkeypatch.setattr(cli, "cmd_pf", _raise(exc))
+        monkeypatch.setattr(pf_command, "cmd_pf", _raise(exc))
         rc, _, err = _run(capsys, "pf", "kundur2")
         assert rc == 3 and err.startswith(f"factsdse: numerical failure: {exc}")
-    monkeypatch.setattr(cli, "cmd_pf", _raise(RuntimeError("a bug")))
+    monkeypatch.setattr(pf_command, "cmd_pf", _raise(RuntimeError("a bug")))
     with pytest.raises(RuntimeError, match="a bug"):
         main(["pf", "kundur2"])
 
 
 def test_missing_own_module_propagates(monkeypatch):
-    monkeypatch.setattr(cli, "cmd_pf", _raise(ModuleNotFoundError("No module named 'analysis.nope'",
+    monkeypatch.setattr(pf_command, "cmd_pf", _raise(ModuleNotFoundError("No module named 'analysis.nope'",
                                                                     name="analysis.nope")))
     with pytest.raises(ModuleNotFoundError):
         main(["pf", "kundur2"])
 
 
 def test_error_classes_keep_their_builtin_bases():
-    from analysis.linearize import SingularJacobianError
-    from analysis.operating_point import InitializationError
-    from analysis.pmu import UnobservableError
-    from analysis.powerflow import PowerFlowDivergence
-    from analysis.simulate import SimulationDivergence
+    from analysis.dynamics.simulate import SimulationDivergence
+    from analysis.estimation.pmu import UnobservableError
+    from analysis.smallsignal.linearize import SingularJacobianError
+    from analysis.steady.operating_point import InitializationError
+    from analysis.steady.powerflow import PowerFlowDivergence
     from modelgen.device import DeviceInitError
     for cls in (SimulationDivergence, SingularJacobianError, PowerFlowDivergence, InitializationError):
         assert issubclass(cls, NumericalFailure) and issubclass(cls, ArithmeticError)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import modelgen.codegen as cg
-from analysis.operating_point import operating_point
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 
 REPO = Path(__file__).resolve().parents[1]
@@ -85,7 +85,7 @@ def test_no_compiler_warns_and_falls_back(op, monkeypatch, caplog):
     with caplog.at_level(logging.WARNING, logger="modelgen.codegen"):
         assert cg.compile_devices(op.system) is None
     assert "no C compiler" in caplog.text
-    from analysis.simulate import Simulator
+    from analysis.dynamics.simulate import Simulator
     sim = Simulator(op, compiled=True)
     assert sim.compiled is False
 

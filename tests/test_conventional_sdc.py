@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from analysis.closed_loop import closed_loop_linear, measured_plant
-from analysis.conventional_sdc import LeadLagSDC, residue_angle_design, tune_conventional_sdc
-from analysis.design import track_eigenvalue
-from analysis.modal import modal_analysis
-from analysis.operating_point import operating_point
+from analysis.control.closed_loop import closed_loop_linear, measured_plant
+from analysis.control.conventional_sdc import LeadLagSDC, residue_angle_design, tune_conventional_sdc
+from analysis.control.design import track_eigenvalue
+from analysis.smallsignal.modal import modal_analysis
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 from optim.plant import frequency_response
 
@@ -59,7 +59,7 @@ def test_tuned_gain_reaches_the_target_on_the_full_model(tuned):
 
 
 def test_controller_file_carries_the_output_limits(tuned, tmp_path):
-    from analysis.closed_loop import load_controller, save_controller
+    from analysis.control.closed_loop import load_controller, save_controller
     _, (sdc, _) = tuned
     path = tmp_path / "sdc.json"
     save_controller(sdc.controller(), path, remote_inputs=[])

@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.case_studies import oscillation_metrics
-from analysis.closed_loop import closed_loop_linear
-from analysis.conventional_sdc import tune_conventional_sdc
-from analysis.cosim import LoopConfig, run_closed_loop, signal_function
-from analysis.events import Fault, InputPulse
-from analysis.modal import modal_analysis
-from analysis.operating_point import operating_point
+from analysis.control.closed_loop import closed_loop_linear
+from analysis.control.conventional_sdc import tune_conventional_sdc
+from analysis.control.cosim import LoopConfig, run_closed_loop, signal_function
+from analysis.dynamics.events import Fault, InputPulse
+from analysis.smallsignal.identification import oscillation_metrics
+from analysis.smallsignal.modal import modal_analysis
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 from optim.controller import Controller
 
@@ -72,7 +72,7 @@ def test_nonlinear_small_disturbance_matches_the_closed_loop_eigenvalue(ieee50, 
     K = _remote_sdc(op, signal)
     lin = closed_loop_linear(op, K, remote_inputs=[signal] if remote else [], delay_s=0.1)
     res = modal_analysis(lin)
-    from analysis.cli_demo import thesis_mode
+    from analysis.studies.thesis import thesis_mode
     mode = thesis_mode(res)
     cfg = LoopConfig("B", K, remote_inputs=(signal,) if remote else (), delay_s=0.1)
     pulse = InputPulse("G93.Tm", t=1.0, duration=0.1, delta=0.02)
@@ -87,7 +87,7 @@ def test_nonlinear_small_disturbance_matches_the_closed_loop_eigenvalue(ieee50, 
 @pytest.mark.parametrize("sigma", [0.001, 0.01])
 def test_estimated_signal_tracks_the_true_signal(ieee50, op_mw, bus, sigma):
     op = operating_point(ieee50, op_mw)
-    from analysis.case_studies import critical_frequency
+    from analysis.studies.case_studies import critical_frequency
     K = _remote_sdc(op, "I139-145")
     events = [Fault(bus, 5.0, 0.1)]
     f_target = critical_frequency(op)[0]
@@ -102,10 +102,9 @@ def test_estimated_signal_tracks_the_true_signal(ieee50, op_mw, bus, sigma):
 def test_active_power_signal_from_the_pmu_equals_the_network_value(ieee50):
     """P44-45 computed from the PMU phasors at bus 44 (noise-free frames) equals
     Re(V_44 conj(I_44-45)) of the network, and the co-simulation's signal function."""
-    from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages
-    from analysis.cosim import THESIS_PMUS
+    from analysis.estimation.pmu import MeasurementModel, case_placement, state_from_voltages
     op = operating_point(ieee50, 1700)
-    mm = MeasurementModel(ieee50, PmuSet(THESIS_PMUS))
+    mm = MeasurementModel(ieee50, case_placement(ieee50))
     v = op.power_flow.v
     z = mm.h(state_from_voltages(v[None, :])[0])
     ir = mm.channel_index(next(c for c in mm.channels if c.startswith("Ir@44-45")))

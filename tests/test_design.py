@@ -1,11 +1,11 @@
-"""Robust TISO design pieces (analysis.design) and, marked slow, the whole ieee50 design."""
+"""Robust TISO design pieces (analysis.control.design) and, marked slow, the whole ieee50 design."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from analysis.design import _remainder_fit, track_eigenvalue
+from analysis.control.design import _remainder_fit, track_eigenvalue
 from optim.controller import Controller, closed_loop
 from optim.lmi import closed_loop_performance
 from optim.plant import Plant, frequency_response, input_disturbance_plant
@@ -68,10 +68,10 @@ def test_root_locus_tracking_follows_the_branch_not_the_nearest_pole():
 def test_ieee50_lmi_design_meets_the_issue_targets(tmp_path):
     """The whole design (plants, reduction, LMI synthesis, order reduction) on ieee50; the file
     it writes, loaded again, gives the verification's closed loop on the full model."""
-    from analysis.closed_loop import closed_loop_linear
-    from analysis.design import design_tiso
-    from analysis.modal import modal_analysis
-    from analysis.operating_point import operating_point
+    from analysis.control.closed_loop import closed_loop_linear
+    from analysis.control.design import design_tiso
+    from analysis.smallsignal.modal import modal_analysis
+    from analysis.steady.operating_point import operating_point
     from cases.catalog import load_case
 
     case = load_case("ieee50")

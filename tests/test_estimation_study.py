@@ -1,4 +1,4 @@
-"""Tests of analysis.cli_estimate and analysis.estimation_study.
+"""Tests of analysis.cli.estimate and analysis.studies.estimation_study.
 
 References: MAPE/MAE written out here from eqs. 3.25-3.28 on a TrackingEstimator run (the
 estimator itself is tested against filterpy in tests/test_estimator.py); eq. 3.23 evaluated
@@ -8,17 +8,18 @@ when it has a PMU or is adjacent to one).
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
 
-from analysis.cli import main
-from analysis.estimation_study import (THESIS_TABLE_3_1, accuracy, rho_of_channel, run_estimation,
-                                       true_trajectory)
-from analysis.estimator import TrackingEstimator
-from analysis.estimator_codegen import find_compiler
-from analysis.events import load_scenario
-from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
+from analysis.cli.main import main
+from analysis.dynamics.events import load_scenario
+from analysis.estimation.codegen import find_compiler
+from analysis.estimation.estimator import TrackingEstimator
+from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
+from analysis.studies.estimation_study import accuracy, rho_of_channel, run_estimation, true_trajectory
+from analysis.studies.thesis import THESIS_TABLE_3_1
 from cases.catalog import load_case
 
 KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)
@@ -101,7 +102,7 @@ def test_bad_input_messages(capsys, tmp_path, pmu_file):
     assert f"unobservable bus(es) {expected}" in err
     rc, _, err = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "0.2",
                       "--allow-late-events")
-    assert rc == 2 and "case 'kundur2' has no default PMU placement; give --pmus FILE" in err
+    assert rc == 2 and re.search(r"case 'kundur2' ships no PMU placement .*--pmus FILE", err)
     # frames file: wrong width, and a NaN-only frame (prediction only, reported)
     frames = tmp_path / "frames.csv"
     z = np.full((21, 48), 1.0)
@@ -165,10 +166,11 @@ def test_c_engine_equals_python_engine_through_the_pipeline():
 @pytest.mark.slow
 @pytest.mark.skipif(find_compiler() is None, reason="no C compiler: the Monte Carlo uses the C estimator")
 def test_bad_datum_monte_carlo_through_dask():
-    from analysis.estimation_study import THESIS_PMUS_IEEE50, bad_datum_monte_carlo
+    from analysis.estimation.pmu import case_placement
+    from analysis.studies.estimation_study import bad_datum_monte_carlo
     case = load_case("ieee50")
     t, v, _ = true_trajectory(case, load_scenario("fault-bus7"), t_end=21.0)
-    model = MeasurementModel(case, PmuSet(THESIS_PMUS_IEEE50))
+    model = MeasurementModel(case, case_placement(case))
     hi = bad_datum_monte_carlo(model, t, v, q=1e-8, n_runs=40, workers=2)
     lo = bad_datum_monte_carlo(model, t, v, q=1e-6, n_runs=40, workers=2, use_dask=False)
     assert hi["detection_rate"] == 1.0 and hi["replaced"] == 40       # thesis: detected in every run

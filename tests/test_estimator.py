@@ -1,4 +1,4 @@
-"""Tests of analysis.estimator (and analysis.metrics).
+"""Tests of analysis.estimation.estimator (and analysis.estimation.metrics).
 
 References: a textbook linear Kalman filter written here (explicit inverse, (I-KH)P);
 filterpy's ``ExtendedKalmanFilter`` (Joseph form) fed the Holt F and the offset g as a
@@ -10,14 +10,26 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from filterpy.kalman import ExtendedKalmanFilter
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from analysis.estimator import (TrackingEstimator, angle_combination, branch_current_magnitude,
-                                ekf_step, holt_init)
-from analysis.metrics import mae, mae_k, mape, mape_k
-from analysis.pmu import (BadDatum, MeasurementModel, PmuSet, UnobservableError,
-                          state_from_voltages, synthesize_measurements)
-from analysis.powerflow import solve_power_flow
+from analysis.estimation.estimator import (
+    TrackingEstimator,
+    angle_combination,
+    branch_current_magnitude,
+    ekf_step,
+    holt_init,
+)
+from analysis.estimation.metrics import mae, mae_k, mape, mape_k
+from analysis.estimation.pmu import (
+    BadDatum,
+    MeasurementModel,
+    PmuSet,
+    UnobservableError,
+    state_from_voltages,
+    synthesize_measurements,
+)
+from analysis.steady.powerflow import solve_power_flow
 from cases.catalog import load_case
 
 KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)
@@ -329,9 +341,9 @@ def test_estimate_leaves_the_mirrored_phasor():
     The branch currents are identical at the mirror, so without the V > 0 rule the
     EKF stays there (seen after the bolted fault at bus 7 of ieee50).
     """
-    from analysis.pmu import MeasurementModel, PmuSet, state_from_voltages
-    from analysis.estimator import TrackingEstimator, physical_branch, holt_init
-    from analysis.operating_point import operating_point
+    from analysis.estimation.estimator import TrackingEstimator, holt_init, physical_branch
+    from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages
+    from analysis.steady.operating_point import operating_point
     from cases.catalog import load_case
     op = operating_point(load_case("kundur2"))
     case = op.case
@@ -356,14 +368,14 @@ def test_estimate_leaves_the_mirrored_phasor():
 
 
 def test_angle_innovations_wrap():
-    from analysis.estimator import wrap_angle_innovations
+    from analysis.estimation.estimator import wrap_angle_innovations
     nu = np.array([2 * np.pi - 0.1, -2 * np.pi + 0.2, 0.5])
     out = wrap_angle_innovations(nu.copy(), np.array([True, True, False]))
     assert np.allclose(out, [-0.1, 0.2, 0.5])
 
 
 def test_mae_compares_angles_modulo_two_pi():
-    from analysis.metrics import mae_k
+    from analysis.estimation.metrics import mae_k
     true = np.array([[np.pi - 0.01, 0.5]])
     est = np.array([[-np.pi + 0.01, 0.4]])          # the same phasor angle as pi + 0.01
     assert mae_k(true, est)[0] == pytest.approx((0.02 + 0.1) / 2)

@@ -1,6 +1,6 @@
-"""Tests of analysis.estimator_codegen: the generated C estimator against the Python one.
+"""Tests of analysis.estimation.codegen: the generated C estimator against the Python one.
 
-Reference: :class:`analysis.estimator.TrackingEstimator` (itself tested against filterpy and a
+Reference: :class:`analysis.estimation.estimator.TrackingEstimator` (itself tested against filterpy and a
 textbook Kalman filter in tests/test_estimator.py) on the same frames: PMU frames synthesized
 from the simulator's trajectories (kundur2 fault at bus 3, ieee50 fault at bus 7 at 5 s with
 the thesis's PMU placement), with white noise, a gross error, a dropped frame and a missing
@@ -13,13 +13,25 @@ import re
 import numpy as np
 import pytest
 
-from analysis.estimator import TrackingEstimator
-from analysis.estimator_codegen import (EstimatorConfig, compile_estimator, find_compiler,
-                                        generate_estimator_c, read_pmu_file, run_c_estimator)
-from analysis.events import load_scenario
-from analysis.operating_point import operating_point
-from analysis.pmu import BadDatum, MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
-from analysis.simulate import simulate
+from analysis.dynamics.events import load_scenario
+from analysis.dynamics.simulate import simulate
+from analysis.estimation.codegen import (
+    EstimatorConfig,
+    compile_estimator,
+    find_compiler,
+    generate_estimator_c,
+    run_c_estimator,
+)
+from analysis.estimation.estimator import TrackingEstimator
+from analysis.estimation.pmu import (
+    BadDatum,
+    MeasurementModel,
+    PmuSet,
+    read_pmu_file,
+    state_from_voltages,
+    synthesize_measurements,
+)
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 
 KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)

@@ -1,8 +1,15 @@
 """Events and scenario files: parsing, conversion and the errors for bad input."""
 import pytest
 
-from analysis.events import (Fault, InputPulse, InputStep, LoadStep, builtin_scenarios, load_scenario,
-                             scenario_from_dict)
+from analysis.dynamics.events import (
+    Fault,
+    InputPulse,
+    InputStep,
+    LoadStep,
+    builtin_scenarios,
+    load_scenario,
+    scenario_from_dict,
+)
 
 
 def test_builtin_scenarios_load_and_match_the_thesis():

@@ -9,7 +9,7 @@ Inputs are the shipped files, randomly mutated with hypothesis:
   the file emptied or deleted; ``case.toml`` values of other types and magnitudes;
 * PST and MATPOWER ``.m`` files (``../shared/data``): a number replaced, lines deleted or
   duplicated, ``%{`` / ``%}`` / ``...`` / brackets inserted, truncation, garbage bytes;
-* scenario files (``analysis/scenarios/*.toml``), PMU placement files and frames CSVs
+* scenario files (``analysis/dynamics/scenarios/*.toml``), PMU placement files and frames CSVs
   (the readers behind ``factsdse simulate/estimate``).
 
 The rule checked on each example: the loader either returns, and then the power flow
@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP, SHARED_DATA
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from analysis.powerflow import solve_power_flow
+from analysis.steady.powerflow import solve_power_flow
 from cases.catalog import load_case
 from cases.convert import IEEE50_AC4A_FALLBACK
 from cases.errors import BadInputError, FactsdseError, NumericalFailure
@@ -46,11 +47,9 @@ from cases.mfile import parse_matrices
 from cases.pst import read_pst
 from cases.store import TABLE_FILES
 
-from conftest import DATA_SKIP, SHARED_DATA
-
 ROOT = Path(__file__).resolve().parents[1]
 CASE_NAMES = ("smib", "kundur2", "ieee50")
-SCENARIO_DIR = ROOT / "analysis" / "scenarios"
+SCENARIO_DIR = ROOT / "analysis" / "dynamics" / "scenarios"
 M_FILES = sorted((SHARED_DATA / "matpower").glob("*.m")) + sorted((SHARED_DATA / "pstess").glob("*.m"))
 TIME_LIMIT_S = 20.0
 SLOW_EXAMPLES = 1000
@@ -276,7 +275,7 @@ CASE_FILES = {name: _case_files(name) for name in CASE_NAMES}
 
 def check_power_flow(case) -> None:
     """A loaded case: the power flow converges to finite voltages, or fails clearly."""
-    from analysis.operating_point import dispatch_sweep
+    from analysis.steady.operating_point import dispatch_sweep
     try:
         if case.sweep:
             op = case.sweep.get("default_op_mw", (case.sweep.get("p_mw") or [None])[0])
@@ -418,7 +417,7 @@ def test_block_comments_hide_exactly_their_rows(matrix, hidden, nested, indent):
 SCENARIOS = sorted(SCENARIO_DIR.glob("*.toml"))
 
 def check_scenario(src: Path, ops) -> None:
-    from analysis.events import Scenario, load_scenario
+    from analysis.dynamics.events import Scenario, load_scenario
     data = src.read_bytes()
     for op in ops:
         data = mutate_lines(data, op)
@@ -481,8 +480,7 @@ def _load_mutated(base: bytes, ops, name: str, loader):
 
 
 def check_pmu_file(case, ops) -> None:
-    from analysis.estimator_codegen import read_pmu_file
-    from analysis.pmu import PmuSet
+    from analysis.estimation.pmu import PmuSet, read_pmu_file
     pmus = _load_mutated(PMU_BASE, ops, "pmus.txt", lambda path: read_pmu_file(path, case))
     if pmus is not None:
         assert isinstance(pmus, PmuSet) and set(pmus.buses) <= set(case.bus_index())
@@ -490,7 +488,7 @@ def check_pmu_file(case, ops) -> None:
 
 
 def check_frames_file(ops) -> None:
-    from analysis.cli_estimate import load_frames
+    from analysis.cli.estimate import load_frames
     frames = _load_mutated(FRAMES_BASE, ops, "frames.csv", lambda path: load_frames(path, FRAMES_M))
     if frames is not None:
         assert frames.ndim == 2 and frames.shape[1] == FRAMES_M and not np.any(np.isinf(frames))
@@ -537,9 +535,9 @@ def test_fifo_is_refused_without_blocking(tmp_path, reader):
 
 @pytest.mark.parametrize("reader", ["scenario", "pmus", "frames"])
 def test_fifo_is_refused_by_the_other_readers(tmp_path, reader, ieee50):
-    from analysis.cli_estimate import load_frames
-    from analysis.estimator_codegen import read_pmu_file
-    from analysis.events import load_scenario
+    from analysis.cli.estimate import load_frames
+    from analysis.dynamics.events import load_scenario
+    from analysis.estimation.pmu import read_pmu_file
     fifo = tmp_path / ("s.toml" if reader == "scenario" else "f.csv")
     os.mkfifo(fifo)
     with time_limit(3):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from analysis.identification import dominant_mode, matrix_pencil
+from analysis.smallsignal.identification import dominant_mode, matrix_pencil
 
 
 def _signal(t, modes, noise, seed=0):

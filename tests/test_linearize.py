@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from analysis.cli import main as cli_main
-from analysis.linearize import linearize
-from analysis.modal import eigs_near, modal_analysis
-from analysis.operating_point import operating_point
+from analysis.cli.main import main as cli_main
+from analysis.smallsignal.linearize import linearize
+from analysis.smallsignal.modal import eigs_near, modal_analysis
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 from modelgen.outputs import angle_combination, branch_current, output_function, voltage_magnitude
 
@@ -245,7 +245,7 @@ def test_open_loop_has_no_unstable_real_eigenvalue(name, op_mw):
 
 
 def test_band_analysis_equals_dense_analysis(ieee50_1700):
-    from analysis.modal import band_modal_analysis
+    from analysis.smallsignal.modal import band_modal_analysis
     op = ieee50_1700
     dense = modal_analysis(linearize(op))
     jz, _ = op.system.jacobian(op.z0, op.u0)

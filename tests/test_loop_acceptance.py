@@ -21,7 +21,7 @@ FAULTS = ("fault-bus7", "fault-bus33", "fault-bus67", "fault-bus142")
 
 
 def _row(controller, scenario, kind, **extra):
-    from analysis.case_studies import run_task
+    from analysis.studies.case_studies import run_task
     return run_task({"scenario": scenario, "kind": kind, "controller": controller, "noise": 0.001,
                      "seed": 0, "fast_estimator": True, **extra})
 
@@ -39,7 +39,7 @@ def _acceptance(controller: str, scenario: str = "fault-bus7") -> list[str]:
 
 @pytest.fixture(scope="module")
 def designed(tmp_path_factory):
-    from analysis.design import design_tiso
+    from analysis.control.design import design_tiso
     from cases.catalog import load_case
     out = tmp_path_factory.mktemp("design") / "ctrl.json"
     design_tiso(load_case("ieee50"), (1600, 1700, 1800), out=out)

@@ -6,9 +6,7 @@ import pytest
 control = pytest.importorskip("control")
 
 from optim.controller import closed_loop, damping_table
-from optim.lmi import (PoleRegion, SynthesisError, closed_loop_performance, hinf_synthesis,
-                       region_margin)
-from optim.norms import hinf_norm
+from optim.lmi import PoleRegion, SynthesisError, closed_loop_performance, hinf_synthesis, region_margin
 from optim.plant import Plant
 
 

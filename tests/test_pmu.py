@@ -1,4 +1,4 @@
-"""Tests of analysis.pmu: channels, h and H, observability, synthetic frames.
+"""Tests of analysis.estimation.pmu: channels, h and H, observability, synthetic frames.
 
 References used: central finite differences of h (for H); the pi/transformer two-port
 written here from the branch table and Kirchhoff's current law against
@@ -11,11 +11,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.pmu import (BadDatum, MeasurementModel, PmuSet, UnobservableError, channel_sigmas,
-                          pink_noise,
-                          rectangular_current_sigma, state_from_voltages, synthesize_measurements,
-                          voltages_from_state, white_noise)
-from analysis.powerflow import solve_power_flow
+from analysis.estimation.pmu import (
+    BadDatum,
+    MeasurementModel,
+    PmuSet,
+    UnobservableError,
+    channel_sigmas,
+    pink_noise,
+    rectangular_current_sigma,
+    state_from_voltages,
+    synthesize_measurements,
+    voltages_from_state,
+    white_noise,
+)
+from analysis.steady.powerflow import solve_power_flow
 from cases.catalog import load_case
 from cases.model import SCHEMAS, Case, Table
 from modelgen.network import build_ybus

@@ -1,4 +1,4 @@
-"""Tests of the Newton-Raphson power flow (``analysis.powerflow``).
+"""Tests of the Newton-Raphson power flow (``analysis.steady.powerflow``).
 
 References used (none produced by the code under test):
 
@@ -15,16 +15,21 @@ import logging
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP, SHARED_DATA
 
+from analysis.steady.powerflow import (
+    PowerFlowDivergence,
+    dispatch,
+    power_flow_jacobian,
+    power_mismatch,
+    solve_power_flow,
+    specified_injection,
+)
 from cases.errors import CaseDataError, NumericalFailure
 from cases.matpower import empty_table, read_matpower
 from cases.mfile import parse_matrices
 from cases.model import BUS_PQ, BUS_PV, BUS_SLACK, Case, Table
-from analysis.powerflow import (PowerFlowDivergence, dispatch, power_flow_jacobian, power_mismatch,
-                                solve_power_flow, specified_injection)
 from modelgen.network import branch_admittances, build_ybus
-
-from conftest import DATA_SKIP, SHARED_DATA
 
 DATA = SHARED_DATA / "matpower"
 

@@ -1,10 +1,10 @@
-"""The sampled-loop model (analysis.sampled) against closed forms and a brute-force recursion."""
+"""The sampled-loop model (analysis.control.sampled) against closed forms and a brute-force recursion."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from analysis.sampled import sampled_loop, zoh
+from analysis.control.sampled import sampled_loop, zoh
 from optim.controller import Controller
 from optim.plant import Plant
 
@@ -39,7 +39,7 @@ def test_static_gain_loop_roots_are_those_of_the_characteristic_polynomial(d, c)
 
 def test_loop_matches_a_frame_by_frame_recursion_with_a_dynamic_controller():
     """Two outputs (one remote, delayed), a first-order controller (Tustin), one hold frame:
-    the loop matrix's response equals the step-by-step recursion that analysis.cosim runs."""
+    the loop matrix's response equals the step-by-step recursion that analysis.control.cosim runs."""
     import scipy.signal as ss
     rng = np.random.default_rng(3)
     A = np.array([[0.0, 1.0], [-4.0, -0.4]])

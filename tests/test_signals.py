@@ -2,11 +2,10 @@
 import numpy as np
 import pytest
 
-from analysis.closed_loop import ensure_capacitive_svc
-from analysis.linearize import linearize
-from analysis.modal import modal_analysis
-from analysis.operating_point import operating_point
-from analysis.signals import find_critical_mode, rank_signals
+from analysis.smallsignal.linearize import linearize
+from analysis.smallsignal.modal import modal_analysis
+from analysis.smallsignal.signals import find_critical_mode, rank_signals
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 from modelgen.outputs import branch_current
 
@@ -24,7 +23,6 @@ def rk(op1700):
 def test_residue_equals_contour_integral_of_transfer_function(op1700, rk):
     """R = (1/2 pi j) \\oint G(s) ds on a small circle around lambda (trapezoidal rule, exact
     to rounding for a rational G with one pole inside), against c phi psi b."""
-    ensure_capacitive_svc(op1700)
     lin = linearize(op1700, ["SVC44.Vsup"], [branch_current(op1700.case, 44, 45)])
     res = modal_analysis(lin)
     mode = find_critical_mode(res)

@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from analysis.events import Fault, InputStep, LoadStep, Scenario, load_scenario
-from analysis.operating_point import operating_point
-from analysis.simulate import SimulationDivergence, Simulator, simulate, simulate_idas
-from analysis.trajectory import load_trajectory
+from analysis.dynamics.events import Fault, InputStep, LoadStep, Scenario, load_scenario
+from analysis.dynamics.simulate import SimulationDivergence, Simulator, simulate, simulate_idas
+from analysis.dynamics.trajectory import load_trajectory
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 
 
@@ -133,7 +133,7 @@ def test_load_step_and_trajectory_file(kundur, tmp_path):
 
 
 def test_generator_trip_and_branch_reclose(kundur):
-    from analysis.events import BranchReclose, BranchTrip, GeneratorTrip
+    from analysis.dynamics.events import BranchReclose, BranchTrip, GeneratorTrip
     tr = simulate(kundur, [GeneratorTrip(12, 0.5)], t_end=1.0)
     p = tr.channel("G12.P")[0]
     assert p[tr.t <= 0.5].min() > 600 and np.all(np.abs(p[tr.t > 0.5]) < 1e-9)
@@ -166,7 +166,7 @@ def test_newton_divergence_names_time_and_equation(kundur):
 
 
 def test_cli_json(capsys):
-    from analysis.cli import main
+    from analysis.cli.main import main
     assert main(["simulate", "kundur2", "--scenario", "kundur2-fault", "--t-end", "1.5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for k in ("wall_s", "simulated_s", "steps", "newton_iterations", "factorizations", "compiled"):
@@ -206,10 +206,10 @@ def test_idas_cross_check(kundur):
 @pytest.mark.slow
 def test_small_disturbance_matches_the_inter_area_eigenvalue(ieee50):
     """0.1 s torque pulse on G93: the matrix pencil on G93-G145 gives the 0.28 Hz mode
-    of the linear model (analysis.linearize + analysis.modal) within 1 %."""
-    from analysis.identification import matrix_pencil
-    from analysis.linearize import linearize
-    from analysis.modal import modal_analysis
+    of the linear model (analysis.smallsignal.linearize + analysis.smallsignal.modal) within 1 %."""
+    from analysis.smallsignal.identification import matrix_pencil
+    from analysis.smallsignal.linearize import linearize
+    from analysis.smallsignal.modal import modal_analysis
     res = modal_analysis(linearize(ieee50))
     mode = [m for m in res.modes if m.kind == "inter-area" and 0.2 < m.freq_hz < 0.35][0]
     assert {"G137", "G140"} & set(mode.groups[0] + mode.groups[1])

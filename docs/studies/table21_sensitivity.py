@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from analysis.linearize import linearize
-from analysis.modal import modal_analysis
-from analysis.operating_point import operating_point
+from analysis.smallsignal.linearize import linearize
+from analysis.smallsignal.modal import modal_analysis
+from analysis.steady.operating_point import operating_point
 from cases.catalog import load_case
 from cases.convert import IEEE50_AC4A_FALLBACK
 

@@ -1,0 +1,61 @@
+"""What every command shares: the case and ``--op`` arguments, loading the case, the operating point."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from analysis.cli.args import positive_float
+from cases.errors import BadInputError
+from cases.files import read_user_text
+
+__all__ = ["add_case_args", "load_case_arg", "check_op", "op_from_args"]
+
+log = logging.getLogger("factsdse")
+
+
+def add_case_args(sp, op: bool = True) -> None:
+    """The positional CASE, ``--data``, ``--json``, ``-v`` and (``op=True``) ``--op`` of a command."""
+    sp.add_argument("case", nargs="?", default="ieee50", help="built-in case name or case folder (default ieee50)")
+    sp.add_argument("--data", help="run on a PST or MATPOWER .m file instead of a built-in case")
+    sp.add_argument("--json", action="store_true", help="print one JSON object")
+    sp.add_argument("-v", "--verbose", action="store_true")
+    if op:
+        sp.add_argument("--op", type=positive_float,
+                        help="operating point: swept machines at OP MW each (ieee50: G93, G110)")
+
+
+def load_case_arg(args):
+    """The case named by ``args.case``, or read from ``--data`` (a PST or MATPOWER ``.m`` file)."""
+    from cases.catalog import load_case
+    data = getattr(args, "data", None)
+    if not data:
+        return load_case(args.case)
+    path = Path(data)
+    if path.suffix == ".m" and path.is_file() and "mpc.bus" not in read_user_text(path, "--data file"):
+        # a PST file: exciters of other types than the simple one carry no AC4A data;
+        # use the documented IEEE 421.5 / ESAC4A sample values for them, and say so
+        from cases.convert import IEEE50_AC4A_FALLBACK
+        from cases.pst import read_pst
+        log.warning("%s: PST exciters without AC4A data get the IEEE 421.5 ESAC4A sample values", path)
+        return read_pst(path, ac4a_fallback=IEEE50_AC4A_FALLBACK)
+    return load_case(path)
+
+
+def check_op(args, case):
+    """``--op`` checked against the case (sweep present, feasible range) before any work."""
+    from analysis.steady.operating_point import check_op_mw
+    op_mw = getattr(args, "op", None)
+    if op_mw is None:
+        return None
+    if not case.sweep:
+        raise BadInputError(f"--op applies only to cases with an operating-point sweep; {case.name} has none")
+    return check_op_mw(case, op_mw, "--op")
+
+
+def op_from_args(args, case, **kw):
+    """The operating point of ``case`` at ``--op`` (checked first), ``--all-classical`` honoured."""
+    from analysis.steady.operating_point import operating_point
+    op_mw = check_op(args, case)
+    return operating_point(case, op_mw, all_classical=getattr(args, "all_classical", False), **kw)
+
+

@@ -1,0 +1,122 @@
+"""``factsdse modes``: eigenvalues, damping, participation and mode shapes (an SSAT-like table)."""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from analysis.cli.args import positive_int
+from analysis.cli.common import add_case_args, load_case_arg, op_from_args
+
+__all__ = ["register", "cmd_modes", "mode_table", "modes_json", "frequency_band"]
+
+
+def frequency_band(text: str) -> tuple[float, float]:
+    """``F1,F2`` in Hz with 0 <= F1 < F2 (argparse type of ``--band``)."""
+    try:
+        lo, hi = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected F1,F2 in Hz, e.g. 0.1,2") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise argparse.ArgumentTypeError(f"{text!r}: need finite 0 <= F1 < F2 Hz")
+    return lo, hi
+
+
+def mode_table(res, limit: int = 12, electromechanical_only: bool = True) -> list[str]:
+    modes = res.electromechanical() if electromechanical_only else res.modes
+    lines = [f"{'zeta @ f':>18}  {'eigenvalue':>22}  {'kind':10}  top participating machines (share)"]
+    for m in modes[:limit]:
+        top = ", ".join(f"{k}({v:.2f})" for k, v in list(m.participation.items())[:4])
+        lam = m.eigenvalue
+        lines.append(f"{m.damping * 100:7.2f}% @ {m.freq_hz:5.3f} Hz  {lam.real:9.4f} {lam.imag:+9.4f}j  "
+                     f"{m.kind:10}  {top}")
+    return lines
+
+
+def modes_json(case, op, res, extra=None) -> dict:
+    out = {"case": case.name, "op_mw": getattr(op, "op_mw", None), "n_states": len(res.state_names),
+           "unstable_real_eigenvalues": [float(l.real) for l in res.eigenvalues
+                                         if abs(l.imag) <= 1e-9 and l.real > 1e-6],
+           "residual_f": op.f_norm, "residual_g": op.g_norm,
+           "modes": [m.as_dict() for m in res.modes]}
+    if extra:
+        out.update(extra)
+    return out
+
+
+def cmd_modes(args) -> int:
+    from analysis.smallsignal.linearize import linearize
+    from analysis.smallsignal.modal import modal_analysis
+    case = load_case_arg(args)
+    t = time.perf_counter()
+    op = op_from_args(args, case)
+    op.op_mw = args.op
+    controller = getattr(args, "controller", None)
+    if controller:
+        from analysis.control.closed_loop import closed_loop_linear
+        lin = closed_loop_linear(op, controller, remote_lost=args.remote_lost)
+    elif args.band:
+        from analysis.smallsignal.modal import band_modal_analysis
+        lo, hi = args.band
+        jz, _ = op.system.jacobian(op.z0, op.u0)
+        res = band_modal_analysis(jz, op.system.mass, op.system.z_names, (lo, hi), label=case.name)
+        lin = None
+    else:
+        lin = linearize(op)
+    if lin is not None:
+        res = modal_analysis(lin)
+    wall = time.perf_counter() - t
+    if args.json:
+        print(json.dumps(modes_json(case, op, res, {"wall_s": wall})))
+        return 0
+    head = f"{case.name}" + (f" at 2x{args.op:g} MW" if args.op is not None else "")
+    head += " (all machines classical)" if args.all_classical else ""
+    print(f"{head}: {len(res.state_names)} states, ||f|| = {op.f_norm:.1e}, ||g|| = {op.g_norm:.1e}")
+    unstable_real = sorted(l.real for l in res.eigenvalues if abs(l.imag) <= 1e-9 and l.real > 1e-6)
+    if unstable_real:
+        print(f"  UNSTABLE: {len(unstable_real)} real eigenvalue(s) in the right half-plane, "
+              f"largest {unstable_real[-1]:.4g} 1/s")
+    for note in op.notes:
+        print(f"  note: {note}")
+    try:
+        crit = res.critical("inter-area")
+        print(f"least-damped inter-area mode: {crit.damping * 100:.2f}% @ {crit.freq_hz:.3f} Hz, "
+              f"{', '.join(crit.groups[0][:5])} vs {', '.join(crit.groups[1][:5])}")
+    except ValueError:
+        print("no inter-area mode found")
+    if controller:
+        from analysis.control.closed_loop import input_delay_of, load_controller
+        from analysis.control.design import closed_loop_critical
+        from analysis.smallsignal.signals import find_critical_mode, mode_mac
+        K, meta = load_controller(controller)
+        try:
+            open_crit = find_critical_mode(modal_analysis(linearize(op)))
+            m = closed_loop_critical(op, K, meta.get("remote_inputs", []), args.remote_lost, res, open_crit,
+                                     meta.get("delay_s", 0.1), meta.get("pade_order", 2),
+                                input_delay_s=input_delay_of(meta))
+            print(f"critical mode (open loop {open_crit.damping * 100:.2f}% @ {open_crit.freq_hz:.3f} Hz, "
+                  f"followed along the root locus): {m.damping * 100:.2f}% @ {m.freq_hz:.3f} Hz, "
+                  f"shape MAC {mode_mac(open_crit, m):.2f}")
+        except (ValueError, ArithmeticError) as exc:
+            print(f"critical mode not followed: {exc}")
+    print("least-damped electromechanical modes:")
+    for line in mode_table(res, args.limit):
+        print("  " + line)
+    print(f"({len(res.modes)} oscillatory modes in all; --json lists every one; {wall:.2f} s)")
+    return 0
+
+
+
+def register(sub) -> None:
+    sp = sub.add_parser("modes", help="small-signal modes (SSAT-like table)")
+    add_case_args(sp)
+    sp.add_argument("--all-classical", action="store_true",
+                    help="every machine classical (x'd, H, D of the data), no exciters/PSS/SVC")
+    sp.add_argument("--limit", type=positive_int, default=12, help="rows of the table")
+    sp.add_argument("--controller", help="closed loop with this controller JSON")
+    sp.add_argument("--remote-lost", action="store_true", help="with --controller: remote signal lost")
+    sp.add_argument("--band", metavar="F1,F2", type=frequency_band,
+                    help="sparse shift-invert in the band F1-F2 Hz instead of all eigenvalues (large systems)")
+    sp.set_defaults(func=cmd_modes)

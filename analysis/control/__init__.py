@@ -1,0 +1,1 @@
+"""Damping control: closed loop, conventional and robust TISO SDC design, sampled loop, co-simulation."""

@@ -1,0 +1,1 @@
+"""Nonlinear time-domain simulation: events and scenarios, the simulator, trajectories."""

@@ -1,0 +1,1 @@
+"""PMUs and the tracking state estimator: frames, estimator, metrics, its C generator."""

@@ -1,0 +1,1 @@
+"""Small-signal analysis: linearization, modes, residues and signal ranking, ringdown identification."""

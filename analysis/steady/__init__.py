@@ -1,0 +1,1 @@
+"""Steady state: power flow, dispatch over the sweep, operating point and initialization."""

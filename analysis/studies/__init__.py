@@ -1,0 +1,1 @@
+"""The thesis study: its constants and tables, case studies, batch runs, the demo's stages, the report."""

@@ -1,0 +1,42 @@
+"""The thesis study's constants: its published tables, its signals, its design points, its critical mode.
+
+Every number here is quoted from the thesis ("Dynamic State Estimation of FACTS", 2018) with its
+table or equation; the code that compares our results with them imports them from here, and no
+library module below :mod:`analysis.studies` knows them.  The thesis's PMU placement is case data
+(``cases/ieee50/pmus.txt``, section 3.4).
+"""
+from __future__ import annotations
+
+__all__ = ["THESIS_TABLE_2_1", "THESIS_TABLE_2_3", "THESIS_TABLE_2_4_NEW_SIGNAL", "THESIS_TABLE_3_1",
+           "THESIS_TABLE_4_1_CONVENTIONAL", "ANGLE_SIGNAL", "DESIGN_OPS", "DESIGN_ZETA", "MAIN_SCENARIOS",
+           "CASE_STUDY_SCENARIOS", "SWEPT_MACHINES", "thesis_mode"]
+
+#: Table 2.1: open-loop critical inter-area mode, op (MW per swept machine) -> (damping, Hz).
+THESIS_TABLE_2_1 = {1400: (0.0811, 0.285), 1500: (0.0648, 0.279), 1600: (0.0414, 0.272),
+                    1700: (0.0116, 0.266), 1800: (-0.0300, 0.260), 1900: (-0.0791, 0.253)}
+
+THESIS_TABLE_2_3 = {1600: (0.0413, 0.0800, 0.1709), 1700: (0.0115, 0.0493, 0.1968),
+                    1800: (-0.0301, 0.0011, 0.1573)}   # no SDC, remote lost, both signals
+THESIS_TABLE_4_1_CONVENTIONAL = (0.0964, 0.26)
+THESIS_TABLE_2_4_NEW_SIGNAL = {1600: 0.2138, 1700: 0.2452, 1800: 0.1618}
+ANGLE_SIGNAL = "th93+th110-th137-th140"        # eq. 2.26
+DESIGN_OPS = (1600, 1700, 1800)
+DESIGN_ZETA = 0.12     # LMI design: damping of every design-plant mode with both signals
+#: Thesis Table 3.1: (alpha, beta, MAPE %, MAE rad).
+THESIS_TABLE_3_1 = ((0.8, 0.1, 0.0601, 0.0012), (0.9, 0.9, 0.0723, 0.0019), (0.5, 0.5, 0.0994, 0.0059),
+                    (0.1, 0.1, 0.7245, 0.0460), (0.1, 0.9, 6.39, 0.1934))
+#: The machines the thesis's stress sweep raises together (section 2.3).
+SWEPT_MACHINES = ("G93", "G110")
+#: Section 4.2: the faults of the case studies, and the two the report plots first.
+CASE_STUDY_SCENARIOS = ("fault-bus7", "fault-bus33", "fault-bus67", "fault-bus142")
+MAIN_SCENARIOS = ("fault-bus7", "fault-bus33")
+
+
+
+def thesis_mode(res, band=(0.2, 0.35), area1=SWEPT_MACHINES):
+    """The thesis's critical mode: the inter-area mode in ``band`` that swings ``area1``."""
+    cands = [m for m in res.modes if m.kind == "inter-area" and band[0] <= m.freq_hz <= band[1]
+             and set(area1) & set(m.groups[0] + m.groups[1])]
+    if not cands:
+        raise ArithmeticError(f"no inter-area mode with {area1} in {band[0]}-{band[1]} Hz")
+    return min(cands, key=lambda m: m.damping)
