@@ -33,7 +33,8 @@ def main():
     base, _ = one_point(case, 1700, compiled=False)
     comp, res = one_point(case, 1700, compiled=True)
     print(f"one point, uncompiled baseline:           {base:.3f} s")
-    print(f"one point, compiled (cached library):     {comp:.3f} s  (target < 2 s; ratio to baseline {comp / base:.2f})")
+    print(f"one point, compiled (cached library):     {comp:.3f} s  "
+          f"(target < 2 s; ratio to baseline {comp / base:.2f})")
     t = time.perf_counter()
     for p in ops:
         one_point(case, p, compiled=False)

@@ -17,7 +17,7 @@ def main(path: str = "/work/shared/data/matpower/case145.m", repeat: int = 20) -
     case = read_matpower(path)
     for flat in (False, True):
         res = solve_power_flow(case, flat_start=flat)
-        t = min(timeit.repeat(lambda: solve_power_flow(case, flat_start=flat), number=1, repeat=repeat))
+        t = min(timeit.repeat(lambda flat=flat: solve_power_flow(case, flat_start=flat), number=1, repeat=repeat))
         print(f"{case.name} {'flat' if flat else 'stored'} start: {res.iterations} iterations, "
               f"{t * 1e3:.2f} ms total, {t * 1e3 / max(res.iterations, 1):.2f} ms/iteration, "
               f"max mismatch {res.max_mismatch:.1e} pu")

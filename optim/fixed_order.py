@@ -232,7 +232,8 @@ def _solve(cons, obj, times: list, btimes: list):
     prob = cp.Problem(obj, cons)
     solver_s = None
     try:
-        with warnings.catch_warnings(), _Heartbeat(f"LMI solve {len(times) + 1}"):   # "may be inaccurate": every iterate is re-checked exactly
+        # "may be inaccurate": every iterate is re-checked exactly
+        with warnings.catch_warnings(), _Heartbeat(f"LMI solve {len(times) + 1}"):
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
             prob.solve(solver=cp.CLARABEL, **_CLARABEL)
         status = prob.status

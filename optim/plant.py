@@ -400,7 +400,7 @@ def input_disturbance_plant(plant: Plant, y_weights, u_weight: float) -> Plant:
         raise ValueError(f"input_disturbance_plant: {Wy.shape[0]} weights for {plant.n_outputs} outputs")
     if not u_weight > 0:
         raise ValueError(f"input_disturbance_plant: u_weight = {u_weight}, must be > 0")
-    m, p = plant.n_inputs, plant.n_outputs
+    m = plant.n_inputs
     B = np.hstack([plant.B, plant.B])
     C = np.vstack([Wy @ plant.C, np.zeros((m, plant.n_states)), plant.C])
     D = np.block([[Wy @ plant.D, Wy @ plant.D],

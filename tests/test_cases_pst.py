@@ -143,7 +143,8 @@ def test_device_at_missing_bus(tmp_path):
 
 def test_non_type0_exciter_needs_fallback(tmp_path):
     dc1 = "exc_con = [1 1 0.02 25 0 0.046 0.9 8.7 0 .962 .38 5.549 0.0441 7.3997 0.2142 0 1.0];"
-    with pytest.raises(CaseDataError, match=r"mini\.m: matrix 'exc_con' row 1: machine 1 \(bus 1\) has PST exciter type 1"):
+    with pytest.raises(CaseDataError,
+                       match=r"mini\.m: matrix 'exc_con' row 1: machine 1 \(bus 1\) has PST exciter type 1"):
         read_pst(_write(tmp_path, exc_con=dc1))
     fb = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64, "VRmin": -4.53}
     c = read_pst(_write(tmp_path, exc_con=dc1), ac4a_fallback=fb)
