@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 
 from analysis.estimation.estimator import (
     TrackingEstimator,
-    angle_combination,
     branch_current_magnitude,
     ekf_step,
     holt_init,
@@ -315,9 +314,6 @@ def test_control_signals(kundur):
     assert branch_current_magnitude(model, xs, 10, 1).shape == (2,)
     with pytest.raises(ValueError, match="has 2 in-service branches between buses 3 and 101"):
         branch_current_magnitude(model, x, 3, 101)
-    combo = angle_combination(model, x, {1: 1, 2: 1, 3: -1, 4: -1})
-    assert combo == pytest.approx(np.angle(v[pos[1]]) + np.angle(v[pos[2]])
-                                  - np.angle(v[pos[3]]) - np.angle(v[pos[4]]), abs=1e-15)
 
 
 def test_metrics_closed_form():

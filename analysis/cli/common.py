@@ -8,14 +8,21 @@ from analysis.cli.args import positive_float
 from cases.errors import BadInputError
 from cases.files import read_user_text
 
-__all__ = ["add_case_args", "load_case_arg", "check_op", "op_from_args"]
+__all__ = ["DEFAULT_CASE", "add_case_args", "load_case_arg", "check_op", "op_from_args"]
 
 log = logging.getLogger("factsdse")
 
 
-def add_case_args(sp, op: bool = True) -> None:
-    """The positional CASE, ``--data``, ``--json``, ``-v`` and (``op=True``) ``--op`` of a command."""
-    sp.add_argument("case", nargs="?", default="ieee50", help="built-in case name or case folder (default ieee50)")
+DEFAULT_CASE = "ieee50"
+
+
+def add_case_args(sp, op: bool = True, case_default: str | None = DEFAULT_CASE,
+                  case_help: str = f"built-in case name or case folder (default {DEFAULT_CASE})") -> None:
+    """The positional CASE, ``--data``, ``--json``, ``-v`` and (``op=True``) ``--op`` of a command.
+
+    ``case_default=None`` leaves ``args.case`` None when no case is typed, for a command that
+    takes its case from elsewhere (``simulate``: the scenario's)."""
+    sp.add_argument("case", nargs="?", default=case_default, help=case_help)
     sp.add_argument("--data", help="run on a PST or MATPOWER .m file instead of a built-in case")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("-v", "--verbose", action="store_true")

@@ -19,7 +19,7 @@ import sys
 import time
 
 from analysis.cli.args import bounded_float, positive_float
-from analysis.cli.common import add_case_args
+from analysis.cli.common import DEFAULT_CASE, add_case_args
 from cases.errors import BadInputError
 from cases.limits import MAX_SAMPLE_RATE
 
@@ -152,7 +152,9 @@ def _default_channels(traj) -> list[str]:
 
 def register(subparsers) -> None:
     sp = subparsers.add_parser("simulate", help="nonlinear time-domain simulation of a scenario")
-    add_case_args(sp)
+    # no default case: CASE overrides the scenario's own case only when typed
+    add_case_args(sp, case_default=None,
+                  case_help="built-in case name or case folder (default: the scenario's case)")
     sp.add_argument("--scenario", required=True, help="built-in scenario name (e.g. fault-bus7) or a .toml/.json file")
     sp.add_argument("--plot", help="write a figure of the monitored channels (PNG; .pdf, .svg ... by extension)")
     sp.add_argument("--channels", help="comma-separated channels to plot (e.g. G93.delta_rel,G139.P,V7.mag)")
@@ -166,16 +168,11 @@ def register(subparsers) -> None:
     sp.add_argument("--allow-late-events", action="store_true",
                     help="run even when events fall after --t-end (they are listed as not simulated)")
     sp.add_argument("--no-compile", action="store_true", help="use the CasADi virtual machine, not generated C")
-    sp.set_defaults(func=cmd_simulate, case_given=None)
-    # the case positional has a default (ieee50): tell whether the user typed one
-    for action in sp._actions:
-        if action.dest == "case":
-            action.default = None
-    sp.set_defaults(func=_with_case_flag)
+    sp.set_defaults(func=_with_case_flag, case_given=None)
 
 
 def _with_case_flag(args) -> int:
     args.case_given = args.case is not None or bool(getattr(args, "data", None))
     if args.case is None:
-        args.case = "ieee50"
+        args.case = DEFAULT_CASE
     return cmd_simulate(args)

@@ -134,14 +134,14 @@ def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0), keep
                            f"critical-band modes (residue >= {fraction} of max) + fixed-pole remainder fit")
 
 
-def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_order=2,
-                  method="modal", residue_fraction=0.05, input_delay_s=0.0):
+def design_plants(case, ops_mw, signals, remote, *, delay_s=0.1, pade_order=2,
+                  residue_fraction=0.05, input_delay_s=0.0):
     """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op).
 
-    ``method="balanced"``: balanced truncation to ``order``; ``"modal"``: keep the in-band modes
-    whose residue is at least ``residue_fraction`` of the largest (the modes the SVC can act on),
-    the others as a static gain -- so the pole region is imposed only on modes the controller
-    can move; the rest are checked on the full model.
+    Reduction (:func:`_residue_modal_reduction`): the in-band modes whose residue is at least
+    ``residue_fraction`` of the largest (the modes the SVC can act on) are kept exactly; the
+    rest is replaced by a rational fit with fixed real poles (:func:`_remainder_fit`), so the
+    pole region binds only the modes the controller can move; the full model checks the rest.
     """
     plants, info = [], []
     for mw in ops_mw:
@@ -150,8 +150,7 @@ def design_plants(case, ops_mw, signals, remote, *, order=16, delay_s=0.1, pade_
         P, _ = measured_plant(op, list(signals), [remote], delay_s=delay_s, pade_order=pade_order,
                               input_delay_s=input_delay_s)
         G = _drop_rigid_mode(P, op.label)
-        red = (balanced_reduction(G, min(order, G.n_states), unstable_margin=1e-6) if method == "balanced"
-               else _residue_modal_reduction(G, residue_fraction))
+        red = _residue_modal_reduction(G, residue_fraction)
         info.append({"op_mw": mw, "full_order": P.n_states, "reduced_order": red.plant.n_states,
                      "hinf_error": red.hinf_error, "hinf_error_freq_hz": red.hinf_error_freq_hz,
                      "band_error_0.1_2Hz": red.band_error,
@@ -300,11 +299,11 @@ def _unstable(ver: list[dict]) -> list[dict]:
     return [v for v in ver if v["max_real"] > 1e-6]
 
 
-def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None, order=16,
+def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None,
                 Tw=3.0, delay_s=0.1, pade_order=4, sdc_zeta=0.18, out=None, max_iter=10,
                 residue_fraction=0.05, zeta_lost=0.08, max_iter_region=60,
                 warm_start: bool = False, remote_zeta: float | None = 0.20, performance: bool = True,
-                u_weight: float = 0.3, reduction: str = "modal", controller_order: int = 4,
+                u_weight: float = 0.3, controller_order: int = 4,
                 alpha: float = 0.2, ts: float = 0.01, compute_frames: int = 1,
                 rolloff_hz: float | None = 3.0, nonlinear: bool = True,
                 vsup_limits=(-0.1, 0.1)) -> DesignResult:
@@ -326,9 +325,8 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     t1 = time.perf_counter()
     # the sampled implementation: zero-order hold (half a frame) + the computation delay
     input_delay_s = hold_and_compute_delay(ts, compute_frames)
-    plants, red_info = design_plants(case, ops_mw, (remote, local), remote, order=order,
-                                     delay_s=delay_s, pade_order=pade_order,
-                                     residue_fraction=residue_fraction, method=reduction,
+    plants, red_info = design_plants(case, ops_mw, (remote, local), remote, delay_s=delay_s,
+                                     pade_order=pade_order, residue_fraction=residue_fraction,
                                      input_delay_s=input_delay_s)
     t2 = time.perf_counter()
     # fixed blocks in front of V_sup: the washout and the roll-off (strictly proper controller)

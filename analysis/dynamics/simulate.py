@@ -351,7 +351,7 @@ class Simulator:
         d = self._dmask != 0
         if reuse and getattr(self, "_lu_alg", None) is not None:
             z_start = self.z.copy()
-            for it in range(4):
+            for _ in range(4):
                 g = np.where(d, 0.0, self._residual(self.z))
                 if float(np.max(np.abs(g))) < 1e-10:
                     return
@@ -362,7 +362,7 @@ class Simulator:
             self.z[:] = z_start                  # did not converge: full Newton below
         diag = np.zeros(len(self.sf.indices))
         diag[self.sf.diag_pos] = self._dmask
-        for it in range(self.max_iter):
+        for _ in range(self.max_iter):
             R = self._residual(self.z)
             g = np.where(d, 0.0, R)
             gn = float(np.max(np.abs(g)))

@@ -83,7 +83,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 import scipy.linalg as sla
@@ -96,7 +95,7 @@ from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
 __all__ = ["wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init", "holt_predict", "StepResult",
            "Estimate", "ekf_step", "BlindGuard", "DEFAULT_MAX_BLIND_FRAMES", "check_some_frame_observable",
-           "TrackingEstimator", "branch_current_magnitude", "angle_combination"]
+           "TrackingEstimator", "branch_current_magnitude"]
 
 log = logging.getLogger(__name__)
 
@@ -721,13 +720,3 @@ def branch_current_magnitude(model: MeasurementModel, x, from_bus: int, to_bus: 
     vq = x[..., nb + q] * np.exp(1j * x[..., q])
     return np.abs((vp - vq) / zpq)
 
-
-def angle_combination(model: MeasurementModel, x, weights: Mapping[int, float]) -> np.ndarray:
-    """Weighted sum of estimated bus angles (rad), e.g. ``{93: 1, 110: 1, 137: -1, 140: -1}``
-    for :math:`\\theta_{93} + \\theta_{110} - \\theta_{137} - \\theta_{140}` (Section 4.5)."""
-    pos = model.case.bus_index()
-    unknown = [b for b in weights if int(b) not in pos]
-    if unknown:
-        raise BadInputError(f"angle_combination: bus(es) {unknown} not in case {model.case.name!r}")
-    x = np.asarray(x, dtype=float)
-    return sum(float(w) * x[..., pos[int(b)]] for b, w in weights.items())

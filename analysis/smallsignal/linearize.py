@@ -50,10 +50,6 @@ class LinearModel:
         return json.dumps({k: (v.tolist() if isinstance(v, np.ndarray) else v)
                            for k, v in self.__dict__.items()})
 
-    def save_npz(self, path) -> None:
-        np.savez(path, A=self.A, B=self.B, C=self.C, D=self.D, state_names=self.state_names,
-                 input_names=self.input_names, output_names=self.output_names)
-
 
 def reduce_algebraic(jz: sp.csc_matrix, mass: np.ndarray, names: list[str]):
     """Factor :math:`g_y` and return the pieces of the Schur complement."""

@@ -357,8 +357,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
             key = (r["scenario"] + (" (angle)" if r.get("signal") else ""), f"{r['noise']:g} {r['noise_type']}")
             table.setdefault(key, {})[r["kind"]] = r["damping"]
     for (sc, nz), d in table.items():
-        cell = lambda k: f"{100 * d[k]:6.2f}%" if isinstance(d.get(k), float) and d[k] == d[k] else f"{'-':>7}"
-        lines.append(f"{sc:>14} {nz:>10} {cell('A')} {cell('B')} {cell('C')} {cell('D')}")
+        lines.append(f"{sc:>14} {nz:>10} " + " ".join(_damping_cell(d, k) for k in "ABCD"))
     # figures of the two main scenarios (local runs: the batch keeps rows, not trajectories)
     for sc in MAIN_SCENARIOS:
         runs = {}
@@ -414,6 +413,12 @@ def _vsup_table(summary: dict, out: Path) -> None:
     lines = summary.setdefault("terminal_lines", [])
     lines += ["", "V_sup per case: RMS pu (at limit %) pre-fault | first swing | last 5 s"]
     lines += [f"{b[0]:>14} {b[1]} {b[2]:>11}  {b[3]} ({b[5]}) | {b[6]} ({b[8]}) | {b[9]} ({b[11]})" for b in body]
+
+
+def _damping_cell(row: dict, kind: str) -> str:
+    """``row[kind]`` as a percentage, or ``-`` when missing or NaN."""
+    z = row.get(kind)
+    return f"{100 * z:6.2f}%" if isinstance(z, float) and z == z else f"{'-':>7}"
 
 
 def _undelay(y: np.ndarray, delay_s: float, ts: float) -> np.ndarray:
