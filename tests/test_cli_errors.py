@@ -190,27 +190,20 @@ def test_allowed_late_events_are_listed_not_described(capsys, package_log):
                                                                          "fault at bus 3 cleared"]
 
 
-def test_library_checks_protect_python_callers(kundur_op):
+def test_library_checks_protect_python_callers(kundur2_op):
     from analysis.dynamics.events import Fault
     from analysis.dynamics.simulate import simulate
     with pytest.raises(BadInputError, match=r"sample_rate = inf frames/s, must be a finite number > 0 and <= 10000"):
-        simulate(kundur_op, [], t_end=1.0, sample_rate=float("inf"))
+        simulate(kundur2_op, [], t_end=1.0, sample_rate=float("inf"))
     with pytest.raises(BadInputError, match=r"t_end = 1e\+09 s at dt"):
-        simulate(kundur_op, [], t_end=1e9)
+        simulate(kundur2_op, [], t_end=1e9)
     with pytest.raises(BadInputError, match=r"^1 event action\(s\) after t_end = 0\.5 s would not happen: "
                                             r"fault at bus 3 cleared at t = 0\.55 s"):
-        simulate(kundur_op, [Fault(3, 0.45, 0.1)], t_end=0.5)
-    tr = simulate(kundur_op, [Fault(3, 0.45, 0.1)], t_end=0.5, allow_late_events=True)
+        simulate(kundur2_op, [Fault(3, 0.45, 0.1)], t_end=0.5)
+    tr = simulate(kundur2_op, [Fault(3, 0.45, 0.1)], t_end=0.5, allow_late_events=True)
     assert tr.meta["late_events"] == [[pytest.approx(0.55), "fault at bus 3 cleared"]]
     with pytest.raises(BadInputError, match=r"^events\[1\]: fault at bus 999 applied: bus 999 does not exist"):
-        simulate(kundur_op, [Fault(3, 0.1, 0.1), Fault(999, 0.2, 0.1)], t_end=0.5)
-
-
-@pytest.fixture(scope="module")
-def kundur_op():
-    from analysis.steady.operating_point import operating_point
-    from cases.catalog import load_case
-    return operating_point(load_case("kundur2"))
+        simulate(kundur2_op, [Fault(3, 0.1, 0.1), Fault(999, 0.2, 0.1)], t_end=0.5)
 
 
 # ------------------------------------------------------------------ output paths

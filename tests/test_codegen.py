@@ -14,6 +14,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def op():
+    """A private kundur2 operating point, not the shared ``kundur2_op``: these tests switch its
+    system between the compiled and the virtual-machine functions (``System.set_compiled``),
+    and a ``Simulator(compiled=True)`` elsewhere leaves a shared one compiled."""
     return operating_point(load_case("kundur2"))
 
 

@@ -456,11 +456,6 @@ FRAMES_BASE = b"# frames\n" + b"".join(
     f"{1 + 0.01 * k},{0.1 * k},nan,{-0.5 + k}\n".encode() for k in range(6))
 
 
-@pytest.fixture(scope="module")
-def ieee50():
-    return load_case("ieee50")
-
-
 def _load_mutated(base: bytes, ops, name: str, loader):
     """Write ``base`` mutated by ``ops`` to a temporary ``name`` and load it: the result, or None
     after checking that the loader's exception is a clear error naming the file."""
@@ -497,14 +492,14 @@ def check_frames_file(ops) -> None:
 
 @fast(250)
 @given(ops=st.lists(LINE_OPS, min_size=1, max_size=3))
-def test_pmu_placement_mutations(ieee50, ops):
-    check_pmu_file(ieee50, ops)
+def test_pmu_placement_mutations(ieee50_case, ops):
+    check_pmu_file(ieee50_case, ops)
 
 
 @slow
 @given(ops=st.lists(LINE_OPS, min_size=1, max_size=3))
-def test_pmu_placement_mutations_slow(ieee50, ops):
-    check_pmu_file(ieee50, ops)
+def test_pmu_placement_mutations_slow(ieee50_case, ops):
+    check_pmu_file(ieee50_case, ops)
 
 
 @fast(250)
@@ -534,7 +529,7 @@ def test_fifo_is_refused_without_blocking(tmp_path, reader):
 
 
 @pytest.mark.parametrize("reader", ["scenario", "pmus", "frames"])
-def test_fifo_is_refused_by_the_other_readers(tmp_path, reader, ieee50):
+def test_fifo_is_refused_by_the_other_readers(tmp_path, reader, ieee50_case):
     from analysis.cli.estimate import load_frames
     from analysis.dynamics.events import load_scenario
     from analysis.estimation.pmu import read_pmu_file
@@ -542,7 +537,7 @@ def test_fifo_is_refused_by_the_other_readers(tmp_path, reader, ieee50):
     os.mkfifo(fifo)
     with time_limit(3):
         with pytest.raises(FactsdseError, match=re.escape(str(fifo))):
-            {"scenario": lambda: load_scenario(fifo), "pmus": lambda: read_pmu_file(fifo, ieee50),
+            {"scenario": lambda: load_scenario(fifo), "pmus": lambda: read_pmu_file(fifo, ieee50_case),
              "frames": lambda: load_frames(fifo, 4)}[reader]()
 
 

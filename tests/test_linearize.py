@@ -55,11 +55,6 @@ def fd_state_matrix(op, h=1e-5):
     return A
 
 
-@pytest.fixture(scope="module")
-def ieee50_1700():
-    return operating_point(load_case("ieee50"), 1700)
-
-
 def test_smib_classical_eigenvalue_equals_closed_form():
     case = load_case("smib")
     op = operating_point(case)
@@ -111,8 +106,8 @@ def test_initialization_is_an_equilibrium_for_every_case(name, classical):
     assert op.f_norm < 1e-8 and op.g_norm < 1e-8
 
 
-def test_output_rows_and_input_column_equal_finite_differences(ieee50_1700):
-    op = ieee50_1700
+def test_output_rows_and_input_column_equal_finite_differences(ieee50_op1700):
+    op = ieee50_op1700
     s = op.system
     signals = [branch_current(op.case, 63, 66), angle_combination({93: 1, 110: 1, 137: -1, 140: -1}),
                voltage_magnitude(44)]
@@ -148,23 +143,23 @@ def test_output_rows_and_input_column_equal_finite_differences(ieee50_1700):
     assert np.asarray(f(op.z0)).ravel()[0] == pytest.approx(abs(i_63), rel=1e-10)
 
 
-def test_eigenvectors_are_normalized_and_participation_sums_to_one(ieee50_1700):
-    res = modal_analysis(linearize(ieee50_1700))
+def test_eigenvectors_are_normalized_and_participation_sums_to_one(ieee50_op1700):
+    res = modal_analysis(linearize(ieee50_op1700))
     psi_phi = np.einsum("ij,ji->i", res.left, res.right)
     assert np.allclose(psi_phi, 1.0, atol=1e-9)
     assert np.allclose(np.linalg.norm(res.right, axis=0), 1.0)
     P = res.participation_matrix()
     assert np.allclose(P.sum(axis=0), 1.0, atol=1e-8)
     # left and right eigenvectors really are eigenvectors of A
-    A = linearize(ieee50_1700).A
+    A = linearize(ieee50_op1700).A
     i = res.critical("inter-area").index
     assert np.allclose(A @ res.right[:, i], res.eigenvalues[i] * res.right[:, i], atol=1e-9)
     assert np.allclose(res.left[i] @ A, res.eigenvalues[i] * res.left[i], atol=1e-8)
 
 
-def test_thesis_inter_area_mode_has_the_thesis_shape(ieee50_1700):
+def test_thesis_inter_area_mode_has_the_thesis_shape(ieee50_op1700):
     """Area 1 (G93, G110, G105, G106) against Area 2 (G137, G139, G140) near 0.28 Hz (thesis Fig. 2.3)."""
-    res = modal_analysis(linearize(ieee50_1700))
+    res = modal_analysis(linearize(ieee50_op1700))
     cands = [m for m in res.modes if m.kind == "inter-area" and 0.25 <= m.freq_hz <= 0.30]
     assert len(cands) == 1
     mode = cands[0]
@@ -182,8 +177,8 @@ def test_inter_area_frequency_falls_with_the_transfer():
     assert freqs[1] < freqs[0]
 
 
-def test_sparse_shift_invert_finds_the_dense_eigenvalues(ieee50_1700):
-    op = ieee50_1700
+def test_sparse_shift_invert_finds_the_dense_eigenvalues(ieee50_op1700):
+    op = ieee50_op1700
     lam_dense = np.linalg.eigvals(linearize(op).A)
     sigma = 2j * math.pi * 0.28
     jz, _ = op.system.jacobian(op.z0, op.u0)
@@ -194,9 +189,9 @@ def test_sparse_shift_invert_finds_the_dense_eigenvalues(ieee50_1700):
     assert np.allclose(sorted(nearest, key=abs), sorted(lam, key=abs), atol=1e-8)
 
 
-def test_poles_agree_with_python_control(ieee50_1700):
+def test_poles_agree_with_python_control(ieee50_op1700):
     control = pytest.importorskip("control")
-    lin = linearize(ieee50_1700, inputs=["SVC44.Vsup"], outputs=[voltage_magnitude(44)])
+    lin = linearize(ieee50_op1700, inputs=["SVC44.Vsup"], outputs=[voltage_magnitude(44)])
     ss = control.StateSpace(lin.A, lin.B, lin.C, lin.D)
     assert np.allclose(np.sort_complex(control.poles(ss)), np.sort_complex(np.linalg.eigvals(lin.A)))
 
@@ -244,12 +239,13 @@ def test_open_loop_has_no_unstable_real_eigenvalue(name, op_mw):
     assert lam.real.max() < 1e-6
 
 
-def test_band_analysis_equals_dense_analysis(ieee50_1700):
+def test_band_analysis_equals_dense_analysis(ieee50_op1700):
     from analysis.smallsignal.modal import band_modal_analysis
-    op = ieee50_1700
+    op = ieee50_op1700
     dense = modal_analysis(linearize(op))
     jz, _ = op.system.jacobian(op.z0, op.u0)
-    band = band_modal_analysis(jz, op.system.mass, op.system.z_names, (0.2, 1.0))
+    band = band_modal_analysis(jz, op.system.mass, op.system.z_names, (0.2, 1.0),
+                               machine_ports=op.system.machine_ports())
     in_band = [m for m in dense.modes if 0.2 <= m.freq_hz <= 1.0]
     assert len(band.modes) == len(in_band)
     for m in band.modes:

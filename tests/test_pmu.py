@@ -24,8 +24,6 @@ from analysis.estimation.pmu import (
     voltages_from_state,
     white_noise,
 )
-from analysis.steady.powerflow import solve_power_flow
-from cases.catalog import load_case
 from cases.model import SCHEMAS, Case, Table
 from modelgen.network import build_ybus
 
@@ -33,9 +31,9 @@ KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)   # the neighbours of the six leaf buses
 
 
 @pytest.fixture(scope="module")
-def kundur():
-    case = load_case("kundur2")
-    return case, solve_power_flow(case).v
+def kundur(kundur2_case, kundur2_pf):
+    """``(case, power-flow bus voltages)`` of kundur2, from the shared fixtures."""
+    return kundur2_case, kundur2_pf.v
 
 
 def _empty(kind):

@@ -5,25 +5,18 @@ import pytest
 from analysis.smallsignal.linearize import linearize
 from analysis.smallsignal.modal import modal_analysis
 from analysis.smallsignal.signals import find_critical_mode, rank_signals
-from analysis.steady.operating_point import operating_point
-from cases.catalog import load_case
 from modelgen.outputs import branch_current
 
 
 @pytest.fixture(scope="module")
-def op1700():
-    return operating_point(load_case("ieee50"), 1700)
+def rk(ieee50_op1700):
+    return rank_signals(ieee50_op1700)
 
 
-@pytest.fixture(scope="module")
-def rk(op1700):
-    return rank_signals(op1700)
-
-
-def test_residue_equals_contour_integral_of_transfer_function(op1700, rk):
+def test_residue_equals_contour_integral_of_transfer_function(ieee50_op1700, rk):
     """R = (1/2 pi j) \\oint G(s) ds on a small circle around lambda (trapezoidal rule, exact
     to rounding for a rational G with one pole inside), against c phi psi b."""
-    lin = linearize(op1700, ["SVC44.Vsup"], [branch_current(op1700.case, 44, 45)])
+    lin = linearize(ieee50_op1700, ["SVC44.Vsup"], [branch_current(ieee50_op1700.case, 44, 45)])
     res = modal_analysis(lin)
     mode = find_critical_mode(res)
     lam = mode.eigenvalue
@@ -54,8 +47,8 @@ def test_ranking_sorted_local_flags_and_mode_shape(rk):
     assert any(c.kind == "mode-shape" for c in rk.candidates)
 
 
-def test_unknown_input_and_bad_mode_rejected(op1700):
+def test_unknown_input_and_bad_mode_rejected(ieee50_op1700):
     with pytest.raises(ValueError, match="not an exogenous input"):
-        rank_signals(op1700, input_name="SVC99.Vsup")
+        rank_signals(ieee50_op1700, input_name="SVC99.Vsup")
     with pytest.raises(ValueError, match="mode-hz"):
-        rank_signals(op1700, mode_hz=-1.0)
+        rank_signals(ieee50_op1700, mode_hz=-1.0)
