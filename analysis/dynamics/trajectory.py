@@ -95,10 +95,11 @@ class Trajectory:
 
     def plot(self, path, channels: list[str], *, title: str | None = None, degrees: bool = True,
              t_range: tuple[float, float] | None = None) -> Path:
-        """PNG with one panel per unit (angles in degrees unless ``degrees=False``)."""
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        """PNG with one panel per unit (angles in degrees unless ``degrees=False``).
+
+        Drawn on a :class:`matplotlib.figure.Figure` without pyplot: the caller's backend
+        (a notebook's, say) is neither switched nor given a figure to show."""
+        from matplotlib.figure import Figure
         series = []
         for name in channels:
             y, unit = self.channel(name)
@@ -106,7 +107,8 @@ class Trajectory:
                 y, unit = np.degrees(y), "deg"
             series.append((name, y, unit or "pu"))
         units = list(dict.fromkeys(s[2] for s in series))
-        fig, axes = plt.subplots(len(units), 1, figsize=(7.5, 2.6 * len(units) + 0.6), sharex=True, squeeze=False)
+        fig = Figure(figsize=(7.5, 2.6 * len(units) + 0.6))
+        axes = fig.subplots(len(units), 1, sharex=True, squeeze=False)
         for ax, unit in zip(axes[:, 0], units):
             for name, y, un in series:
                 if un == unit:
@@ -122,7 +124,6 @@ class Trajectory:
             fig.suptitle(title, fontsize=10)
         fig.tight_layout()
         fig.savefig(path, dpi=90)
-        plt.close(fig)
         return Path(path)
 
 

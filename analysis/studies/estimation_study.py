@@ -369,10 +369,9 @@ def covariance_check(model, t, v_true, *, q=1e-6, sigma=1e-3, seed=5, every=25) 
 
 # ---------------------------------------------------------------------------------- thesis study
 def _plot(path, t, series, *, ylabel, title, xlim=None, logy=False):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
+    fig = Figure(figsize=(7.5, 3.6), dpi=110)
+    ax = fig.subplots()
     for y, label, style in series:
         ax.plot(t, y, style, label=label, lw=1.1, ms=3)
     ax.set_xlabel("time (s)")
@@ -392,15 +391,13 @@ def _plot(path, t, series, *, ylabel, title, xlim=None, logy=False):
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def plot_lambda_runs(path, lam_runs: dict, n_runs: int, threshold: float = 2.0) -> None:
     """lambda of the bad datum in every Monte Carlo run, one series per Q (cf. thesis Fig. 3.9)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7.5, 3.6), dpi=110)
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
+    fig = Figure(figsize=(7.5, 3.6), dpi=110)
+    ax = fig.subplots()
     for (q, lam), mk in zip(lam_runs.items(), ("o", "s", "^")):
         hit = np.mean(np.abs(lam) > threshold)
         ax.plot(np.arange(1, lam.size + 1), lam, mk, ms=2.5, label=f"Q = {q:g} I: detected in {100 * hit:.1f} % of runs")
@@ -412,7 +409,6 @@ def plot_lambda_runs(path, lam_runs: dict, n_runs: int, threshold: float = 2.0) 
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None) -> dict:

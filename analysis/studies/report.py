@@ -1,14 +1,16 @@
-"""Report pictures and tables (matplotlib, Agg backend; PNG + CSV of every figure's data)."""
+"""Report pictures and tables (PNG + CSV of every figure's data).
+
+The figures are :class:`matplotlib.figure.Figure` objects saved straight to files, without
+pyplot: importing this module or drawing a report leaves the caller's matplotlib backend
+(a notebook's, say) as it was.
+"""
 from __future__ import annotations
 
 import csv
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 __all__ = ["eigenvalue_plot", "compass_plot", "write_csv", "time_plot"]
 
@@ -36,7 +38,8 @@ def _damping_line(ax, zeta, sigma_min, label, fmax_hz):
 
 def eigenvalue_plot(path: Path, sets: dict[str, np.ndarray], title: str, fmax_hz: float = 2.0) -> Path:
     """Eigenvalues (sigma in 1/s, frequency in Hz) with the 5 % and 10 % damping lines."""
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig = Figure(figsize=(7, 5))
+    ax = fig.subplots()
     markers = ["x", "o", "^", "s", "d"]
     sigma_min = -2.0
     for k, (label, lam) in enumerate(sets.items()):
@@ -58,13 +61,12 @@ def eigenvalue_plot(path: Path, sets: dict[str, np.ndarray], title: str, fmax_hz
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 
 def compass_plot(path: Path, shape: dict[str, complex], title: str, top: int = 12) -> Path:
     """Mode shape on machine speeds: one arrow per machine (largest ``top`` labelled)."""
-    fig = plt.figure(figsize=(6, 6))
+    fig = Figure(figsize=(6, 6))
     ax = fig.add_subplot(projection="polar")
     items = sorted(shape.items(), key=lambda kv: -abs(kv[1]))
     labelled = {True: 0, False: 0}
@@ -86,12 +88,12 @@ def compass_plot(path: Path, shape: dict[str, complex], title: str, top: int = 1
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 
 def time_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabel: str, title: str) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4))
+    ax = fig.subplots()
     for label, y in curves.items():
         ax.plot(t, y, lw=1.0, label=label)
     ax.set_xlabel("time (s)")
@@ -101,7 +103,6 @@ def time_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabel: 
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 
@@ -110,7 +111,8 @@ def stacked_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabe
     """One curve per axis (shared time and value axes), so that no curve hides another; the
     ``limits`` as dashed lines."""
     n = len(curves)
-    fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 0.8), sharex=True, sharey=True, squeeze=False)
+    fig = Figure(figsize=(8, 1.9 * n + 0.8))
+    axes = fig.subplots(n, 1, sharex=True, sharey=True, squeeze=False)
     for ax, (label, y) in zip(axes[:, 0], curves.items()):
         ax.plot(t, y, lw=0.8, color="C0")
         if limits is not None:
@@ -123,5 +125,4 @@ def stacked_plot(path: Path, t: np.ndarray, curves: dict[str, np.ndarray], ylabe
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
