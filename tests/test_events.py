@@ -1,8 +1,14 @@
 """Events and scenario files: parsing, conversion and the errors for bad input."""
+import tomllib
+
 import pytest
 
 from analysis.dynamics.events import (
+    SCENARIO_DIR,
+    BranchReclose,
+    BranchTrip,
     Fault,
+    GeneratorTrip,
     InputPulse,
     InputStep,
     LoadStep,
@@ -11,13 +17,55 @@ from analysis.dynamics.events import (
     scenario_from_dict,
 )
 
+#: The event class each TOML ``type`` must give, and the TOML key -> attribute renames
+#: (FORMAT of the scenario files: ``analysis/dynamics/events.py``); written here, not imported.
+TOML_TYPES = {"fault": Fault, "load_step": LoadStep, "input_step": InputStep, "input_pulse": InputPulse,
+              "branch_trip": BranchTrip, "branch_reclose": BranchReclose, "generator_trip": GeneratorTrip}
+RENAMED = {"clear_after_s": "duration"}
 
-def test_builtin_scenarios_load_and_match_the_thesis():
+
+def _expected_event(raw: dict, frequency_hz: float) -> tuple[type, dict]:
+    raw = dict(raw)
+    cls = TOML_TYPES[raw.pop("type")]
+    want = {}
+    for key, value in raw.items():
+        if key == "clear_after_cycles":
+            want["duration"] = value / frequency_hz
+        elif key == "impedance_pu":
+            want["impedance"] = complex(*value)
+        elif key == "trip_branch":
+            want["trip_branch"] = tuple(value)
+        else:
+            want[RENAMED.get(key, key)] = value
+    return cls, want
+
+
+def test_builtin_scenarios_parse_to_the_values_written_in_their_toml_files():
+    """Every shipped scenario, read independently with ``tomllib``: the Scenario and each event
+    carry exactly the file's values (units converted: cycles / frequency = seconds)."""
+    names = builtin_scenarios()
+    files = sorted(SCENARIO_DIR.glob("*.toml"))
+    assert names == [f.stem for f in files] and len(names) >= 7
+    for f in files:
+        raw = tomllib.loads(f.read_text())
+        sc = load_scenario(f.stem)
+        assert sc.name == raw.get("name", f.stem) == f.stem
+        assert sc.case == raw["case"]
+        assert sc.t_end == raw["t_end"]
+        assert sc.op_mw == raw.get("op_mw")
+        assert sc.description == raw.get("description", "")
+        assert len(sc.events) == len(raw.get("events", [])) >= 1
+        for ev, raw_ev in zip(sc.events, raw.get("events", [])):
+            cls, want = _expected_event(raw_ev, raw.get("frequency_hz", 60.0))
+            assert type(ev) is cls, f.name
+            got = {k: getattr(ev, k) for k in want}
+            assert got == pytest.approx(want, rel=1e-15), f.name
+
+
+def test_builtin_scenarios_match_the_thesis():
     names = builtin_scenarios()
     for n in ("fault-bus7", "fault-bus33", "fault-bus67", "fault-bus142", "step-svc-vref"):
         assert n in names
-    for n in names:
-        load_scenario(n)
     sc = load_scenario("fault-bus7")                  # thesis sec. 3.4: bus 7, t = 5 s, six cycles, 2x1700 MW
     assert (sc.case, sc.op_mw, sc.t_end) == ("ieee50", 1700.0, 20.0)
     f = sc.events[0]
