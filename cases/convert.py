@@ -24,7 +24,7 @@ from typing import Callable
 
 from cases.model import Case, Table
 from cases.pst import empty_table, read_pst
-from cases.store import CITATION_KEYS, SWEEP_KEYS, schema_markdown, write_case
+from cases.store import CITATION_KEYS, SWEEP_KEYS, TABLE_FILES, schema_markdown, write_case
 
 __all__ = ["main", "format_md", "build_ieee50", "build_kundur2", "build_smib", "default_data_dir",
            "IEEE50_AC4A_FALLBACK", "IEEE50_SVC", "IEEE50_SWEEP", "SMIB_KUNDUR_12_3", "BUILDERS"]
@@ -43,7 +43,7 @@ IEEE50_AC4A_FALLBACK = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax"
                         "VRmin": -4.53, "VImax": 1.0, "VImin": -1.0, "KC": 0.0}
 
 #: The SVC added to ieee50 at bus 44 (400 MVA, +/-1 pu; K and T5 from PST v3.0 data2a.m).
-IEEE50_SVC = {"bus": 44, "mva_base": 400.0, "Bmax": 1.0, "Bmin": -1.0, "K": 100.0, "T5": 0.05,
+IEEE50_SVC = {"bus": 44, "model": "svc_type1", "mva_base": 400.0, "Bmax": 1.0, "Bmin": -1.0, "K": 100.0, "T5": 0.05,
               "T1": 0.0, "T2": 0.0, "T3": 0.0, "T4": 0.0}
 
 #: Operating-point sweep recorded in ieee50/case.toml (implemented by the analysis code).
@@ -84,7 +84,7 @@ def build_ieee50(data_dir: Path) -> tuple[Case, str, str]:
                     sweep=IEEE50_SWEEP)
     svc = Table("svcs", {k: [v] for k, v in IEEE50_SVC.items()}, f"{__name__}.IEEE50_SVC")
     case = case.replace(svcs=svc, source=str(src))
-    two = case.machines["bus"][case.machines["model"] == 1]
+    two = case.machines["bus"][case.machines.rows_of_model("two_axis")]
     readme = _IEEE50_README.format(
         nbus=case.buses.rows, nbr=case.branches.rows, nmac=case.machines.rows,
         ntwo=len(two), two=", ".join(str(b) for b in two),
@@ -190,7 +190,7 @@ def build_smib(data_dir: Path | None = None) -> tuple[Case, str, str]:
     branches = Table("branches", {"from_bus": [1, 2, 2], "to_bus": [2, 3, 3], "r": [0.0] * 3,
                                   "x": [d["x_transformer"], x1, x2], "b": [0.0] * 3}, src)
     m = d["machine"]
-    machines = Table("machines", {"bus": [m["bus"]], "model": [0], "mva_base": [m["mva_base"]],
+    machines = Table("machines", {"bus": [m["bus"]], "model": ["classical"], "mva_base": [m["mva_base"]],
                                   "xd1": [m["xd1"]], "H": [m["H"]], "D": [m["D"]]}, src)
     cit = {"reference": "P. Kundur, Power System Stability and Control, McGraw-Hill, 1994, "
                         "Example 12.3 (classical model part)",
@@ -232,7 +232,7 @@ same layout can be loaded with `cases.catalog.load_case(path)`):
 | file | content |
 |---|---|
 | `case.toml` | `name`, `title`, `base_mva`, `frequency_hz`; tables `[citation]`, `[sweep]` (optional), `[notes]` (optional) |
-| `buses.csv`, `branches.csv`, `machines.csv`, `exciters.csv`, `stabilizers.csv`, `svcs.csv` | one CSV per non-empty table |
+| {tables} | one CSV per non-empty table |
 | `pmus.txt` (optional) | the case's PMU placement: one bus number per line, `#` starts a comment |
 | `README.md` | every modelling choice made for the case |
 | `CITATION.md` | where the data come from (repository, path, commit, licence) |
@@ -245,6 +245,14 @@ same layout can be loaded with `cases.catalog.load_case(path)`):
   the same double, so a write/read round trip is exact. Every value must be finite, except in the
   limit columns marked "inf allowed", where `inf` and `-inf` mean "no limit". Integer columns hold
   integers; bus numbers are 1 ... 2147483647.
+- Device tables (`machines`, `exciters`, `governors`, `stabilizers`, `svcs`) hold one device per
+  row: its `bus`, its `model` (the name of a registered device model, see *Device models* below;
+  one table may mix models) and the parameter columns of the models used, blank where a row's
+  model does not read the column. The case reader checks the structure (the bus exists, at most
+  one device of a table per bus, an exciter, governor or stabilizer sits at a machine's bus);
+  each model checks its own columns (units, ranges, lead-lag properness, limit order) when a
+  system is built, with errors naming the file, line, bus and field. An unknown model name is an
+  error naming the file, line and the known models.
 - The network must be connected: every bus reaches the slack bus through in-service branches.
 - Units: network data per unit on the system base `base_mva`; machine data per unit on the
   machine's `mva_base`; SVC susceptances per unit on the SVC's `mva_base`; time constants in s.
@@ -265,9 +273,17 @@ This section is generated from `cases.model.SCHEMAS` by `python -m cases.convert
 """
 
 
+#: ``cases/FORMAT.md`` keeps everything from this line on when :func:`main` rewrites it: the
+#: device-model section, generated from the device registry by ``python -m modelgen.devices``
+#: (this layer does not import modelgen).
+DEVICE_SECTION_MARKER = "<!-- device models: generated from the registry by python -m modelgen.devices -->"
+
+
 def format_md() -> str:
-    """Text of ``cases/FORMAT.md``: the format description plus the column tables from SCHEMAS."""
-    return (_FORMAT_INTRO.format(citation=", ".join(f"`{k}`" for k in CITATION_KEYS),
+    """Text of ``cases/FORMAT.md`` up to the device-model section: the format description plus
+    the column tables from SCHEMAS."""
+    return (_FORMAT_INTRO.format(tables=", ".join(f"`{f}`" for f in TABLE_FILES.values()),
+                                 citation=", ".join(f"`{k}`" for k in CITATION_KEYS),
                                  sweep=", ".join(f"`{k}`" for k in SWEEP_KEYS))
             + schema_markdown())
 
@@ -308,14 +324,17 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown case(s) {unknown}; known: {sorted(BUILDERS)}")
     data_dir = args.data_dir or default_data_dir()
-    (args.out / "FORMAT.md").write_text(format_md())
+    fmt = args.out / "FORMAT.md"
+    old = fmt.read_text() if fmt.exists() else ""
+    tail = old[old.index(DEVICE_SECTION_MARKER):] if DEVICE_SECTION_MARKER in old else ""
+    fmt.write_text(format_md() + ("\n" + tail if tail else ""))
     for name in args.names or sorted(BUILDERS):
         case, readme, title = BUILDERS[name](data_dir)
         folder = write_case(case, args.out / name, readme, title=title)
         if name in PLACEMENTS:
             write_placement(folder, *PLACEMENTS[name])
         print(f"{name}: {case.buses.rows} buses, {case.branches.rows} branches, "
-              f"{case.machines.rows} machines, {case.exciters.rows} exciters, "
+              f"{case.machines.rows} machines, {case.exciters.rows} exciters, {case.governors.rows} governors, "
               f"{case.stabilizers.rows} stabilizers, {case.svcs.rows} SVCs -> {folder}")
     return 0
 

@@ -1,12 +1,21 @@
 """The ``Case``: immutable, validated test-system data (no numerics beyond checks).
 
-A case is a set of named tables (buses, branches, machines, exciters, stabilizers,
-svcs), each a mapping of column name -> read-only numpy array, plus metadata
-(base MVA, frequency, citation, operating-point sweep).  Every column is declared
-once in :data:`SCHEMAS` with its unit, base and valid range; a table is checked
-against its schema when it is built, and a violation raises
-:class:`~cases.errors.CaseDataError` naming the source file, table, row (the
-device's bus), field, value and rule.
+A case is a set of named tables (buses, branches, machines, exciters, governors,
+stabilizers, svcs), each a mapping of column name -> read-only numpy array, plus
+metadata (base MVA, frequency, citation, operating-point sweep).  The network tables'
+columns are declared once in :data:`SCHEMAS` with their unit, base and valid range; a
+table is checked against its schema when it is built, and a violation raises
+:class:`~cases.errors.CaseDataError` naming the source file, table, row (the device's
+bus), field, value and rule.
+
+The device tables (:data:`DEVICE_TABLES`) are generic: a ``bus``, a ``model`` (the name of
+a registered device model, text) and any number of numeric *parameter columns*, where a
+blank cell (nan) means "not given" and ``inf``/``-inf`` are admitted.  Which columns a
+model reads, their units, ranges and lead-lag rules are declared by the model itself
+(``modelgen.devices``) and checked when a system is built, with errors that name the
+file, line, bus and field through :meth:`Table.where`.  This layer checks only the
+structure: devices on existing buses, one device per table per bus, exciters, governors
+and stabilizers at a bus that has a machine.
 
 Per-unit conventions
 --------------------
@@ -20,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -27,8 +37,8 @@ import numpy as np
 
 from cases.errors import CaseDataError
 
-__all__ = ["Column", "SCHEMAS", "Table", "Case", "BUS_SLACK", "BUS_PV", "BUS_PQ", "ID_MAX", "non_integer_rows",
-           "SWEEP_RULES", "check_topology"]
+__all__ = ["Column", "SCHEMAS", "DEVICE_TABLES", "Table", "Case", "BUS_SLACK", "BUS_PV", "BUS_PQ", "ID_MAX",
+           "non_integer_rows", "SWEEP_RULES", "check_topology", "PARAMETER_COLUMN"]
 
 BUS_SLACK, BUS_PV, BUS_PQ = 1, 2, 3
 INF = math.inf
@@ -50,7 +60,8 @@ class Column:
     ``default=None`` means the column is required.  ``lo_open`` makes the lower
     bound strict (``value > lo``).  ``finite=False`` admits ``inf``/``-inf``
     (limits that may be absent); every other column must be finite.  Integer
-    columns are finite integers in ``lo..hi`` (ids: 1..:data:`ID_MAX`).
+    columns are finite integers in ``lo..hi`` (ids: 1..:data:`ID_MAX`).  A ``text``
+    column holds one non-empty name per row (a device table's ``model``).
     """
 
     name: str
@@ -62,6 +73,7 @@ class Column:
     default: float | None = None
     integer: bool = False
     finite: bool = True
+    text: bool = False
 
 
 def _c(*args, **kw) -> Column:
@@ -94,56 +106,35 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
     ),
     "machines": (
         _c("bus", "-", "terminal bus number", lo=1, hi=ID_MAX, integer=True),
-        _c("model", "-", "0 classical, 1 two-axis", lo=0, hi=1, integer=True),
-        _c("mva_base", "MVA", "machine base", lo=0, lo_open=True),
-        _c("xl", "pu mach", "leakage reactance", lo=0, default=0.0),
-        _c("ra", "pu mach", "stator resistance", lo=0, default=0.0),
-        _c("xd", "pu mach", "d-axis synchronous reactance x_d", lo=0, default=0.0),
-        _c("xd1", "pu mach", "d-axis transient reactance x'_d", lo=0, lo_open=True),
-        _c("xq", "pu mach", "q-axis synchronous reactance x_q", lo=0, default=0.0),
-        _c("xq1", "pu mach", "q-axis transient reactance x'_q", lo=0, default=0.0),
-        _c("Td10", "s", "d-axis open-circuit transient time constant T'_d0", lo=0, default=0.0),
-        _c("Tq10", "s", "q-axis open-circuit transient time constant T'_q0", lo=0, default=0.0),
-        _c("H", "s", "inertia constant (MW s / MVA)", lo=0, lo_open=True),
-        _c("D", "pu mach", "damping coefficient K_D (pu torque / pu speed)", lo=0, default=0.0),
+        _c("model", "-", "machine model (classical, two_axis, ...)", text=True),
+        _c("mva_base", "MVA", "machine base (its rating; per-unit machine data are on it)", lo=0, lo_open=True),
     ),
     "exciters": (
         _c("bus", "-", "bus of the machine it excites", lo=1, hi=ID_MAX, integer=True),
-        _c("TR", "s", "voltage transducer time constant", lo=0),
-        _c("TC", "s", "lead time constant", lo=0),
-        _c("TB", "s", "lag time constant", lo=0),
-        _c("KA", "pu", "regulator gain", lo=0, lo_open=True),
-        _c("TA", "s", "regulator time constant", lo=0),
-        _c("VRmax", "pu", "regulator output maximum", finite=False),
-        _c("VRmin", "pu", "regulator output minimum", finite=False),
-        _c("VImax", "pu", "voltage error maximum", default=INF, finite=False),
-        _c("VImin", "pu", "voltage error minimum", default=-INF, finite=False),
-        _c("KC", "pu", "rectifier loading factor (0: not modelled)", lo=0, hi=0, default=0.0),
+        _c("model", "-", "exciter model (ac4a, sexs, ...)", text=True),
+    ),
+    "governors": (
+        _c("bus", "-", "bus of the machine it drives", lo=1, hi=ID_MAX, integer=True),
+        _c("model", "-", "turbine-governor model (tgov1, ...)", text=True),
     ),
     "stabilizers": (
         _c("bus", "-", "bus of the machine whose speed it reads", lo=1, hi=ID_MAX, integer=True),
-        _c("KS", "pu", "stabilizer gain (pu voltage / pu speed)"),
-        _c("TW", "s", "washout time constant", lo=0, lo_open=True),
-        _c("T1", "s", "first lead", lo=0),
-        _c("T2", "s", "first lag", lo=0),
-        _c("T3", "s", "second lead", lo=0),
-        _c("T4", "s", "second lag", lo=0),
-        _c("VSmax", "pu", "output maximum", finite=False),
-        _c("VSmin", "pu", "output minimum", finite=False),
+        _c("model", "-", "stabilizer model (pss1a, ...)", text=True),
     ),
     "svcs": (
         _c("bus", "-", "bus number", lo=1, hi=ID_MAX, integer=True),
-        _c("mva_base", "MVA", "SVC rating base", lo=0, lo_open=True),
-        _c("Bmax", "pu svc", "maximum susceptance (capacitive)", finite=False),
-        _c("Bmin", "pu svc", "minimum susceptance (inductive)", finite=False),
-        _c("K", "pu svc/pu V", "regulator gain", lo=0, lo_open=True),
-        _c("T1", "s", "first lead", lo=0),
-        _c("T2", "s", "second lead", lo=0),
-        _c("T3", "s", "first lag", lo=0),
-        _c("T4", "s", "second lag", lo=0),
-        _c("T5", "s", "regulator lag", lo=0),
+        _c("model", "-", "SVC model (svc_type1, ...)", text=True),
     ),
 }
+
+
+#: Device tables (generic: bus, model, parameter columns) -> what one row is, for messages.
+DEVICE_TABLES: dict[str, str] = {"machines": "machine", "exciters": "exciter", "governors": "governor",
+                                 "stabilizers": "stabilizer", "svcs": "SVC"}
+#: Name of a parameter column of a device table.
+PARAMETER_COLUMN = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
+#: A device model name in a ``model`` column.
+_MODEL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
 
 
 def _fmt(value: float) -> str:
@@ -198,7 +189,9 @@ class Table(Mapping[str, np.ndarray]):
     columns : mapping
         Column name -> 1-D sequence.  Missing optional columns take their default;
         a missing required column, an unknown column, a length mismatch or a value
-        outside its range raises :class:`CaseDataError`.
+        outside its range raises :class:`CaseDataError`.  In a device table
+        (:data:`DEVICE_TABLES`) every column not in the schema is a numeric parameter
+        column (nan = blank, inf allowed), listed in ``parameter_columns``.
     source : str
         File the data came from, quoted in errors.
     lines : sequence of int, optional
@@ -212,17 +205,29 @@ class Table(Mapping[str, np.ndarray]):
             raise CaseDataError(f"{source}: unknown table {kind!r}; known: {sorted(SCHEMAS)}")
         schema = {c.name: c for c in SCHEMAS[kind]}
         unknown = sorted(set(columns) - set(schema))
-        if unknown:
+        if kind in DEVICE_TABLES:
+            bad = [c for c in unknown if not (isinstance(c, str) and PARAMETER_COLUMN.fullmatch(c))]
+            if bad:
+                raise CaseDataError(f"{source}: table {kind!r}: column name {str(bad[0])[:40]!r} is not a "
+                                    f"parameter name (a letter or _, then letters, digits, _)")
+            params = tuple(c for c in columns if c not in schema)
+        elif unknown:
             raise CaseDataError(f"{source}: table {kind!r} has unknown column(s) {unknown}; "
                                 f"known: {list(schema)}")
+        else:
+            params = ()
         raw: dict[str, np.ndarray] = {}
         n = None
         for name, values in columns.items():
-            try:
-                arr = np.array(values, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                raise CaseDataError(f"{source}: table {kind!r} column {name!r}: the values are not "
-                                    f"all numbers") from None
+            if name in schema and schema[name].text:
+                arr = np.array([str(v).strip() for v in np.asarray(values, dtype=object).reshape(-1)],
+                               dtype=object)
+            else:
+                try:
+                    arr = np.array(values, dtype=float).reshape(-1)
+                except (TypeError, ValueError):
+                    raise CaseDataError(f"{source}: table {kind!r} column {name!r}: the values are not "
+                                        f"all numbers") from None
             if n is None:
                 n = arr.size
             elif arr.size != n:
@@ -248,6 +253,11 @@ class Table(Mapping[str, np.ndarray]):
                 arr = arr.astype(np.int64)
             arr.setflags(write=False)
             data[col.name] = arr
+        for name in params:
+            arr = raw[name]
+            arr.setflags(write=False)
+            data[name] = arr
+        self.parameter_columns = params
         self.kind = kind
         self.source = source
         self.lines = lines
@@ -259,6 +269,10 @@ class Table(Mapping[str, np.ndarray]):
             return self._data[key]
         except KeyError:
             raise KeyError(f"table {self.kind!r} has no column {key!r}; columns: {list(self._data)}") from None
+
+    def rows_of_model(self, model: str) -> np.ndarray:
+        """Indices of the rows whose ``model`` is ``model`` (device tables)."""
+        return np.flatnonzero(self._data["model"] == model)
 
     def __iter__(self):
         return iter(self._data)
@@ -296,6 +310,12 @@ def _check_column(col: Column, arr: np.ndarray, where) -> None:
     def fail(i, rule):
         raise CaseDataError(f"{where(i)}, field {col.name}: {rule} ({col.meaning})")
 
+    if col.text:
+        for i, name in enumerate(arr):
+            if not _MODEL_NAME.fullmatch(name):
+                fail(i, "is empty" if not name else f"{name[:40]!r} is not a model name (a letter or _, "
+                                                    f"then letters, digits, _)")
+        return
     bad = np.flatnonzero(np.isnan(arr))
     if bad.size:
         fail(bad[0], "nan is not a number")
@@ -323,13 +343,14 @@ class Case:
     """A test system: tables plus metadata.  Immutable; validated on construction.
 
     Cross-table rules checked here: at least one bus, bus numbers unique, exactly
-    one slack bus, every device on an existing bus, at most one device of a kind
+    one slack bus, every device on an existing bus, at most one device of a table
     per bus, branches between two different buses with r, x not both zero,
     every bus connected to the slack through in-service branches
-    (:func:`check_topology`), every exciter and stabilizer attached to a
-    two-axis machine, lead/lag pairs proper (a lag of 0 s only with a lead of
-    0 s), limits ordered (max >= min), ``sweep`` as in :data:`SWEEP_RULES`.
-    Errors name the file and line (or table row) of the row at fault.
+    (:func:`check_topology`), every exciter, governor and stabilizer at a bus that
+    has a machine, ``sweep`` as in :data:`SWEEP_RULES`.  A device's own parameters
+    (and whether its machine model takes what it gives) are checked by its model when
+    a system is built.  Errors name the file and line (or table row) of the row at fault.
+    ``governors`` is optional (an empty table by default).
     """
 
     name: str
@@ -344,6 +365,7 @@ class Case:
     citation: Mapping[str, str] = field(default_factory=dict)
     sweep: Mapping[str, object] = field(default_factory=dict)
     source: str = "<memory>"
+    governors: Table = field(default_factory=lambda: Table("governors", {"bus": [], "model": []}))
 
     def __post_init__(self):
         _validate_case(self)
@@ -367,7 +389,7 @@ def _validate_case(case: Case) -> None:
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
                 or not (math.isfinite(value) and value > 0):
             raise CaseDataError(f"{src}: {key} = {value!r}, must be a finite number > 0")
-    for attr in ("buses", "branches", "machines", "exciters", "stabilizers", "svcs"):
+    for attr in ("buses", "branches") + tuple(DEVICE_TABLES):
         table = getattr(case, attr)
         if not isinstance(table, Table) or table.kind != attr:
             raise CaseDataError(f"{src}: {attr} must be a Table of kind {attr!r}, got "
@@ -388,20 +410,19 @@ def _validate_case(case: Case) -> None:
             f"bus {int(numbers[i])} ({b.ref(i)})" for i in slack[:10]))
         raise CaseDataError(f"{b.source}: {slack.size} slack buses (kind 1): {found}; "
                             f"need exactly one")
-    for tname, cols in (("branches", ("from_bus", "to_bus")), ("machines", ("bus",)),
-                        ("exciters", ("bus",)), ("stabilizers", ("bus",)), ("svcs", ("bus",))):
+    for tname, cols in (("branches", ("from_bus", "to_bus")),) + tuple((t, ("bus",)) for t in DEVICE_TABLES):
         table: Table = getattr(case, tname)
         for cname in cols:
             for i, num in enumerate(table[cname]):
                 if int(num) not in first:
                     raise CaseDataError(f"{table.where(i)}, field {cname}: {int(num)} is not a bus "
                                         f"of the case (no bus {int(num)} in {b.source})")
-    for tname in ("machines", "exciters", "stabilizers", "svcs"):
+    for tname in DEVICE_TABLES:
         table = getattr(case, tname)
         seen: dict[int, int] = {}
         for i, num in enumerate(table["bus"]):
             if int(num) in seen:
-                raise CaseDataError(f"{table.where(i)}: a second {_DEVICE[tname]} at bus {int(num)} "
+                raise CaseDataError(f"{table.where(i)}: a second {DEVICE_TABLES[tname]} at bus {int(num)} "
                                     f"(the first is on {table.ref(seen[int(num)])}); at most one per bus")
             seen[int(num)] = i
     br = case.branches
@@ -412,40 +433,14 @@ def _validate_case(case: Case) -> None:
         if br["r"][i] == 0 and br["x"][i] == 0:
             raise CaseDataError(f"{br.where(i)}: r = x = 0, the branch has no impedance")
     check_topology(case)
-    two_axis = {int(bus) for bus, m in zip(case.machines["bus"], case.machines["model"]) if m == 1}
-    for tname in ("exciters", "stabilizers"):
+    machine_buses = {int(bus) for bus in case.machines["bus"]}
+    for tname in ("exciters", "governors", "stabilizers"):
         table = getattr(case, tname)
         for i, num in enumerate(table["bus"]):
-            if int(num) not in two_axis:
-                raise CaseDataError(f"{table.where(i)}: no two-axis machine (model 1) at bus "
-                                    f"{int(num)} for this {_DEVICE[tname]}")
-    m = case.machines
-    for i in range(m.rows):
-        if m["model"][i] == 1:
-            for name in ("xd", "xq", "xq1", "Td10", "Tq10"):
-                if m[name][i] <= 0:
-                    raise CaseDataError(f"{m.where(i)}, field {name}: {_fmt(m[name][i])}; a two-axis "
-                                        f"machine (model 1) needs {name} > 0")
-    for tname, pairs in (("exciters", (("TC", "TB"),)),
-                         ("stabilizers", (("T1", "T2"), ("T3", "T4"))),
-                         ("svcs", (("T1", "T3"), ("T2", "T4")))):
-        table = getattr(case, tname)
-        for lead, lag in pairs:
-            for i in range(table.rows):
-                if table[lag][i] == 0 and table[lead][i] != 0:
-                    raise CaseDataError(f"{table.where(i)}: {lead} = {_fmt(table[lead][i])} s with "
-                                        f"{lag} = 0 s is an improper lead-lag (pure derivative)")
-    for tname, hi, lo in (("exciters", "VRmax", "VRmin"), ("exciters", "VImax", "VImin"),
-                          ("stabilizers", "VSmax", "VSmin"), ("svcs", "Bmax", "Bmin")):
-        table = getattr(case, tname)
-        for i in range(table.rows):
-            if table[hi][i] < table[lo][i]:
-                raise CaseDataError(f"{table.where(i)}: {hi} = {_fmt(table[hi][i])} < "
-                                    f"{lo} = {_fmt(table[lo][i])}")
+            if int(num) not in machine_buses:
+                raise CaseDataError(f"{table.where(i)}: no machine at bus {int(num)} for this "
+                                    f"{DEVICE_TABLES[tname]} (machines are in {case.machines.source})")
     _check_sweep(case)
-
-
-_DEVICE = {"machines": "machine", "exciters": "exciter", "stabilizers": "stabilizer", "svcs": "SVC"}
 
 
 def check_topology(case: Case) -> None:
@@ -512,7 +507,7 @@ def check_topology(case: Case) -> None:
                             f"in-service branches{more}")
 
 
-#: ``[sweep]`` keys and what each must hold (read by ``analysis.operating_point.dispatch_sweep``).
+#: ``[sweep]`` keys and what each must hold (read by ``analysis.steady.operating_point.dispatch_sweep``).
 SWEEP_RULES = {
     "machines": "a list of bus numbers of machines (required)",
     "p_mw": "a list of finite numbers (MW per swept machine)",

@@ -17,14 +17,15 @@ Mapping rules
 ``mac_con`` (required, >= 17 columns)
     Column 1 is the machine number that ``exc_con``/``pss_con`` refer to,
     column 2 its bus, column 3 its MVA base.  A machine with :math:`x_d` (col 6)
-    > 0 and :math:`T'_{d0}` (col 9) > 0 is a two-axis machine (``model = 1``):
-    xl 4, ra 5, xd 6, xd1 7, Td10 9, xq 11, xq1 12, Tq10 14, H 16, D 17 (``d_o``).
-    Otherwise it is classical (``model = 0``): xd1 7, H 16, D 17, ra = 0.
-    Subtransient data (cols 8, 10, 13, 15), ``d_1`` (18) and saturation (20, 21)
-    are ignored: the project's machine models are classical and two-axis
-    (transient) models without saturation.
+    > 0 and :math:`T'_{d0}` (col 9) > 0 is a two-axis machine (``model =
+    "two_axis"``): ra 5, xd 6, xd1 7, Td10 9, xq 11, xq1 12, Tq10 14, H 16, D 17
+    (``d_o``).  Otherwise it is classical (``model = "classical"``): xd1 7, H 16,
+    D 17 (its other columns blank).  The leakage reactance (col 4), subtransient
+    data (cols 8, 10, 13, 15), ``d_1`` (18) and saturation (20, 21) are ignored: the
+    project's machine models are classical and two-axis (transient) models without
+    saturation.
 ``exc_con`` (optional, >= 9 columns)
-    The project's exciter is IEEE 421.5 AC4A (TR, TC, TB, KA, TA, VRmax, VRmin,
+    Mapped onto the IEEE 421.5 AC4A model (``model = "ac4a"``: TR, TC, TB, KA, TA, VRmax, VRmin,
     VImax, VImin, KC).  PST type 0 (simple exciter: transducer lag TR, lead-lag
     (1 + s TC)/(1 + s TB), regulator KA/(1 + s TA) with output limits) is the
     AC4A voltage-regulator path without the rectifier-loading term, so it maps
@@ -47,19 +48,20 @@ Mapping rules
     that drops the division by :math:`T_w`, reading column 3 as :math:`K` itself;
     the data files' comments and PSTess follow the :math:`K T_w` convention used
     here.)  TW 4, T1 5, T2 6, T3 7, T4 8, VSmax 9, VSmin 10; the stabilizer
-    sits at the bus of machine number col 2.
+    (``model = "pss1a"``) sits at the bus of machine number col 2.
 ``svc_con`` (optional, >= 7 columns)
-    bus 2, mva_base 3, Bmax 4, Bmin 5 (pu on the SVC base), K 6, T5 7 (regulator
-    lag); PSTess lead-lag columns 8-9, when present, map to T1 (lead) and T3
-    (lag); T2 = T4 = 0.
+    ``model = "svc_type1"``: bus 2, mva_base 3, Bmax 4, Bmin 5 (pu on the SVC base), K 6,
+    T5 7 (regulator lag); PSTess lead-lag columns 8-9, when present, map to T1 (lead) and
+    T3 (lag); T2 = T4 = 0.
 
 Checks beyond :class:`~cases.model.Case` validation, each naming the file, the
 PST matrix and its 1-based row: a missing required matrix, too few columns,
 negative time constants, a device at a bus not in ``bus``, an ``exc_con`` or
 ``pss_con`` row whose machine number is not in ``mac_con`` or is a classical
 machine, and duplicate machine numbers.  Other matrices (``sw_con``, ``tg_con``,
-``load_con``, ...) are not read: loads are constant impedance, governors are
-not modelled.
+``load_con``, ...) are not read: loads are constant impedance; PST's ``tg_con``
+turbine-governor (servo, HP, reheat lags) is not the TGOV1 structure, so no governor
+is mapped (a ``governors.csv`` may add TGOV1 units to a converted case).
 """
 from __future__ import annotations
 
@@ -185,14 +187,14 @@ def _is_two_axis(mac: np.ndarray) -> np.ndarray:
 
 def _machines(mac: np.ndarray, src: str) -> Table:
     two = _is_two_axis(mac)
-    zero = np.zeros(mac.shape[0])
+    blank = np.full(mac.shape[0], np.nan)
 
     def pick(j):
-        return np.where(two, _col(mac, j), zero)
+        return np.where(two, _col(mac, j), blank)
 
     return _table("machines", {
-        "bus": _col(mac, 2), "model": two.astype(float), "mva_base": _col(mac, 3),
-        "xl": pick(4), "ra": pick(5), "xd": pick(6), "xd1": _col(mac, 7),
+        "bus": _col(mac, 2), "model": np.where(two, "two_axis", "classical"), "mva_base": _col(mac, 3),
+        "ra": pick(5), "xd": pick(6), "xd1": _col(mac, 7),
         "xq": pick(11), "xq1": pick(12), "Td10": pick(9), "Tq10": pick(14),
         "H": _col(mac, 16), "D": _col(mac, 17)}, src, "mac_con")
 
@@ -259,6 +261,7 @@ def _exciters(exc: np.ndarray, machines: dict, src: str,
             rows.append(row)
     cols = {k: np.array([row[k] for row in rows]) for k in ("TR",) + _AC4A_KEYS}
     cols["bus"] = np.array(buses, dtype=float)
+    cols["model"] = ["ac4a"] * len(rows)
     return _table("exciters", cols, src, "exc_con")
 
 
@@ -274,7 +277,7 @@ def _stabilizers(pss: np.ndarray, machines: dict, src: str) -> Table:
                             f"{_col(pss, 4)[r]:g} s, must be > 0 (K_S = col 3 / col 4)")
     buses = _device_buses(pss, "pss_con", machines, src, "stabilizer")
     return _table("stabilizers", {
-        "bus": np.array(buses, dtype=float),
+        "bus": np.array(buses, dtype=float), "model": ["pss1a"] * len(buses),
         "KS": _col(pss, 3) / _col(pss, 4),  # PST stores K*T_w; see module docstring
         "TW": _col(pss, 4), "T1": _col(pss, 5), "T2": _col(pss, 6), "T3": _col(pss, 7),
         "T4": _col(pss, 8), "VSmax": _col(pss, 9), "VSmin": _col(pss, 10)}, src, "pss_con")
@@ -285,7 +288,8 @@ def _svcs(svc: np.ndarray, src: str) -> Table:
     has_ll = svc.shape[1] >= 9
     zero = np.zeros(n)
     return _table("svcs", {
-        "bus": _col(svc, 2), "mva_base": _col(svc, 3), "Bmax": _col(svc, 4), "Bmin": _col(svc, 5),
+        "bus": _col(svc, 2), "model": ["svc_type1"] * n, "mva_base": _col(svc, 3), "Bmax": _col(svc, 4),
+        "Bmin": _col(svc, 5),
         "K": _col(svc, 6), "T5": _col(svc, 7),
         "T1": _col(svc, 8) if has_ll else zero, "T3": _col(svc, 9) if has_ll else zero,
         "T2": zero, "T4": zero}, src, "svc_con")

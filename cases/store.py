@@ -5,10 +5,11 @@ Layout of ``cases/<name>/`` (described for users in ``cases/FORMAT.md``)::
     case.toml        name, title, base_mva, frequency_hz, [citation], [sweep], [notes]
     buses.csv        \
     branches.csv      |  one file per table; header row = column names exactly as
-    machines.csv      |  in cases.model.SCHEMAS; one device per row; buses.csv and
-    exciters.csv      |  branches.csv are required, a missing other file means an
-    stabilizers.csv   |  empty table; a missing optional column takes its schema
-    svcs.csv         /   default
+    machines.csv      |  in cases.model.SCHEMAS (device tables: bus, model and the
+    exciters.csv      |  parameter columns of their models; a blank cell = not given);
+    governors.csv     |  one device per row; buses.csv and branches.csv are required,
+    stabilizers.csv   |  a missing other file means an empty table; a missing optional
+    svcs.csv         /   column takes its schema default
     README.md        every modelling choice of the case
     CITATION.md      source repository, path, commit and licence of the data
 
@@ -41,7 +42,7 @@ import numpy as np
 
 from cases.errors import CaseDataError
 from cases.files import read_user_text
-from cases.model import SCHEMAS, SWEEP_RULES, Case, Table
+from cases.model import DEVICE_TABLES, PARAMETER_COLUMN, SCHEMAS, SWEEP_RULES, Case, Table
 
 __all__ = ["write_case", "read_case", "read_case_meta", "schema_markdown", "TABLE_FILES",
            "REQUIRED_TABLES", "TOML_KEYS", "CITATION_KEYS", "SWEEP_KEYS"]
@@ -49,7 +50,8 @@ __all__ = ["write_case", "read_case", "read_case_meta", "schema_markdown", "TABL
 #: Case attribute -> CSV file name.
 TABLE_FILES: dict[str, str] = {"buses": "buses.csv", "branches": "branches.csv",
                                "machines": "machines.csv", "exciters": "exciters.csv",
-                               "stabilizers": "stabilizers.csv", "svcs": "svcs.csv"}
+                               "governors": "governors.csv", "stabilizers": "stabilizers.csv",
+                               "svcs": "svcs.csv"}
 #: Tables whose CSV file a case folder must hold (the others may be left out when empty).
 REQUIRED_TABLES = ("buses", "branches")
 #: A CSV number: plain decimal text, or inf / nan (any case, optional sign), with spaces or tabs
@@ -98,19 +100,25 @@ def _toml_text(meta: Mapping[str, object]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _cell(value: float, integer: bool) -> str:
+def _cell(value, integer: bool = False, text: bool = False) -> str:
+    if text:
+        return str(value)
     if integer:
         return str(int(value))
+    if math.isnan(float(value)):
+        return ""                      # a blank parameter cell: not given
     return repr(float(value))
 
 
 def _write_table(table: Table, path: Path) -> None:
     schema = SCHEMAS[table.kind]
+    params = tuple(getattr(table, "parameter_columns", ()))
     with path.open("w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow([c.name for c in schema])
+        w.writerow([c.name for c in schema] + list(params))
         for i in range(table.rows):
-            w.writerow([_cell(table[c.name][i], c.integer) for c in schema])
+            w.writerow([_cell(table[c.name][i], c.integer, c.text) for c in schema]
+                       + [_cell(table[c][i]) for c in params])
 
 
 def _citation_md(case: Case, title: str) -> str:
@@ -191,8 +199,13 @@ def schema_markdown() -> str:
                 rng += ", integer"
             if not c.finite:
                 rng += ", inf allowed"
+            if c.text:
+                rng = "a registered model (below)"
             default = "required" if c.default is None else f"{c.default:g}"
             out.append(f"| `{c.name}` | {c.unit} | {c.meaning} | {rng} | {default} |")
+        if attr in DEVICE_TABLES:
+            out.append("| *parameter columns* | | those of the row's model (see *Device models* below); "
+                       "blank where the model does not use them | | |")
         out.append("")
     return "\n".join(out)
 
@@ -265,8 +278,13 @@ def _read_table(kind: str, path: Path) -> Table:
     if not rows:
         raise CaseDataError(f"{path}: empty file, expected a header row of {kind} columns")
     header = [h.strip() for h in rows[0][1]]
+    device = kind in DEVICE_TABLES
     for h in header:
-        if h not in schema:
+        if h not in schema and device and not PARAMETER_COLUMN.fullmatch(h):
+            shown = h if len(h) <= 40 else h[:40] + "..."
+            raise CaseDataError(f"{path} line {rows[0][0]}: column {shown!r} is not a parameter name "
+                                f"(a letter or _, then letters, digits, _)")
+        if h not in schema and not device:
             shown = h if len(h) <= 40 else h[:40] + "..."
             raise CaseDataError(f"{path} line {rows[0][0]}: unknown column {shown!r}; known {kind} "
                                 f"columns: {list(schema)}")
@@ -278,16 +296,24 @@ def _read_table(kind: str, path: Path) -> Table:
             raise CaseDataError(f"{path}: missing required column {c.name!r} ({c.meaning}, {c.unit})")
     body = [(n, r) for n, r in rows[1:] if any(x.strip() for x in r)]
     data = np.empty((len(body), len(header)))
+    texts = {j: [] for j, h in enumerate(header) if h in schema and schema[h].text}
+    blank_ok = [device and h not in schema for h in header]     # parameter columns: blank = not given
     for k, (lineno, row) in enumerate(body):
         if len(row) != len(header):
             raise CaseDataError(f"{path}: line {lineno} has {len(row)} fields, header has {len(header)}")
         for j, text in enumerate(row):
+            if j in texts:
+                texts[j].append(text.strip())
+                continue
+            if blank_ok[j] and not text.strip():
+                data[k, j] = math.nan
+                continue
             if not _CSV_NUMBER.match(text):
                 shown = text if len(text) <= 40 else text[:40] + "..."
                 what = "is empty" if not text.strip() else f"{shown!r} is not a number"
                 raise CaseDataError(f"{path}: line {lineno}, column {header[j]!r}: {what}")
             data[k, j] = float(text)
-    return Table(kind, {h: data[:, j] for j, h in enumerate(header)}, str(path),
+    return Table(kind, {h: (texts[j] if j in texts else data[:, j]) for j, h in enumerate(header)}, str(path),
                  lines=[n for n, _ in body])
 
 

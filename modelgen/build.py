@@ -2,122 +2,169 @@
 
 Device configuration rules
 --------------------------
-* machines: ``model = 1`` -> two-axis, ``0`` -> classical; ``all_classical=True``
-  makes every machine classical (x'_d, H, D of the data; r_a neglected) and drops
-  exciters, stabilizers and SVCs -- the usual screening model.
-* an exciter (AC4A) at a two-axis machine drives its E_fd; without one E_fd is
-  a constant exogenous input ``G<bus>.Efd``.
-* a stabilizer (PSS1A) at a machine reads its speed and feeds V_s of its exciter;
-  without one V_s is a constant (zero) input ``AVR<bus>.Vs``.
-* every bus with nonzero load gets a constant-impedance load ``L<bus>``.
-* a slack bus without a machine is an infinite bus ``INF<bus>``.
-* SVC inputs ``SVC<bus>.Vref`` and ``SVC<bus>.Vsup`` are exogenous unless a
-  controller binds ``Vsup`` (``vsup_source``).
+* every row of a device table (machines, exciters, governors, stabilizers, svcs) becomes an
+  instance of the registered model named in its ``model`` column (:mod:`modelgen.devices`);
+  an unknown name is an error naming the file, line and the known models.  Each model checks
+  its own parameter columns (:meth:`~modelgen.device.DeviceModel.read_data`).
+* ``all_classical=True`` makes every machine a ``classical`` one (x'_d, H, D of the data;
+  r_a neglected) and drops the devices of the attached and FACTS roles (exciters, governors,
+  stabilizers, SVCs) -- the usual screening model; ``include_svc=False`` drops FACTS devices.
+* ports are wired by role at each bus (:class:`~modelgen.device.Take`): an input taken from a
+  port of another role (a machine's E_fd from its exciter, its T_m from its governor, an
+  exciter's V_s from its stabilizer, a stabilizer's speed from its machine) is bound to the
+  variable that device gives; when no device there gives it, it is the constant exogenous
+  input ``<label>.<input>`` (``G93.Efd``, ``G93.Tm``, ``AVR93.Vs``).  Whatever an exciter,
+  governor or stabilizer gives must be taken by a device at its bus (an exciter at a
+  classical machine is an error).
+* every bus with nonzero load gets the registered load model (``L<bus>``); a slack bus without
+  a machine gets the registered source model (``INF<bus>``).
+* a FACTS device's supplementary input (SVC ``V_sup``) is exogenous unless ``vsup_source``
+  binds it (bus -> global variable name, e.g. a controller's output ``"SDC.y"``).
 
-Instance names: ``G<bus>``, ``AVR<bus>``, ``PSS<bus>``, ``SVC<bus>``, ``L<bus>``.
+Instance labels: the model's prefix and the bus (``G<bus>``, ``AVR<bus>``, ``GOV<bus>``,
+``PSS<bus>``, ``SVC<bus>``, ``L<bus>``, ``INF<bus>``).  Groups are ordered by role (machines,
+exciters, governors, stabilizers, FACTS, loads, sources, extra groups), and within a role by
+registration order (the alphabetical order of the device modules in
+:mod:`modelgen.devices`).
 """
 from __future__ import annotations
 
-import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from cases.errors import CaseDataError
 from cases.model import BUS_SLACK, Case
-from modelgen.devices.ac4a import AC4A
-from modelgen.devices.classical import ClassicalMachine
-from modelgen.devices.constant_impedance_load import ConstantImpedanceLoad
-from modelgen.devices.infinite_bus import InfiniteBus
-from modelgen.devices.pss1a import PSS1A
-from modelgen.devices.svc_type1 import SVCType1
-from modelgen.devices.two_axis import TwoAxisMachine
+from modelgen.device import DeviceModel, Role, SystemInfo
+from modelgen.devices import REGISTRY
 from modelgen.network import build_ybus
+from modelgen.registry import TABLE_ORDER
 from modelgen.system import DeviceGroup, System, bus_var
 
-__all__ = ["build_system", "terminal"]
+__all__ = ["build_system", "terminal", "TABLE_ORDER"]
+
+_DROPPED_WHEN_CLASSICAL = (Role.EXCITER, Role.GOVERNOR, Role.STABILIZER, Role.FACTS)
 
 
 def terminal(bus: int) -> dict[str, str]:
     return {"Vre": bus_var(bus, "re"), "Vim": bus_var(bus, "im")}
 
 
-def _rows(table, buses) -> np.ndarray:
-    pos = {int(b): i for i, b in enumerate(table["bus"])}
-    return np.array([pos[int(b)] for b in buses], dtype=np.int64)
+@dataclass
+class _Spec:
+    """Instances of one model before wiring: labels, buses, parameters, where each row is."""
+
+    model: type[DeviceModel]
+    buses: list[int]
+    params: dict[str, np.ndarray]
+    where: list[str]
+
+    @property
+    def labels(self) -> list[str]:
+        return [f"{self.model.prefix}{b}" for b in self.buses]
+
+
+def _table_specs(case: Case, tname: str, *, force: str | None = None) -> list[_Spec]:
+    """One spec per model used in table ``tname`` (rows grouped by model, registration order)."""
+    table = getattr(case, tname)
+    if not table.rows:
+        return []
+    known = [m.name for m in REGISTRY.models(table=tname)]
+    names = np.asarray(table["model"], dtype=object)
+    if force is not None:
+        names = np.full(table.rows, force, dtype=object)
+    for i, name in enumerate(names):
+        if name not in known:
+            other = REGISTRY.get(name).table if name in REGISTRY else None
+            hint = f" (a model of {other}, not of {tname})" if other else ""
+            raise CaseDataError(f"{table.where(i)}, field model: {name!r} is not a known {tname[:-1]} "
+                                f"model{hint}; known: {', '.join(known)}")
+    info = SystemInfo(case.base_mva, case.frequency_hz)
+    specs = []
+    for name in known:
+        rows = np.flatnonzero(names == name)
+        if not rows.size:
+            continue
+        model = REGISTRY.get(name)
+        data = model.read_data(table, rows, strict=force is None)
+        specs.append(_Spec(model, [int(table["bus"][i]) for i in rows],
+                           model.parameters_from(data, len(rows), info), [table.where(i) for i in rows]))
+    return specs
+
+
+def _bind(specs: list[_Spec], vsup_source: dict[int, str]) -> list[DeviceGroup]:
+    """Bind every input by its :class:`~modelgen.device.Take`; check attached devices' outputs are taken."""
+    at: dict[tuple[int, Role], tuple[_Spec, int]] = {}
+    for sp in specs:
+        for k, b in enumerate(sp.buses):
+            at[(b, sp.model.role)] = (sp, k)
+    groups = []
+    for sp in specs:
+        bindings = []
+        for b, lab in zip(sp.buses, sp.labels):
+            bind = {}
+            for inp, take in sp.model.takes.items():
+                if take.kind == "terminal":
+                    bind[inp] = bus_var(b, take.part)
+                elif take.kind == "port" and (b, take.role) in at and \
+                        take.port in at[(b, take.role)][0].model.gives:
+                    giver, j = at[(b, take.role)]
+                    bind[inp] = f"{giver.labels[j]}.{giver.model.gives[take.port]}"
+                else:
+                    bind[inp] = f"{lab}.{inp}"
+            if sp.model.supplementary_input and b in vsup_source:
+                bind[sp.model.supplementary_input] = vsup_source[b]
+            bindings.append(bind)
+        groups.append(DeviceGroup(sp.model, sp.labels, np.array(sp.buses, dtype=np.int64), sp.params, bindings,
+                                  flags={s: np.zeros(len(sp.buses), dtype=np.int64)
+                                         for s in sp.model.limited_states}))
+    for sp in specs:
+        if not sp.model.role.attached:
+            continue
+        for k, b in enumerate(sp.buses):
+            for port in sp.model.gives:
+                takers = [o for (ob, _), (o, _) in at.items() if ob == b and any(
+                    t.kind == "port" and t.role is sp.model.role and t.port == port for t in o.model.takes.values())]
+                if not takers:
+                    here = ", ".join(f"{o.model.name} ({o.where[j]})" for (ob, _), (o, j) in at.items()
+                                     if ob == b and o is not sp)
+                    raise CaseDataError(f"{sp.where[k]}: model {sp.model.name} gives {port}, but no device at "
+                                        f"bus {b} takes it (there: {here or 'nothing'})")
+    return groups
 
 
 def build_system(case: Case, *, all_classical: bool = False, include_svc: bool = True,
                  vsup_source: dict[int, str] | None = None, extra_groups=()) -> System:
     """Assemble the DAE of ``case`` (see the module docstring for the rules)."""
-    m = case.machines
-    omega0 = 2 * math.pi * case.frequency_hz
-    two_axis_bus = [] if all_classical else [int(b) for b, k in zip(m["bus"], m["model"]) if k == 1]
-    classical_bus = [int(b) for b in m["bus"] if int(b) not in two_axis_bus]
-    exc_bus = [] if all_classical else [int(b) for b in case.exciters["bus"]]
-    pss_bus = [] if all_classical else [int(b) for b in case.stabilizers["bus"]]
-    groups: list[DeviceGroup] = []
-
-    rows = _rows(m, classical_bus)
-    groups.append(DeviceGroup(
-        ClassicalMachine, [f"G{b}" for b in classical_bus], np.array(classical_bus),
-        {"xd1": m["xd1"][rows], "H": m["H"][rows], "D": m["D"][rows], "E": np.zeros(len(rows)),
-         "s_ratio": m["mva_base"][rows] / case.base_mva, "omega0": np.full(len(rows), omega0)},
-        [{**terminal(b), "Tm": f"G{b}.Tm"} for b in classical_bus]))
-
-    rows = _rows(m, two_axis_bus)
-    groups.append(DeviceGroup(
-        TwoAxisMachine, [f"G{b}" for b in two_axis_bus], np.array(two_axis_bus),
-        {**{k: m[k][rows] for k in ("ra", "xd", "xd1", "xq", "xq1", "Td10", "Tq10", "H", "D")},
-         "s_ratio": m["mva_base"][rows] / case.base_mva, "omega0": np.full(len(rows), omega0)},
-        [{**terminal(b), "Tm": f"G{b}.Tm", "Efd": f"AVR{b}.VR" if b in exc_bus else f"G{b}.Efd"}
-         for b in two_axis_bus]))
-
-    rows = _rows(case.exciters, exc_bus)
-    groups.append(DeviceGroup(
-        AC4A, [f"AVR{b}" for b in exc_bus], np.array(exc_bus, dtype=np.int64),
-        AC4A.from_table(case.exciters, rows),
-        [{**terminal(b), "Vref": f"AVR{b}.Vref", "Vs": f"PSS{b}.Vs" if b in pss_bus else f"AVR{b}.Vs"}
-         for b in exc_bus],
-        flags={"VR": np.zeros(len(rows), dtype=np.int64)}))
-
-    rows = _rows(case.stabilizers, pss_bus)
-    groups.append(DeviceGroup(
-        PSS1A, [f"PSS{b}" for b in pss_bus], np.array(pss_bus, dtype=np.int64),
-        PSS1A.from_table(case.stabilizers, rows),
-        [{"omega": f"G{b}.omega"} for b in pss_bus]))
-
-    svc_bus = [] if (all_classical or not include_svc) else [int(b) for b in case.svcs["bus"]]
-    rows = _rows(case.svcs, svc_bus)
-    vsup_source = vsup_source or {}
-    groups.append(DeviceGroup(
-        SVCType1, [f"SVC{b}" for b in svc_bus], np.array(svc_bus, dtype=np.int64),
-        SVCType1.from_table(case.svcs, rows, case.base_mva),
-        [{**terminal(b), "Vref": f"SVC{b}.Vref", "Vsup": vsup_source.get(b, f"SVC{b}.Vsup")}
-         for b in svc_bus],
-        flags={"BL": np.zeros(len(rows), dtype=np.int64)}))
-
+    specs: list[_Spec] = []
+    for tname in REGISTRY.tables():
+        for sp in _table_specs(case, tname, force="classical" if all_classical and tname == "machines" else None):
+            role = sp.model.role
+            if (all_classical and role in _DROPPED_WHEN_CLASSICAL) or (not include_svc and role is Role.FACTS):
+                continue
+            specs.append(sp)
+    info = SystemInfo(case.base_mva, case.frequency_hz)
     buses = case.buses
     load_bus = [int(b) for b, p, q in zip(buses["number"], buses["p_load"], buses["q_load"])
                 if p != 0 or q != 0]
-    groups.append(DeviceGroup(
-        ConstantImpedanceLoad, [f"L{b}" for b in load_bus], np.array(load_bus, dtype=np.int64),
-        {"G": np.zeros(len(load_bus)), "B": np.zeros(len(load_bus))},
-        [terminal(b) for b in load_bus]))
-
+    load = REGISTRY.one(Role.LOAD)
+    specs.append(_Spec(load, load_bus, load.parameters_from({}, len(load_bus), info),
+                       [f"{buses.source}: bus {b}" for b in load_bus]))
+    machine_bus = {int(x) for x in case.machines["bus"]}
     slack = [int(b) for b, k in zip(buses["number"], buses["kind"]) if k == BUS_SLACK]
-    inf_bus = [b for b in slack if b not in set(int(x) for x in m["bus"])]
-    groups.append(DeviceGroup(
-        InfiniteBus, [f"INF{b}" for b in inf_bus], np.array(inf_bus, dtype=np.int64),
-        {"Ere": np.ones(len(inf_bus)), "Eim": np.zeros(len(inf_bus))},
-        [terminal(b) for b in inf_bus]))
+    inf_bus = [b for b in slack if b not in machine_bus]
+    source = REGISTRY.one(Role.SOURCE)
+    specs.append(_Spec(source, inf_bus, source.parameters_from({}, len(inf_bus), info),
+                       [f"{buses.source}: bus {b}" for b in inf_bus]))
 
-    machine_buses = set(int(x) for x in m["bus"]) | set(inf_bus)
+    supplied = machine_bus | set(inf_bus)
     orphan = [int(b) for b, k, pg in zip(buses["number"], buses["kind"], buses["p_gen"])
-              if int(b) not in machine_buses and (k != 3 or pg != 0)]
+              if int(b) not in supplied and (k != 3 or pg != 0)]
     if orphan:
         raise CaseDataError(f"{case.source}: bus(es) {orphan[:8]}{' ...' if len(orphan) > 8 else ''} generate in "
                             f"the power flow but the case has no machine there; a dynamic model needs machine "
                             f"data (MATPOWER files carry none: use a PST file or a built-in case)")
+    groups = _bind(specs, dict(vsup_source or {}))
     groups.extend(extra_groups)
     for g in groups:
         g.model.check_parameters(g.params, g.labels)

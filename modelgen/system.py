@@ -17,7 +17,10 @@ scattered into one fixed global sparsity pattern (COO -> CSC positions computed
 once), so evaluating ``R`` and ``dR/dz`` costs one call per device type.
 Inputs of a device are bound by *name* to a global variable (``"V44.re"``,
 ``"G93.omega"``, ``"PSS93.Vs"``) or, if no variable has that name, to an
-exogenous input of that name.
+exogenous input of that name (the builder chooses the names by role and port,
+:mod:`modelgen.build`).  Machines and their speeds are found through the roles and
+ports of the device contract (:meth:`System.machine_ports`, :meth:`System.machine_speeds`),
+never by name.
 """
 from __future__ import annotations
 
@@ -29,7 +32,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from modelgen.device import DeviceModel
+from modelgen.device import DeviceModel, Role
 
 __all__ = ["DeviceGroup", "System", "bus_var"]
 
@@ -193,11 +196,10 @@ class System:
 
     def _pattern(self) -> None:
         """Global sparsity of dR/dz and dR/du; maps every local nonzero to its CSC slot."""
-        rows_z, cols_z, rows_u, cols_u = [], [], [], []
+        rows_z, cols_z = [], []
         self._scatter = []
         for gi, g in enumerate(self.groups):
             _, _, (jr, jc) = device_functions(g.model)
-            n_own = self.own_index[gi].shape[1]
             if g.model.injects:
                 re, im = self.bus_rows(g.bus)
             else:
@@ -209,7 +211,8 @@ class System:
             gc = in_cols[:, jc]
             keep = gr >= 0
             self._scatter.append((gi, keep))
-            rows_z.append(gr[keep]); cols_z.append(gc[keep])
+            rows_z.append(gr[keep])
+            cols_z.append(gc[keep])
         # network -Y V in real form
         y = sp.coo_matrix(self.ybus)
         self._net_rc = (y.row.copy(), y.col.copy())
@@ -337,6 +340,32 @@ class System:
             if g.model.name == model_name:
                 return g
         return None
+
+    def groups_of(self, role: Role) -> list[tuple[int, DeviceGroup]]:
+        """``(index, group)`` of every group whose model has ``role`` (in system order)."""
+        return [(gi, g) for gi, g in enumerate(self.groups) if g.model.role is role]
+
+    def port_variables(self, port: str, role: Role = Role.MACHINE) -> dict[str, str]:
+        """Instance label -> global variable name of port ``port`` of every device of ``role``
+        that gives it, e.g. ``port_variables("omega") == {"G1": "G1.omega", ...}``."""
+        out: dict[str, str] = {}
+        for _, g in self.groups_of(role):
+            if port in g.model.gives:
+                out.update({lab: f"{lab}.{g.model.gives[port]}" for lab in g.labels})
+        return out
+
+    def machine_speeds(self) -> dict[str, str]:
+        """Machine label -> global name of its speed-deviation variable (port ``omega``)."""
+        return self.port_variables("omega")
+
+    def machine_ports(self) -> dict[str, tuple[str, str]]:
+        """Global variable name -> ``(machine label, port)`` of every machine port variable
+        (``"G93.omega" -> ("G93", "omega")``, ``"G93.delta" -> ("G93", "delta")``)."""
+        out: dict[str, tuple[str, str]] = {}
+        for _, g in self.groups_of(Role.MACHINE):
+            for port, var in g.model.gives.items():
+                out.update({f"{lab}.{var}": (lab, port) for lab in g.labels})
+        return out
 
     def equation_hash(self) -> str:
         """Hash of the device equations (used to key compiled code)."""

@@ -42,7 +42,7 @@ def test_ieee50_counts():
     n_line = len(_data_lines(DATA / "pstess" / "data50m.m", "line=["))
     assert n_line == 453
     assert (c.buses.rows, c.branches.rows, c.machines.rows) == (145, n_line, 50)
-    two = sorted(int(b) for b in c.machines["bus"][c.machines["model"] == 1])
+    two = sorted(int(b) for b in c.machines["bus"][c.machines["model"] == "two_axis"])
     assert two == [93, 102, 104, 105, 106, 110, 111]
     assert sorted(c.exciters["bus"]) == two
     assert sorted(c.stabilizers["bus"]) == [93, 102, 104, 110, 111]
@@ -61,7 +61,7 @@ def test_ieee50_values_from_the_file():
     # classical machine 7 at bus 60: x'_d 0.4769, H 1.41, d_o 1.41
     i = m[60]
     assert (c.machines["model"][i], c.machines["xd1"][i], c.machines["H"][i], c.machines["D"][i]) == \
-        (0, 0.4769, 1.41, 1.41)
+        ("classical", 0.4769, 1.41, 1.41)
     s = {int(b): i for i, b in enumerate(c.stabilizers["bus"])}
     assert math.isclose(c.stabilizers["KS"][s[93]], 20.7 / 1.5)     # pss_con row 1: K*Tw = 20.7, Tw = 1.5
     assert math.isclose(c.stabilizers["KS"][s[102]], 16.02 / 1.41)
@@ -95,7 +95,7 @@ def test_kundur2_counts_and_values():
     src = DATA / "pstess" / "d2asbegp.m"
     assert c.branches.rows == len(_data_lines(src, "line = [")) == 14
     assert c.buses.rows == len(_data_lines(src, "bus = [")) == 13
-    assert c.machines.rows == 4 and np.all(c.machines["model"] == 1)
+    assert c.machines.rows == 4 and np.all(c.machines["model"] == "two_axis")
     assert c.exciters.rows == 4 and c.stabilizers.rows == 4 and c.svcs.rows == 0
     np.testing.assert_array_equal(c.stabilizers["KS"], 100 / 10)      # pss_con col3 / col4
     np.testing.assert_array_equal(c.exciters["KA"], 200.0)

@@ -243,10 +243,13 @@ def test_slack_count_names_the_buses(kundur):
 
 
 def test_two_axis_rules_name_the_line(kundur):
+    """The machine model checks its own columns when the system is built (the case layer is generic)."""
+    from modelgen.build import build_system
     _set_cell(kundur / "machines.csv", 2, "Tq10", "0")
-    with pytest.raises(CaseDataError, match=r"machines\.csv line 2 \(bus 1\), field Tq10: 0; a two-axis "
-                                            r"machine \(model 1\) needs Tq10 > 0"):
-        read_case(kundur)
+    case = read_case(kundur)
+    with pytest.raises(CaseDataError, match=r"machines\.csv line 2 \(bus 1\), field Tq10: 0 s, must be > 0 "
+                                            r"\(model two_axis: q-axis open-circuit transient time constant\)"):
+        build_system(case)
 
 
 # ------------------------------------------------------------------ structure, before the power flow

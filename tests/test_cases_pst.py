@@ -87,10 +87,10 @@ def test_mini_file_mapping(tmp_path):
     c = read_pst(_write(tmp_path))
     assert c.buses.rows == 3 and c.branches.rows == 2
     np.testing.assert_array_equal(c.branches["tap"], [1.0, 0.95])  # tap 0 means 1
-    np.testing.assert_array_equal(c.machines["model"], [1, 0])
-    # classical machine: only xd1, H, D kept
+    assert list(c.machines["model"]) == ["two_axis", "classical"]
+    # classical machine: only xd1, H, D kept (its two-axis columns blank)
     assert c.machines["xd1"][1] == 0.25 and c.machines["H"][1] == 4.0 and c.machines["D"][1] == 1.5
-    assert c.machines["xd"][1] == 0.0 and c.machines["ra"][1] == 0.0
+    assert np.isnan(c.machines["xd"][1]) and np.isnan(c.machines["ra"][1])
     # two-axis: xq col 11, xq1 col 12, Tq10 col 14
     assert (c.machines["xq"][0], c.machines["xq1"][0], c.machines["Tq10"][0]) == (1.7, 0.55, 0.4)
     # type-0 exciter: TR 3, KA 4, TA 5, TB 6, TC 7, VRmax 8, VRmin 9

@@ -59,18 +59,42 @@ def folder(tmp_path):
 
 
 def test_unknown_csv_column(folder):
-    p = folder / "machines.csv"
-    p.write_text(p.read_text().replace("Tq10", "Tq20", 1))
-    with pytest.raises(CaseDataError, match=r"machines\.csv line 1: unknown column 'Tq20'"):
+    p = folder / "buses.csv"
+    p.write_text(p.read_text().replace("base_kv", "base_kw", 1))
+    with pytest.raises(CaseDataError, match=r"buses\.csv line 1: unknown column 'base_kw'"):
         read_case(folder)
 
 
+def test_misspelt_device_column_is_named_at_build(folder):
+    """Device tables are generic; the model finds its missing column and the stray one."""
+    from modelgen.build import build_system
+    p = folder / "machines.csv"
+    p.write_text(p.read_text().replace("Tq10", "Tq20", 1))
+    case = read_case(folder)
+    with pytest.raises(CaseDataError, match=r"machines\.csv line 2 \(bus 1\), field Tq10: not given; model "
+                                            r"two_axis needs it"):
+        build_system(case)
+    p.write_text(p.read_text().replace("Tq20", "Tq10", 1).replace(",D\n", ",Dx\n", 1))
+    with pytest.raises(CaseDataError, match=r"machines\.csv line 2 \(bus 1\), field Dx: 0 is not a parameter of "
+                                            r"model two_axis"):
+        build_system(read_case(folder))
+
+
 def test_missing_required_column(folder):
+    from modelgen.build import build_system
     p = folder / "stabilizers.csv"
     lines = [ln.split(",") for ln in p.read_text().splitlines()]
     j = lines[0].index("KS")
     p.write_text("\n".join(",".join(r[:j] + r[j + 1:]) for r in lines) + "\n")
-    with pytest.raises(CaseDataError, match=r"stabilizers\.csv: missing required column 'KS'"):
+    case = read_case(folder)
+    with pytest.raises(CaseDataError, match=r"stabilizers\.csv line 2 \(bus 1\), field KS: not given; model "
+                                            r"pss1a needs it"):
+        build_system(case)
+    p = folder / "machines.csv"
+    lines = [ln.split(",") for ln in p.read_text().splitlines()]
+    j = lines[0].index("model")
+    p.write_text("\n".join(",".join(r[:j] + r[j + 1:]) for r in lines) + "\n")
+    with pytest.raises(CaseDataError, match=r"machines\.csv: missing required column 'model'"):
         read_case(folder)
 
 
@@ -107,13 +131,18 @@ def test_optional_column_takes_default_and_missing_file_is_empty(folder):
 
 
 def test_validation_error_names_file(folder):
+    from modelgen.build import build_system
     p = folder / "machines.csv"
     p.write_text(p.read_text().replace(",6.5,", ",-6.5,", 1))
+    case = read_case(folder)
     with pytest.raises(CaseDataError, match=r"machines\.csv line 2 \(bus 1\), field H: -6\.5 s, must be > 0"):
-        read_case(folder)
+        build_system(case)
 
 
 def test_format_md_matches_schemas():
+    """FORMAT.md = the case layer's part (SCHEMAS) + the device-model section (the registry)."""
     from cases.convert import format_md
+    from modelgen.devices import REGISTRY
     shipped = Path(__file__).resolve().parents[1] / "cases" / "FORMAT.md"
-    assert shipped.read_text() == format_md(), "regenerate with python -m cases.convert"
+    assert shipped.read_text() == format_md() + "\n" + REGISTRY.markdown() + "\n", \
+        "regenerate with python -m cases.convert and python -m modelgen.devices"

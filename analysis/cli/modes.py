@@ -61,7 +61,8 @@ def cmd_modes(args) -> int:
         from analysis.smallsignal.modal import band_modal_analysis
         lo, hi = args.band
         jz, _ = op.system.jacobian(op.z0, op.u0)
-        res = band_modal_analysis(jz, op.system.mass, op.system.z_names, (lo, hi), label=case.name)
+        res = band_modal_analysis(jz, op.system.mass, op.system.z_names, (lo, hi), label=case.name,
+                                  machine_ports=op.system.machine_ports())
         lin = None
     else:
         lin = linearize(op)

@@ -168,11 +168,17 @@ def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool
                           remote_lost=remote_lost, input_name=f"{svc}.Vsup", input_delay_s=input_delay_s)
     label = f"{op.label} closed loop" + (" (remote lost)" if remote_lost else "")
     return closed_loop_model(P, K, svc, label, {"remote_lost": remote_lost, "delay_s": delay_s,
-                                                "pade_order": pade_order, "input_delay_s": input_delay_s})
+                                                "pade_order": pade_order, "input_delay_s": input_delay_s},
+                             machine_ports=op.system.machine_ports())
 
 
-def closed_loop_model(P, K: Controller, svc: str, label: str, meta: dict) -> LinearModel:
-    """The :func:`closed_loop_linear` model from an already built measured plant ``P``."""
+def closed_loop_model(P, K: Controller, svc: str, label: str, meta: dict,
+                      machine_ports: dict | None = None) -> LinearModel:
+    """The :func:`closed_loop_linear` model from an already built measured plant ``P``.
+
+    ``machine_ports`` (:meth:`modelgen.system.System.machine_ports` of the grid) marks the
+    machine states among the plant's, for modal analysis.
+    """
     Acl, _ = closed_loop(P, K)
     # exogenous V_sup added to the controller output: u = K y + v
     Dk, Ck, Bk = K.D, K.C, K.B
@@ -181,4 +187,6 @@ def closed_loop_model(P, K: Controller, svc: str, label: str, meta: dict) -> Lin
     C = np.hstack([P.C + P.D @ E @ Dk @ P.C, P.D @ E @ Ck])
     D = P.D @ E
     names = list(P.state_names) + [f"K.x{k}" for k in range(K.order)]
-    return LinearModel(Acl, B, C, D, names, [f"{svc}.Vsup"], list(P.output_names), label=label, meta=meta)
+    ports = machine_ports or {}
+    return LinearModel(Acl, B, C, D, names, [f"{svc}.Vsup"], list(P.output_names), label=label, meta=meta,
+                       machine_ports={n: ports[n] for n in names if n in ports})

@@ -266,7 +266,8 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pad
             P, _ = measured_plant(op, list(K.input_names), [remote], delay_s=delay_s, pade_order=pade_order,
                                   remote_lost=lost, input_name=K.output_names[0], input_delay_s=input_delay_s)
             svc = K.output_names[0].split(".")[0]
-            res = modal_analysis(closed_loop_model(P, K, svc, f"{op.label} closed loop", {}))
+            res = modal_analysis(closed_loop_model(P, K, svc, f"{op.label} closed loop", {},
+                                                   machine_ports=op.system.machine_ports()))
             crit = closed_loop_critical(op, K, [remote], lost, res, open_crit, plant=P)
             em = res.electromechanical()
             ia = [m for m in em if m.kind == "inter-area"]

@@ -57,6 +57,7 @@ from cases.errors import BadInputError, NumericalFailure
 from cases.limits import MAX_FRAME_BYTES, MAX_SAMPLE_RATE, MAX_SAMPLES, MAX_STEPS
 from modelgen import blocks
 from modelgen.codegen import SystemFunctions, assemble, compile_devices, lu_kernel, network_matrix
+from modelgen.device import Role
 from modelgen.network import branch_admittances, build_ybus
 
 __all__ = ["Simulator", "simulate", "simulate_idas", "SimulationDivergence", "REFRESH_AFTER", "check_run_size",
@@ -251,16 +252,16 @@ class Simulator:
         return int(hits[circuit - 1])
 
     def _load_position(self, bus: int):
-        for gi, g in enumerate(self.system.groups):
-            if g.model.name == "zload":
+        for gi, g in self.system.groups_of(Role.LOAD):
+            if "G" in g.params and "B" in g.params:      # an admittance load: a load step scales G, B
                 hit = np.flatnonzero(np.asarray(g.bus) == int(bus))
                 if hit.size:
                     return gi, int(hit[0])
         return None
 
     def _machine_position(self, bus: int, label: str):
-        for gi, g in enumerate(self.system.groups):
-            if "delta" in g.model.names("states") and g.model.injects:
+        for gi, g in self.system.groups_of(Role.MACHINE):
+            if g.model.injects:
                 hit = np.flatnonzero(np.asarray(g.bus) == int(bus))
                 if hit.size:
                     return gi, int(hit[0])

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from cases.errors import BadInputError
+from modelgen.device import Role
 from modelgen.system import device_functions
 
 __all__ = ["Trajectory", "build_trajectory", "load_trajectory", "snapshot"]
@@ -192,8 +193,8 @@ def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, referenc
         seen[key] = seen.get(key, 0) + 1
         names.append(key if seen[key] == 1 else f"{key}#{seen[key]}")
     machines, deltas, powers = [], [], []
-    for gi, g in enumerate(system.groups):
-        if "delta" in g.model.names("states") and g.model.injects:
+    for gi, g in system.groups_of(Role.MACHINE):
+        if "delta" in g.model.gives and g.model.injects:
             lim = g.flag_matrix()
             I = np.zeros((len(t), g.n), complex)
             for ver in np.unique(param_index):
@@ -203,7 +204,7 @@ def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, referenc
                 I[rows] = _machine_injections(system, gi, Z[rows], U[rows], pmat, lim)
             Vt = V[:, [system.bus_pos[int(b)] for b in g.bus]]
             powers.append(Vt * np.conj(I) * system.base_mva)
-            k = g.model.names("states").index("delta")
+            k = (g.model.names("states") + g.model.names("algebraics")).index(g.model.gives["delta"])
             deltas.append(Z[:, system.own_index[gi][:, k]])
             machines.extend(g.labels)
     delta = np.hstack(deltas) if deltas else np.zeros((len(t), 0))

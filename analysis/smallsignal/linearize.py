@@ -34,7 +34,12 @@ class SingularJacobianError(NumericalFailure):
 
 @dataclass
 class LinearModel:
-    """:math:`\\dot x = Ax + Bu,\\; y = Cx + Du` with named axes."""
+    """:math:`\\dot x = Ax + Bu,\\; y = Cx + Du` with named axes.
+
+    ``machine_ports`` maps the states that are machine ports to ``(machine label, port)``
+    (``"G93.omega" -> ("G93", "omega")``, from :meth:`modelgen.system.System.machine_ports`);
+    modal analysis finds machines and speeds through it.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -45,6 +50,7 @@ class LinearModel:
     output_names: list[str]
     label: str = ""
     meta: dict = field(default_factory=dict)
+    machine_ports: dict = field(default_factory=dict)
 
     def to_json(self) -> str:
         return json.dumps({k: (v.tolist() if isinstance(v, np.ndarray) else v)
@@ -99,5 +105,7 @@ def linearize(op: OperatingPoint, inputs: list[str] | tuple[str, ...] = (),
                 C[k], D[k] = C[k] @ A, C[k] @ B
     else:
         C, D = np.zeros((0, len(d))), np.zeros((0, len(ui)))
-    return LinearModel(A, B, C, D, [s.z_names[i] for i in d], list(inputs),
-                       [o.name for o in outputs], label=op.label)
+    names = [s.z_names[i] for i in d]
+    ports = s.machine_ports()
+    return LinearModel(A, B, C, D, names, list(inputs), [o.name for o in outputs], label=op.label,
+                       machine_ports={n: ports[n] for n in names if n in ports})

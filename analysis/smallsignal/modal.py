@@ -96,9 +96,12 @@ class ModalResult:
         return self.right * self.left.T
 
 
-def _machine_of(name: str) -> str | None:
-    lab, _, var = name.partition(".")
-    return lab if lab.startswith("G") and var in ("delta", "omega") else None
+def _machine_rows(names, machine_ports):
+    """Per state the machine it is a port of (or None), and machine -> row of its speed port."""
+    ports = machine_ports or {}
+    mach = [ports[n][0] if n in ports else None for n in names]
+    speed_rows = {ports[n][0]: i for i, n in enumerate(names) if n in ports and ports[n][1] == "omega"}
+    return mach, speed_rows
 
 
 def modal_analysis(lin: LinearModel) -> ModalResult:
@@ -122,8 +125,7 @@ def modal_analysis(lin: LinearModel) -> ModalResult:
         scale = np.where(defective, 1.0, scale)
     Psi = Psi / scale[:, None]
     names = lin.state_names
-    mach = [_machine_of(n) for n in names]
-    speed_rows = {lab: i for i, n in enumerate(names) if n.endswith(".omega") and (lab := _machine_of(n))}
+    mach, speed_rows = _machine_rows(names, lin.machine_ports)
     modes = []
     for i in np.flatnonzero(lam.imag > 1e-9):
         modes.append(_describe(i, lam[i], V[:, i], Psi[i], names, mach, speed_rows))
@@ -192,13 +194,16 @@ def eigs_near(jz: sp.spmatrix, mass: np.ndarray, sigma: complex, k: int = 6):
 
 
 def band_modal_analysis(jz: sp.spmatrix, mass: np.ndarray, names: list[str], band_hz=(0.1, 2.0),
-                        shifts: int = 8, k: int = 12, label: str = "") -> ModalResult:
+                        shifts: int = 8, k: int = 12, label: str = "",
+                        machine_ports: dict | None = None) -> ModalResult:
     """Modes in a frequency band of a large system without forming A.
 
     Shift-invert Arnoldi (:func:`eigs_near`) at ``shifts`` points on the imaginary
     axis across ``band_hz`` (``k`` eigenvalues each, duplicates merged), right
     eigenvectors from the pencil ``(J, M)``, left ones from ``(J^T, M)``, normalized
-    as in :func:`modal_analysis`.  Only the modes found are described.
+    as in :func:`modal_analysis`.  Only the modes found are described; ``machine_ports``
+    (:meth:`modelgen.system.System.machine_ports`) names the machine states for the
+    participation shares and mode shapes.
     """
     freqs = np.linspace(band_hz[0], band_hz[1], shifts)
     lam_all, vec_all = [], []
@@ -221,8 +226,7 @@ def band_modal_analysis(jz: sp.spmatrix, mass: np.ndarray, names: list[str], ban
         # left eigenvector of A from the transposed pencil: psi = w_d^T M (conjugate pairing)
         psi = (wt[:, 0].conj() * mass[d]).conj()
         Psi[i] = psi / (psi @ V[:, i])
-    machines = [_machine_of(n) for n in names_d]
-    speed_rows = {lab: i for i, n in enumerate(names_d) if n.endswith(".omega") and (lab := _machine_of(n))}
+    machines, speed_rows = _machine_rows(names_d, machine_ports)
     modes = [_describe(i, lam_all[i], V[:, i], Psi[i], names_d, machines, speed_rows)
              for i in range(len(lam_all))]
     modes.sort(key=lambda m: m.damping)

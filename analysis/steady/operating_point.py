@@ -2,9 +2,10 @@
 
 :func:`initialize` turns a power-flow solution into the equilibrium ``(z0, u0)``
 of a :class:`~modelgen.system.System`: machines from their terminal voltage and
-generation, exciters from the field voltage the machines need, stabilizers at
-rest, SVCs at the susceptance the power flow implies, loads as the impedances
-that draw the power-flow load at the power-flow voltage.  The residual norms
+generation, exciters and governors from the field voltage and torque the machines
+need, stabilizers at rest, SVCs at the susceptance the power flow implies, loads as
+the impedances that draw the power-flow load at the power-flow voltage -- each through
+its model's one ``initialize(p, ctx)`` (:mod:`modelgen.initialize`).  The residual norms
 ``||f||_inf`` and ``||g||_inf`` at the result are reported, never hidden.
 
 :func:`operating_point` runs the whole chain for one dispatch of a case, e.g.
@@ -23,6 +24,7 @@ from analysis.steady.powerflow import PowerFlowResult, solve_power_flow
 from cases.errors import BadInputError, CaseDataError, NumericalFailure
 from cases.model import Case
 from modelgen.build import build_system
+from modelgen.initialize import initialize_devices
 from modelgen.system import System
 
 __all__ = ["OperatingPoint", "initialize", "dispatch_sweep", "op_mw_range", "check_op_mw", "operating_point",
@@ -54,73 +56,18 @@ class OperatingPoint:
         return float(self.z0[s.z_index[name]] if name in s.z_index else self.u0[s.u_index[name]])
 
 
-def _put(system: System, z: np.ndarray, u: np.ndarray, name: str, values) -> None:
-    if name in system.z_index:
-        z[system.z_index[name]] = values
-    elif name in system.u_index:
-        u[system.u_index[name]] = values
-
-
 def initialize(system: System, case: Case, pf: PowerFlowResult, tol: float = 1e-8,
                check: bool = True) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Equilibrium ``(z0, u0, ||f||_inf, ||g||_inf)`` from a power-flow solution.
 
-    Raises :class:`InitializationError` when a residual norm exceeds ``tol``
-    (with the worst equation named) and ``check`` is true.
+    Every device is initialized through the one device contract, in role order
+    (:func:`modelgen.initialize.initialize_devices`: machines from their terminal voltage
+    and generation, then sources and loads, exciters and governors from what the machines
+    need, stabilizers, FACTS devices, controllers).  Raises :class:`InitializationError`
+    when a residual norm exceeds ``tol`` (with the worst equation named) and ``check`` is true.
     """
-    z = np.zeros(system.n_z)
-    u = np.zeros(system.n_u)
-    pos = case.bus_index()
-    v_all = pf.v
-    z[system.n_device::2] = v_all.real
-    z[system.n_device + 1::2] = v_all.imag
-    s_gen = pf.s_gen
-    efd_needed: dict[int, float] = {}
-    for g in system.groups:
-        idx = np.array([pos[int(b)] for b in g.bus], dtype=np.int64) if g.n else np.zeros(0, int)
-        name = g.model.name
-        if name in ("classical", "two_axis"):
-            vals = g.model.initialize(v_all[idx], s_gen[idx], g.params)
-            if name == "classical":
-                g.params["E"] = vals.pop("E")
-            for lab, b, i in zip(g.labels, g.bus, range(g.n)):
-                for key in ("omega", "delta", "Eq1", "Ed1"):
-                    if key in vals:
-                        _put(system, z, u, f"{lab}.{key}", vals[key][i])
-                _put(system, z, u, f"{lab}.Tm", vals["Tm"][i])
-                if "Efd" in vals:
-                    efd_needed[int(b)] = vals["Efd"][i]
-                    _put(system, z, u, f"{lab}.Efd", vals["Efd"][i])
-        elif name == "zload":
-            vals = g.model.initialize(v_all[idx], case.buses["p_load"][idx], case.buses["q_load"][idx])
-            g.params.update(vals)
-        elif name == "infinite_bus":
-            vals = g.model.initialize(v_all[idx], pf.s_bus[idx])
-            g.params["Ere"], g.params["Eim"] = vals["Ere"], vals["Eim"]
-            for lab, i in zip(g.labels, range(g.n)):
-                _put(system, z, u, f"{lab}.Ire", vals["Ire"][i])
-                _put(system, z, u, f"{lab}.Iim", vals["Iim"][i])
-    for g in system.groups:
-        idx = np.array([pos[int(b)] for b in g.bus], dtype=np.int64) if g.n else np.zeros(0, int)
-        name = g.model.name
-        if name == "ac4a":
-            efd = np.array([efd_needed[int(b)] for b in g.bus])
-            vals = g.model.initialize(np.abs(v_all[idx]), efd, g.params, g.labels)
-        elif name == "pss1a":
-            vals = g.model.initialize(g.n)
-        elif name == "svc_type1":
-            q_svc = np.zeros(g.n)        # the power flow has no SVC: it sits at B = 0
-            vals = g.model.initialize(v_all[idx], q_svc, g.params, g.labels)
-        elif hasattr(g.model, "initialize_from"):
-            vals = g.model.initialize_from(system, z, u, g)
-        else:
-            continue
-        for key, arr in vals.items():
-            for lab, i in zip(g.labels, range(g.n)):
-                _put(system, z, u, f"{lab}.{key}", np.asarray(arr)[i])
-        for key in g.model.limited_states:
-            g.flags[key] = np.zeros(g.n, dtype=np.int64)
-    system.refresh_parameters()
+    b = case.buses
+    z, u = initialize_devices(system, pf.v, pf.s_gen, b["p_load"] + 1j * b["q_load"], pf.s_bus)
     R = system.residual(z, u)
     diff = system.mass != 0
     f_norm = float(np.max(np.abs(R[diff]), initial=0.0))

@@ -1,0 +1,18 @@
+"""The device models of factsdse: importing this package registers each of them.
+
+One line per model (its file registers the class with :func:`modelgen.registry.register`).
+Modules are imported in alphabetical order (isort), and that registration order is the
+order of the device groups within a case table in every system.
+"""
+from modelgen.devices import (
+    ac4a,  # noqa: F401  exciter "ac4a"
+    classical,  # noqa: F401  machine "classical"
+    constant_impedance_load,  # noqa: F401  load "zload"
+    infinite_bus,  # noqa: F401  source "infinite_bus"
+    pss1a,  # noqa: F401  stabilizer "pss1a"
+    svc_type1,  # noqa: F401  facts "svc_type1"
+    two_axis,  # noqa: F401  machine "two_axis"
+)
+from modelgen.registry import REGISTRY
+
+__all__ = ["REGISTRY"]

@@ -15,17 +15,34 @@ algebraic.  All quantities per unit of the machine's voltage/field base.
 """
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 
 from modelgen import blocks
-from modelgen.device import DeviceInitError, DeviceModel, Parameter, Variable
+from modelgen.device import (
+    EXOGENOUS,
+    TERMINAL_IM,
+    TERMINAL_RE,
+    DeviceInitError,
+    DeviceModel,
+    InitResult,
+    Parameter,
+    Role,
+    Variable,
+    from_port,
+)
+from modelgen.registry import register
 
 __all__ = ["AC4A"]
 
 
+@register
 class AC4A(DeviceModel):
+    role = Role.EXCITER
     name = "ac4a"
+    table = "exciters"
     prefix = "AVR"
     states = (
         Variable("Vm", "pu", "measured terminal voltage"),
@@ -50,6 +67,23 @@ class AC4A(DeviceModel):
         Parameter("VImin", "pu", "-", "V_Imin", "error minimum"),
         Parameter("TA_zero", "-", "-", "[T_A=0]", "1 when the regulator is algebraic", lo=0, hi=1),
     )
+    data = (
+        Parameter("TR", "s", "-", "T_R", "voltage transducer time constant", lo=0),
+        Parameter("TC", "s", "-", "T_C", "lead time constant", lo=0),
+        Parameter("TB", "s", "-", "T_B", "lag time constant", lo=0),
+        Parameter("KA", "pu", "-", "K_A", "regulator gain", lo=0, lo_open=True),
+        Parameter("TA", "s", "-", "T_A", "regulator time constant", lo=0),
+        Parameter("VRmax", "pu", "-", "V_Rmax", "regulator output maximum", finite=False),
+        Parameter("VRmin", "pu", "-", "V_Rmin", "regulator output minimum", finite=False),
+        Parameter("VImax", "pu", "-", "V_Imax", "voltage error maximum", default=math.inf, finite=False),
+        Parameter("VImin", "pu", "-", "V_Imin", "voltage error minimum", default=-math.inf, finite=False),
+        Parameter("KC", "pu", "-", "K_C", "rectifier loading factor (0: not modelled)", lo=0, hi=0,
+                  default=0.0),
+    )
+    lead_lags = (("TC", "TB"),)
+    ordered = (("VRmax", "VRmin"), ("VImax", "VImin"))
+    gives = {"Efd": "VR"}
+    takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Vs": from_port(Role.STABILIZER, "Vs"), "Vref": EXOGENOUS}
     limited_states = ("VR",)
 
     @classmethod
@@ -74,15 +108,18 @@ class AC4A(DeviceModel):
         return {"VR": (p["VRmin"], p["VRmax"])}
 
     @classmethod
-    def from_table(cls, table, rows):
-        t = {k: np.asarray(table[k], float)[rows] for k in table}
+    def parameters_from(cls, data, n, info):
+        t = data
         return {"TR": t["TR"], "TB": t["TB"], "rTC": blocks.lead_lag_ratio(t["TC"], t["TB"]),
                 "KA": t["KA"], "TA": t["TA"], "VRmax": t["VRmax"], "VRmin": t["VRmin"],
                 "VImax": t["VImax"], "VImin": t["VImin"], "TA_zero": (t["TA"] == 0).astype(float)}
 
     @classmethod
-    def initialize(cls, vt: np.ndarray, efd: np.ndarray, p, labels) -> dict[str, np.ndarray]:
-        """Steady state for field voltage ``efd`` at terminal voltage ``vt``; sets V_ref."""
+    def initialize(cls, p, ctx):
+        """Steady state for the field voltage its machine needs at the terminal voltage; sets V_ref."""
+        efd = ctx.need("Efd", cls.name)
+        vt = np.abs(ctx.v)
+        labels = ctx.labels
         out_of_range = (efd > p["VRmax"] + 1e-12) | (efd < p["VRmin"] - 1e-12)
         if np.any(out_of_range):
             i = int(np.flatnonzero(out_of_range)[0])
@@ -94,4 +131,4 @@ class AC4A(DeviceModel):
             i = int(np.flatnonzero(bad)[0])
             raise DeviceInitError(f"AC4A {labels[i]}: the voltage error {ve[i]:.4f} pu needed for "
                                   f"E_fd = {efd[i]:.4f} pu lies outside [V_Imin, V_Imax]")
-        return {"Vm": vt, "xll": ve, "VR": efd, "Vref": vt + ve}
+        return InitResult({"Vm": vt, "xll": ve, "VR": efd, "Vref": vt + ve - ctx.inputs["Vs"]})

@@ -11,16 +11,22 @@ with :math:`i_d = (E' - v_q)/x'_d`, :math:`i_q = v_d/x'_d` (machine base).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from modelgen.device import DeviceModel, Parameter, Variable
+from modelgen.device import TERMINAL_IM, TERMINAL_RE, DeviceModel, InitResult, Parameter, Role, Variable, from_port
 from modelgen.frames import machine_to_network, network_to_machine
+from modelgen.registry import register
 
 __all__ = ["ClassicalMachine"]
 
 
+@register
 class ClassicalMachine(DeviceModel):
+    role = Role.MACHINE
     name = "classical"
+    table = "machines"
     prefix = "G"
     injects = True
     states = (
@@ -40,6 +46,15 @@ class ClassicalMachine(DeviceModel):
         Parameter("s_ratio", "-", "-", "S_m/S_b", "machine MVA base over system MVA base", lo=0),
         Parameter("omega0", "rad/s", "-", "omega_0", "synchronous speed", lo=0),
     )
+    data = (
+        Parameter("mva_base", "MVA", "-", "S_m", "machine base", lo=0, lo_open=True),
+        Parameter("xd1", "pu mach", "machine", "x'_d", "transient reactance", lo=0, lo_open=True),
+        Parameter("H", "s", "machine", "H", "inertia constant (MW s / MVA)", lo=0, lo_open=True),
+        Parameter("D", "pu mach", "machine", "K_D", "damping coefficient (pu torque / pu speed)", lo=0,
+                  default=0.0),
+    )
+    gives = {"omega": "omega", "delta": "delta"}
+    takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Tm": from_port(Role.GOVERNOR, "Tm")}
 
     @classmethod
     def mass(cls, p):
@@ -56,9 +71,16 @@ class ClassicalMachine(DeviceModel):
         return rhs, {}, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
 
     @classmethod
-    def initialize(cls, v: np.ndarray, s_gen: np.ndarray, p) -> dict[str, np.ndarray]:
+    def parameters_from(cls, data, n, info):
+        return {"xd1": data["xd1"], "H": data["H"], "D": data["D"], "E": np.zeros(n),
+                "s_ratio": data["mva_base"] / info.base_mva,
+                "omega0": np.full(n, 2 * math.pi * info.frequency_hz)}
+
+    @classmethod
+    def initialize(cls, p, ctx):
         """Internal voltage (A.30), angle and mechanical torque from the power flow."""
-        i_m = np.conj(s_gen / v) / p["s_ratio"]
+        v = ctx.v
+        i_m = np.conj(ctx.s / v) / p["s_ratio"]
         e = v + 1j * p["xd1"] * i_m
-        return {"omega": np.zeros(len(v)), "delta": np.angle(e), "E": np.abs(e),
-                "Tm": (e * np.conj(i_m)).real}
+        return InitResult({"omega": np.zeros(len(v)), "delta": np.angle(e), "Tm": (e * np.conj(i_m)).real},
+                          {"E": np.abs(e)})

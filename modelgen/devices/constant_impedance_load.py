@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from modelgen.device import DeviceModel, Parameter, Variable
+from modelgen.device import TERMINAL_IM, TERMINAL_RE, DeviceModel, InitResult, Parameter, Role, Variable
+from modelgen.registry import register
 
 __all__ = ["ConstantImpedanceLoad"]
 
 
+@register
 class ConstantImpedanceLoad(DeviceModel):
+    role = Role.LOAD
     name = "zload"
     prefix = "L"
     injects = True
@@ -20,6 +23,7 @@ class ConstantImpedanceLoad(DeviceModel):
               Variable("Vim", "pu", "bus voltage, Q component"))
     parameters = (Parameter("G", "pu", "system", "G_L", "load conductance"),
                   Parameter("B", "pu", "system", "B_L", "load susceptance (inductive < 0)"))
+    takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM}
 
     @classmethod
     def mass(cls, p):
@@ -30,6 +34,11 @@ class ConstantImpedanceLoad(DeviceModel):
         return {}, {}, (-(p["G"] * w["Vre"] - p["B"] * w["Vim"]), -(p["G"] * w["Vim"] + p["B"] * w["Vre"]))
 
     @classmethod
-    def initialize(cls, v: np.ndarray, p_load: np.ndarray, q_load: np.ndarray) -> dict[str, np.ndarray]:
-        y = (p_load - 1j * q_load) / np.abs(v) ** 2
-        return {"G": y.real, "B": y.imag}
+    def parameters_from(cls, data, n, info):
+        return {"G": np.zeros(n), "B": np.zeros(n)}
+
+    @classmethod
+    def initialize(cls, p, ctx):
+        """The admittance that draws the power-flow demand ``-ctx.s`` at the power-flow voltage."""
+        y = -np.conj(ctx.s) / np.abs(ctx.v) ** 2
+        return InitResult({}, {"G": y.real, "B": y.imag})

@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from modelgen.device import DeviceModel, Parameter, Variable
+from modelgen.device import TERMINAL_IM, TERMINAL_RE, DeviceModel, InitResult, Parameter, Role, Variable
+from modelgen.registry import register
 
 __all__ = ["InfiniteBus"]
 
 
+@register
 class InfiniteBus(DeviceModel):
+    role = Role.SOURCE
     name = "infinite_bus"
     prefix = "INF"
     injects = True
@@ -22,6 +25,7 @@ class InfiniteBus(DeviceModel):
               Variable("Vim", "pu", "bus voltage, Q component"))
     parameters = (Parameter("Ere", "pu", "system", "E_D", "source voltage, D component"),
                   Parameter("Eim", "pu", "system", "E_Q", "source voltage, Q component"))
+    takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM}
 
     @classmethod
     def mass(cls, p):
@@ -32,6 +36,12 @@ class InfiniteBus(DeviceModel):
         return {}, {"Ire": w["Vre"] - p["Ere"], "Iim": w["Vim"] - p["Eim"]}, (y["Ire"], y["Iim"])
 
     @classmethod
-    def initialize(cls, v: np.ndarray, s_inj: np.ndarray) -> dict[str, np.ndarray]:
-        i = np.conj(s_inj / v)
-        return {"Ere": v.real, "Eim": v.imag, "Ire": i.real, "Iim": i.imag}
+    def parameters_from(cls, data, n, info):
+        return {"Ere": np.ones(n), "Eim": np.zeros(n)}
+
+    @classmethod
+    def initialize(cls, p, ctx):
+        """The source voltage is the power-flow voltage; its current carries the bus injection."""
+        v = ctx.v
+        i = np.conj(ctx.s / v)
+        return InitResult({"Ire": i.real, "Iim": i.imag}, {"Ere": v.real, "Eim": v.imag})

@@ -25,7 +25,7 @@ import numpy as np
 
 from cases.errors import BadInputError
 from modelgen import blocks
-from modelgen.device import DeviceModel, Variable
+from modelgen.device import EXOGENOUS, DeviceModel, InitResult, Role, Variable
 
 __all__ = ["linear_controller_model", "branch_current_model"]
 
@@ -56,6 +56,7 @@ def linear_controller_model(name, A, B, C, D, inputs, ymin=-0.1, ymax=0.1, w0=No
     local = [f"u{k}" for k in range(m)]
 
     class LinearController(DeviceModel):
+        role = Role.CONTROLLER
         states = tuple(Variable(f"x{k}", "-", f"controller state {k}") for k in range(n))
         algebraics = (Variable("y", "pu", "limited controller output"),)
         parameters = ()
@@ -74,30 +75,35 @@ def linear_controller_model(name, A, B, C, D, inputs, ymin=-0.1, ymax=0.1, w0=No
             return rhs, {"y": blocks.clamp(out, ymin, ymax) - y["y"]}, None
 
         @classmethod
-        def initialize_from(cls, system, z, u, group):
-            return {}
+        def initialize(cls, p, ctx):
+            """At rest (``w = w_0``): every state and the output at 0."""
+            z = np.zeros(ctx.n)
+            return InitResult({v: z for v in cls.names("states") + cls.names("algebraics")})
 
     LinearController.name = f"linear_controller_{name}"
     LinearController.prefix = name
     LinearController.inputs = tuple(Variable(local[j], "-", f"input {inputs[j]}") for j in range(m))
+    LinearController.takes = {f"u{k}": EXOGENOUS for k in range(m)}
     LinearController.bound_inputs = tuple(inputs)
     return LinearController
 
 
 def branch_current_model(case, from_bus: int, to_bus: int) -> type[DeviceModel]:
     """Algebraic :math:`|I_{pq}|` device (see the module docstring)."""
-    from modelgen.outputs import find_branch
     from modelgen.network import branch_admittances
+    from modelgen.outputs import find_branch
     k, rev = find_branch(case, from_bus, to_bus)
     br = branch_admittances(case)
     ys, ym = (br.ytt[k], br.ytf[k]) if rev else (br.yff[k], br.yft[k])
 
     class BranchCurrent(DeviceModel):
+        role = Role.CONTROLLER
         states = ()
         algebraics = (Variable("I", "pu", f"|I| from bus {from_bus} to {to_bus}"),)
         inputs = (Variable("Vpre", "pu", "V_p re"), Variable("Vpim", "pu", "V_p im"),
                   Variable("Vqre", "pu", "V_q re"), Variable("Vqim", "pu", "V_q im"))
         parameters = ()
+        takes = {n: EXOGENOUS for n in ("Vpre", "Vpim", "Vqre", "Vqim")}
 
         @classmethod
         def mass(cls, p):
@@ -110,13 +116,12 @@ def branch_current_model(case, from_bus: int, to_bus: int) -> type[DeviceModel]:
             return {}, {"I": ca.sqrt(i_re ** 2 + i_im ** 2) - y["I"]}, None
 
         @classmethod
-        def initialize_from(cls, system, z, u, group):
-            vals = []
-            for b in group.bindings:
-                v = [z[system.z_index[b[n]]] for n in ("Vpre", "Vpim", "Vqre", "Vqim")]
-                i = ys * complex(v[0], v[1]) + ym * complex(v[2], v[3])
-                vals.append(abs(i))
-            return {"I": np.array(vals)}
+        def initialize(cls, p, ctx):
+            """|I| at the bound (bus-voltage) inputs."""
+            w = ctx.inputs
+            vals = [abs(ys * complex(a, b) + ym * complex(c, d))
+                    for a, b, c, d in zip(w["Vpre"], w["Vpim"], w["Vqre"], w["Vqim"])]
+            return InitResult({"I": np.array(vals)})
 
     BranchCurrent.name = f"branch_current_{from_bus}_{to_bus}"
     BranchCurrent.prefix = f"I{from_bus}_{to_bus}"

@@ -13,13 +13,17 @@ from __future__ import annotations
 import numpy as np
 
 from modelgen import blocks
-from modelgen.device import DeviceModel, Parameter, Variable
+from modelgen.device import DeviceModel, InitResult, Parameter, Role, Variable, from_port
+from modelgen.registry import register
 
 __all__ = ["PSS1A"]
 
 
+@register
 class PSS1A(DeviceModel):
+    role = Role.STABILIZER
     name = "pss1a"
+    table = "stabilizers"
     prefix = "PSS"
     states = (
         Variable("xw", "pu", "washout state"),
@@ -38,6 +42,20 @@ class PSS1A(DeviceModel):
         Parameter("VSmax", "pu", "-", "V_Smax", "output maximum"),
         Parameter("VSmin", "pu", "-", "V_Smin", "output minimum"),
     )
+    data = (
+        Parameter("KS", "pu", "-", "K_S", "stabilizer gain (pu voltage / pu speed)"),
+        Parameter("TW", "s", "-", "T_W", "washout time constant", lo=0, lo_open=True),
+        Parameter("T1", "s", "-", "T_1", "first lead", lo=0),
+        Parameter("T2", "s", "-", "T_2", "first lag", lo=0),
+        Parameter("T3", "s", "-", "T_3", "second lead", lo=0),
+        Parameter("T4", "s", "-", "T_4", "second lag", lo=0),
+        Parameter("VSmax", "pu", "-", "V_Smax", "output maximum", finite=False),
+        Parameter("VSmin", "pu", "-", "V_Smin", "output minimum", finite=False),
+    )
+    lead_lags = (("T1", "T2"), ("T3", "T4"))
+    ordered = (("VSmax", "VSmin"),)
+    gives = {"Vs": "Vs"}
+    takes = {"omega": from_port(Role.MACHINE, "omega")}
 
     @classmethod
     def mass(cls, p):
@@ -54,14 +72,15 @@ class PSS1A(DeviceModel):
         return rhs, {"Vs": blocks.clamp(y2, p["VSmin"], p["VSmax"]) - y["Vs"]}, None        # (A.22)
 
     @classmethod
-    def from_table(cls, table, rows):
-        t = {k: np.asarray(table[k], float)[rows] for k in table}
+    def parameters_from(cls, data, n, info):
+        t = data
         return {"KS": t["KS"], "TW": t["TW"], "T2": t["T2"], "r1": blocks.lead_lag_ratio(t["T1"], t["T2"]),
                 "T4": t["T4"], "r2": blocks.lead_lag_ratio(t["T3"], t["T4"]),
                 "VSmax": t["VSmax"], "VSmin": t["VSmin"]}
 
     @classmethod
-    def initialize(cls, n: int) -> dict[str, np.ndarray]:
-        """At equilibrium the speed deviation is zero, so every state and the output are zero."""
-        z = np.zeros(n)
-        return {"xw": z, "x1": z, "x2": z, "Vs": z}
+    def initialize(cls, p, ctx):
+        """At rest: the washout state follows the (zero) speed deviation, its output and every
+        lead-lag state and V_s are zero."""
+        z = np.zeros(ctx.n)
+        return InitResult({"xw": np.asarray(ctx.inputs["omega"], float), "x1": z, "x2": z, "Vs": z})

@@ -19,13 +19,27 @@ import casadi as ca
 import numpy as np
 
 from modelgen import blocks
-from modelgen.device import DeviceInitError, DeviceModel, Parameter, Variable
+from modelgen.device import (
+    EXOGENOUS,
+    TERMINAL_IM,
+    TERMINAL_RE,
+    DeviceInitError,
+    DeviceModel,
+    InitResult,
+    Parameter,
+    Role,
+    Variable,
+)
+from modelgen.registry import register
 
 __all__ = ["SVCType1"]
 
 
+@register
 class SVCType1(DeviceModel):
+    role = Role.FACTS
     name = "svc_type1"
+    table = "svcs"
     prefix = "SVC"
     injects = True
     states = (
@@ -51,6 +65,22 @@ class SVCType1(DeviceModel):
         Parameter("T5_zero", "-", "-", "[T_5=0]", "1 when the regulator is algebraic", lo=0, hi=1),
         Parameter("s_ratio", "-", "-", "S_svc/S_b", "SVC MVA base over system MVA base", lo=0),
     )
+    data = (
+        Parameter("mva_base", "MVA", "-", "S_svc", "SVC rating base", lo=0, lo_open=True),
+        Parameter("Bmax", "pu svc", "svc", "B_max", "maximum susceptance (capacitive)", finite=False),
+        Parameter("Bmin", "pu svc", "svc", "B_min", "minimum susceptance (inductive)", finite=False),
+        Parameter("K", "pu svc/pu V", "svc", "K_SVC", "regulator gain", lo=0, lo_open=True),
+        Parameter("T1", "s", "-", "T_1", "first lead", lo=0),
+        Parameter("T2", "s", "-", "T_2", "second lead", lo=0),
+        Parameter("T3", "s", "-", "T_3", "first lag", lo=0),
+        Parameter("T4", "s", "-", "T_4", "second lag", lo=0),
+        Parameter("T5", "s", "-", "T_5", "regulator lag", lo=0),
+    )
+    lead_lags = (("T1", "T3"), ("T2", "T4"))
+    ordered = (("Bmax", "Bmin"),)
+    gives = {"B": "BL"}
+    takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Vref": EXOGENOUS, "Vsup": EXOGENOUS}
+    supplementary_input = "Vsup"
     limited_states = ("BL",)
 
     @classmethod
@@ -75,16 +105,19 @@ class SVCType1(DeviceModel):
         return {"BL": (p["Bmin"], p["Bmax"])}
 
     @classmethod
-    def from_table(cls, table, rows, base_mva):
-        t = {k: np.asarray(table[k], float)[rows] for k in table}
+    def parameters_from(cls, data, n, info):
+        t = data
+        base_mva = info.base_mva
         return {"K": t["K"], "T3": t["T3"], "r1": blocks.lead_lag_ratio(t["T1"], t["T3"]),
                 "T4": t["T4"], "r2": blocks.lead_lag_ratio(t["T2"], t["T4"]), "T5": t["T5"],
                 "Bmax": t["Bmax"], "Bmin": t["Bmin"], "T5_zero": (t["T5"] == 0).astype(float),
                 "s_ratio": t["mva_base"] / base_mva}
 
     @classmethod
-    def initialize(cls, v: np.ndarray, q_svc: np.ndarray, p, labels) -> dict[str, np.ndarray]:
-        """Steady state delivering ``q_svc`` (system pu) at voltage ``v``; sets V_ref."""
+    def initialize(cls, p, ctx):
+        """Steady state delivering the reactive power of ``ctx.s`` (system pu; 0 when the power
+        flow has no SVC: B = 0) at the terminal voltage; sets V_ref (V_sup at 0)."""
+        v, q_svc, labels = ctx.v, ctx.s.imag, ctx.labels
         b0 = q_svc / (np.abs(v) ** 2 * p["s_ratio"])
         bad = (b0 > p["Bmax"] + 1e-12) | (b0 < p["Bmin"] - 1e-12)
         if np.any(bad):
@@ -92,4 +125,4 @@ class SVCType1(DeviceModel):
             raise DeviceInitError(f"SVC {labels[i]}: the operating point needs B = {b0[i]:.4f} pu, "
                                   f"outside [{p['Bmin'][i]:g}, {p['Bmax'][i]:g}]")
         e0 = b0 / p["K"]
-        return {"xs1": b0, "xs2": b0, "BL": b0, "Vref": np.abs(v) + e0, "Vsup": np.zeros_like(b0)}
+        return InitResult({"xs1": b0, "xs2": b0, "BL": b0, "Vref": np.abs(v) + e0, "Vsup": np.zeros_like(b0)})

@@ -18,10 +18,13 @@ base with ``s_ratio = S_machine / S_system``.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from modelgen.device import DeviceModel, Parameter, Variable
+from modelgen.device import TERMINAL_IM, TERMINAL_RE, DeviceModel, InitResult, Parameter, Role, Variable, from_port
 from modelgen.frames import machine_to_network, network_to_machine, rotation_to_machine
+from modelgen.registry import register
 
 __all__ = ["TwoAxisMachine", "stator_currents"]
 
@@ -34,8 +37,11 @@ def stator_currents(vd, vq, Ed1, Eq1, ra, xd1, xq1):
     return id_, iq
 
 
+@register
 class TwoAxisMachine(DeviceModel):
+    role = Role.MACHINE
     name = "two_axis"
+    table = "machines"
     prefix = "G"
     injects = True
     states = (
@@ -63,6 +69,24 @@ class TwoAxisMachine(DeviceModel):
         Parameter("s_ratio", "-", "-", "S_m/S_b", "machine MVA base over system MVA base", lo=0),
         Parameter("omega0", "rad/s", "-", "omega_0", "synchronous speed", lo=0),
     )
+    data = (
+        Parameter("mva_base", "MVA", "-", "S_m", "machine base", lo=0, lo_open=True),
+        Parameter("ra", "pu mach", "machine", "r_a", "stator resistance", lo=0, default=0.0),
+        Parameter("xd", "pu mach", "machine", "x_d", "d-axis synchronous reactance", lo=0, lo_open=True),
+        Parameter("xd1", "pu mach", "machine", "x'_d", "d-axis transient reactance", lo=0, lo_open=True),
+        Parameter("xq", "pu mach", "machine", "x_q", "q-axis synchronous reactance", lo=0, lo_open=True),
+        Parameter("xq1", "pu mach", "machine", "x'_q", "q-axis transient reactance", lo=0, lo_open=True),
+        Parameter("Td10", "s", "-", "T'_d0", "d-axis open-circuit transient time constant", lo=0,
+                  lo_open=True),
+        Parameter("Tq10", "s", "-", "T'_q0", "q-axis open-circuit transient time constant", lo=0,
+                  lo_open=True),
+        Parameter("H", "s", "machine", "H", "inertia constant (MW s / MVA)", lo=0, lo_open=True),
+        Parameter("D", "pu mach", "machine", "K_D", "damping coefficient (pu torque / pu speed)", lo=0,
+                  default=0.0),
+    )
+    gives = {"omega": "omega", "delta": "delta"}
+    takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Efd": from_port(Role.EXCITER, "Efd"),
+             "Tm": from_port(Role.GOVERNOR, "Tm")}
 
     @classmethod
     def mass(cls, p):
@@ -83,12 +107,19 @@ class TwoAxisMachine(DeviceModel):
         return rhs, {}, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
 
     @classmethod
-    def initialize(cls, v: np.ndarray, s_gen: np.ndarray, p) -> dict[str, np.ndarray]:
-        """States and set points from terminal voltage ``v`` and generation ``s_gen`` (system pu).
+    def parameters_from(cls, data, n, info):
+        return {**{k: data[k] for k in ("ra", "xd", "xd1", "xq", "xq1", "Td10", "Tq10", "H", "D")},
+                "s_ratio": data["mva_base"] / info.base_mva,
+                "omega0": np.full(n, 2 * math.pi * info.frequency_hz)}
+
+    @classmethod
+    def initialize(cls, p, ctx):
+        """States, E_fd and T_m from the terminal voltage and generation (system pu) of ``ctx``.
 
         The rotor angle is the angle of :math:`E_Q = V + (r_a + j x_q) I` (machine pu).
         """
-        i_m = np.conj(s_gen / v) / p["s_ratio"]
+        v = ctx.v
+        i_m = np.conj(ctx.s / v) / p["s_ratio"]
         delta = np.angle(v + (p["ra"] + 1j * p["xq"]) * i_m)
         rot = rotation_to_machine(delta)
         vdq, idq = v * rot, i_m * rot
@@ -97,5 +128,5 @@ class TwoAxisMachine(DeviceModel):
         Eq1 = vq + p["ra"] * iq + p["xd1"] * id_
         Efd = Eq1 + (p["xd"] - p["xd1"]) * id_
         Te = Ed1 * id_ + Eq1 * iq - (p["xd1"] - p["xq1"]) * id_ * iq
-        return {"omega": np.zeros_like(delta), "delta": delta, "Eq1": Eq1, "Ed1": Ed1,
-                "Efd": Efd, "Tm": Te}
+        return InitResult({"omega": np.zeros_like(delta), "delta": delta, "Eq1": Eq1, "Ed1": Ed1,
+                           "Efd": Efd, "Tm": Te})

@@ -1,0 +1,95 @@
+"""Initialize every device of a :class:`~modelgen.system.System` through the one device contract.
+
+:func:`initialize_devices` walks the groups in role order (:data:`~modelgen.device.INIT_ORDER`:
+machines, sources, loads, exciters, governors, stabilizers, FACTS, controllers) and calls each
+model's ``initialize(p, ctx)`` with an :class:`~modelgen.device.InitContext`:
+
+* ``v``: the power-flow voltage of its bus; ``s``: the power it injects there in the power flow,
+  by role -- a machine's generation, a source's bus injection, minus a load's demand, 0 for
+  the others (the power flow has no FACTS device: an SVC starts at B = 0);
+* ``inputs``/``known``: the current value of each input's binding (bus voltages; variables
+  of devices initialized before it);
+* ``required``: for each port it gives, the value its takers wrote there (the E_fd and T_m a
+  machine needs, for its exciter and governor).
+
+Each returned value lands where its name points: an own variable in ``z``; an input in its
+binding, i.e. an exogenous set point in ``u`` or, for an input bound to another device's port,
+that device's variable (which is how a machine tells its exciter the E_fd it needs).  Parameter
+updates (a classical machine's E', a load's G and B) are stored on the group; limit flags are
+reset (every limiter free).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cases.errors import BadInputError
+from modelgen.device import INIT_ORDER, InitContext, Role
+from modelgen.system import System
+
+__all__ = ["initialize_devices"]
+
+
+def _injection(role: Role, pos: np.ndarray, s_gen, s_load, s_bus) -> np.ndarray:
+    """Complex power a device of ``role`` injects at its bus in the power-flow solution."""
+    if role is Role.MACHINE:
+        return s_gen[pos]
+    if role is Role.SOURCE:
+        return s_bus[pos]
+    if role is Role.LOAD:
+        return -s_load[pos]
+    return np.zeros(len(pos), complex)
+
+
+def initialize_devices(system: System, v: np.ndarray, s_gen: np.ndarray, s_load: np.ndarray,
+                       s_bus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(z, u)`` of ``system`` at a power-flow solution (see the module docstring).
+
+    Parameters
+    ----------
+    system : System
+    v, s_gen, s_load, s_bus : complex arrays over ``system.bus_numbers``
+        Bus voltages, generation, load demand and net injection (system pu).
+    """
+    n_z = system.n_z
+    zu = np.zeros(n_z + system.n_u)
+    known = np.zeros(n_z + system.n_u, dtype=bool)
+    zu[system.n_device:n_z:2] = v.real
+    zu[system.n_device + 1:n_z:2] = v.imag
+    known[system.n_device:n_z] = True
+    order = {role: k for k, role in enumerate(INIT_ORDER)}
+    for gi in sorted(range(len(system.groups)), key=lambda i: order[system.groups[i].model.role]):
+        g = system.groups[gi]
+        model = g.model
+        has_bus = np.array([int(b) in system.bus_pos for b in g.bus], dtype=bool)
+        pos = np.array([system.bus_pos.get(int(b), 0) for b in g.bus], dtype=np.int64)
+        widx = system.w_index[gi]
+        own = system.own_index[gi]
+        own_names = model.names("states") + model.names("algebraics")
+        inputs = model.names("inputs")
+        required = {}
+        for port, var in model.gives.items():
+            col = own[:, own_names.index(var)]
+            required[port] = np.where(known[col], zu[col], np.nan)
+        ctx = InitContext(
+            labels=list(g.labels), bus=np.asarray(g.bus),
+            v=np.where(has_bus, v[pos], 0), s=np.where(has_bus, _injection(model.role, pos, s_gen, s_load, s_bus), 0),
+            inputs={name: zu[widx[:, j]].copy() for j, name in enumerate(inputs)},
+            known={name: known[widx[:, j]].copy() for j, name in enumerate(inputs)},
+            required=required, system=system)
+        result = model.initialize(g.params, ctx)
+        for name, arr in result.values.items():
+            if name in own_names:
+                slots = own[:, own_names.index(name)]
+            elif name in inputs:
+                slots = widx[:, inputs.index(name)]
+            else:
+                raise BadInputError(f"{model.name}: initialize returned {name!r}, which is neither a variable "
+                                    f"nor an input of the model")
+            zu[slots] = np.broadcast_to(np.asarray(arr, float), (g.n,))
+            known[slots] = True
+        for name, arr in result.parameters.items():
+            g.params[name] = np.asarray(arr, float)
+        for name in model.limited_states:
+            g.flags[name] = np.zeros(g.n, dtype=np.int64)
+    system.refresh_parameters()
+    return zu[:n_z].copy(), zu[n_z:].copy()
