@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 import csv
+import math
 
+import numpy as np
 import pytest
 
 from analysis.cli.main import main as cli_main
+from analysis.smallsignal.identification import oscillation_metrics
 from analysis.studies.batch import run_batch, task_key
+from analysis.studies.case_studies import run_task
 
 pytest.importorskip("dask.distributed")
 
@@ -36,7 +40,18 @@ def test_batch_keeps_finished_rows_and_skips_them_on_rerun(tmp_path):
     run_batch(first, out, n_workers=1)
     rows = _rows(out)
     assert len(rows) == 1 and rows[0]["kind"] == "A" and not rows[0]["error"]
-    assert float(rows[0]["peak_deg"]) > 0
+    # the row's numbers are those of the same task run here, and its peak is the one read off
+    # the trajectory by hand (deviation of G11's angle from its pre-fault mean, after clearing)
+    row, run = run_task(first[0], keep_run=True)
+    for key in ("peak_deg", "settling_s", "damping", "freq_hz", "effort"):
+        assert float(rows[0][key]) == pytest.approx(row[key], rel=1e-9, nan_ok=True), key
+    tr = run.trajectory
+    delta = tr.channel("G11.delta_rel")[0]
+    t_clear = 0.55
+    dev = delta - delta[tr.t < t_clear - 0.2].mean()
+    peak = np.degrees(np.abs(dev[tr.t >= t_clear]).max())
+    assert float(rows[0]["peak_deg"]) == pytest.approx(peak, rel=1e-12)
+    assert peak > 1e-3                                           # the fault did swing G11
     # an "interrupted" batch: the finished task is not run again, the new ones are
     more = first + [{"scenario": str(sc), "kind": "A", "seed": 1, "f_target": 0.6, "monitor": "G11"},
                     {"scenario": str(tmp_path / "missing.toml"), "kind": "A", "seed": 0}]
@@ -57,3 +72,38 @@ def test_batch_cli_rejects_bad_input_before_running(tmp_path, capsys):
                      "--out", str(tmp_path / "x.csv")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()
+
+
+def _ringdown(f=0.55, zeta=0.07, a=0.02, y0=0.3, t1=2.0):
+    omega_d = 2 * np.pi * f                               # damped frequency f, damping ratio zeta
+    sigma = zeta * omega_d / np.sqrt(1 - zeta ** 2)
+    t = np.arange(0.0, 40.0, 0.001)
+    tau = np.clip(t - t1, 0.0, None)
+    return t, y0 + np.where(t >= t1, a * np.exp(-sigma * tau) * np.sin(omega_d * tau), 0.0), sigma, omega_d
+
+
+def test_ringdown_metrics_of_a_damped_sinusoid_equal_the_closed_form():
+    """y = y0 for t < t1, y0 + A e^{-sigma tau} sin(omega tau) after (tau = t - t1): the batch
+    row's metrics against closed forms.  Peak: d/dtau = 0 at tau* = atan(omega/sigma)/omega;
+    damping zeta = sigma/sqrt(sigma^2 + omega^2), frequency omega/(2 pi) (the matrix pencil on
+    an exact exponential is exact to rounding); settling: the last time |y - y0| > 0.1 peak lies
+    within half a period before the envelope A e^{-sigma tau} falls to 0.1 peak."""
+    f, zeta, a, t1 = 0.55, 0.07, 0.02, 2.0
+    t, y, sigma, omega_d = _ringdown(f, zeta, a, 0.3, t1)
+    out = oscillation_metrics(t, y, t1, f_target=0.6)
+    tau_star = math.atan(omega_d / sigma) / omega_d
+    peak = a * math.exp(-sigma * tau_star) * math.sin(omega_d * tau_star)
+    assert out["peak_deg"] == pytest.approx(math.degrees(peak), rel=1e-5)   # 1 ms grid: 1 - cos(omega 0.5 ms) < 2e-6
+    assert out["freq_hz"] == pytest.approx(f, rel=1e-6)
+    assert out["damping"] == pytest.approx(zeta, rel=1e-6)
+    tau_env = math.log(a / (0.1 * peak)) / sigma
+    assert tau_env - 0.5 / f - 0.001 <= out["settling_s"] <= tau_env + 0.001
+
+
+@pytest.mark.xfail(strict=True, reason="oscillation_metrics keeps matrix-pencil modes of rounding-level "
+                   "energy (1e-31 against 3e-3 for a pure 0.55 Hz ringdown) and reports one near a 2 Hz "
+                   "target instead of NaN; needs an energy floor in analysis.smallsignal.identification")
+def test_ringdown_without_a_mode_near_the_target_gives_nan():
+    t, y, _, _ = _ringdown()
+    far = oscillation_metrics(t, y, 2.0, f_target=2.0)
+    assert math.isnan(far["damping"]) and math.isnan(far["freq_hz"])
