@@ -134,7 +134,7 @@ DEVICE_TABLES: dict[str, str] = {"machines": "machine", "exciters": "exciter", "
 #: Name of a parameter column of a device table.
 PARAMETER_COLUMN = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
 #: A device model name in a ``model`` column.
-_MODEL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
+_MODEL_NAME = re.compile(r"[A-Za-z0-9_]{1,64}")
 
 
 def _fmt(value: float) -> str:
@@ -313,8 +313,7 @@ def _check_column(col: Column, arr: np.ndarray, where) -> None:
     if col.text:
         for i, name in enumerate(arr):
             if not _MODEL_NAME.fullmatch(name):
-                fail(i, "is empty" if not name else f"{name[:40]!r} is not a model name (a letter or _, "
-                                                    f"then letters, digits, _)")
+                fail(i, "is empty" if not name else f"{name[:40]!r} is not a model name (letters, digits, _)")
         return
     bad = np.flatnonzero(np.isnan(arr))
     if bad.size:
