@@ -10,7 +10,9 @@ from modelgen.devices import (
     constant_impedance_load,  # noqa: F401  load "zload"
     infinite_bus,  # noqa: F401  source "infinite_bus"
     pss1a,  # noqa: F401  stabilizer "pss1a"
+    sexs,  # noqa: F401  exciter "sexs"
     svc_type1,  # noqa: F401  facts "svc_type1"
+    tgov1,  # noqa: F401  governor "tgov1"
     two_axis,  # noqa: F401  machine "two_axis"
 )
 from modelgen.registry import REGISTRY
