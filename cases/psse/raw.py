@@ -1,0 +1,601 @@
+"""PSS/E RAW power-flow files (revisions 32 and 33) read into record tables.
+
+:func:`read_raw` parses a RAW file into a :class:`RawData`: one tuple of small frozen
+records per data category, every field PSS/E gives kept under the name the PSS/E
+*Program Operation Manual* (POM, "Power Flow Raw Data File Contents", v32/v33) gives it
+(``I, NAME, BASKV, IDE, AREA, ZONE, OWNER, VM, VA ...``; ``R1-2`` is spelled ``R1_2``).
+It only parses and checks references; converting the tables into a
+:class:`cases.model.Case` is a separate step.
+
+Record layouts (POM v33, section 5.2).  Revision 32 files are read with the same layouts:
+the fields marked v33 were appended at the ends of records, so a v32 record simply
+lacks them and they take their defaults (the rawd32 writer already writes CNXA):
+
+==================  ======================================================================
+case identification ``IC, SBASE, REV, XFRRAT, NXFRAT, BASFRQ`` then two title lines
+bus                 ``I, 'NAME', BASKV, IDE, AREA, ZONE, OWNER, VM, VA`` [v33: ``NVHI, NVLO,
+                    EVHI, EVLO``]
+load                ``I, ID, STATUS, AREA, ZONE, PL, QL, IP, IQ, YP, YQ, OWNER, SCALE``
+                    [v33: ``INTRPT``]: constant power (PL, QL, MW/Mvar), constant current
+                    (IP, IQ, MW/Mvar at 1 pu) and constant admittance (YP, YQ, MW/Mvar at
+                    1 pu; YQ > 0 is capacitive in v33 sign convention "negative for an
+                    inductive load") kept apart
+fixed shunt         ``I, ID, STATUS, GL, BL``
+generator           ``I, ID, PG, QG, QT, QB, VS, IREG, MBASE, ZR, ZX, RT, XT, GTAP, STAT,
+                    RMPCT, PT, PB, O1, F1, ..., O4, F4, WMOD, WPF``
+branch              ``I, J, CKT, R, X, B, RATEA, RATEB, RATEC, GI, BI, GJ, BJ, ST, MET, LEN,
+                    O1, F1, ..., O4, F4``
+transformer         4 lines (two-winding, ``K = 0``) or 5 lines (three-winding):
+                    ``I, J, K, CKT, CW, CZ, CM, MAG1, MAG2, NMETR, 'NAME', STAT, O1, F1, ...,
+                    O4, F4`` [v33: ``VECGRP``] /
+                    ``R1-2, X1-2, SBASE1-2`` [3W: ``, R2-3, X2-3, SBASE2-3, R3-1, X3-1,
+                    SBASE3-1, VMSTAR, ANSTAR``] /
+                    ``WINDV1, NOMV1, ANG1, RATA1, RATB1, RATC1, COD1, CONT1, RMA1, RMI1,
+                    VMA1, VMI1, NTP1, TAB1, CR1, CX1`` [v33: ``CNXA1``] /
+                    2W: ``WINDV2, NOMV2``; 3W: winding 2 and winding 3 as winding 1
+area                ``I, ISW, PDES, PTOL, 'ARNAME'``
+zone, owner         ``I, 'ZONAME'``, ``I, 'OWNAME'``
+switched shunt      ``I, MODSW, ADJM, STAT, VSWHI, VSWLO, SWREM, RMPCT, 'RMIDNT', BINIT,
+                    N1, B1, ..., N8, B8``
+==================  ======================================================================
+
+The other categories (two-terminal DC, VSC DC, impedance correction tables,
+multi-terminal DC, multi-section lines, inter-area transfers, FACTS devices, GNE
+devices, induction machines) are not parsed field by field: their records are
+counted, with their line spans, in :attr:`RawData.unsupported`, so that a converter can
+list them by type and count instead of dropping them silently.
+
+Syntax accepted: fields separated by commas and/or blanks (two commas in a row leave a
+field empty: it takes its default), strings in single or double quotes (commas, blanks
+and ``/`` inside quotes are kept), everything after an unquoted ``/`` is a comment, a
+section ends with a record whose first field is ``0`` (``0 / END OF BUS DATA, BEGIN LOAD
+DATA``), ``Q`` ends the data, missing trailing fields take the POM defaults (a load's
+AREA/ZONE/OWNER those of its bus, a generator's MBASE the system SBASE, a CW = 2
+transformer's WINDV the bus base voltage ...).  Blank lines and ``@!`` comment lines
+between records are skipped.  Revisions 34 and 35 (12 ratings per branch, NREG/NODE
+fields, system-wide data sections) are detected from REV and refused with a message.
+
+Every error is a :class:`~cases.errors.CaseDataError` naming the file, the line, the
+record type and the field, e.g. ``npcc.raw line 153: generator record: field MBASE =
+'abc' is not a number``.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, make_dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cases.errors import CaseDataError
+from cases.files import read_user_text
+
+__all__ = ["read_raw", "parse_raw", "RawData", "CaseId", "Unsupported", "SUPPORTED_REVISIONS",
+           "Bus", "Load", "FixedShunt", "Generator", "Branch", "Transformer", "Area", "Zone", "Owner",
+           "SwitchedShunt", "column", "split_fields"]
+
+#: RAW revisions (the REV field of the first record) this reader parses.
+SUPPORTED_REVISIONS = (32, 33)
+
+_REQ = object()  # marks a required field (no documented default)
+
+
+# ------------------------------------------------------------------------------------- tokenizer
+_TOKEN = re.compile(r"'[^']*'|\"[^\"]*\"|[^\s,/'\"]+|[,/]|['\"]")
+
+
+def split_fields(text: str) -> list[str | None] | None:
+    """The fields of one RAW/DYR data line, up to an unquoted ``/``.
+
+    Fields are separated by commas and/or blanks; an empty field between two commas is
+    ``None``; quoted strings keep their quotes (so a caller can tell ``'1'`` from ``1``).
+    Returns ``None`` when a quote is not closed on the line.
+    """
+    out: list[str | None] = []
+    after_value = False
+    for m in _TOKEN.finditer(text):
+        t = m.group()
+        if t == ",":
+            if not after_value:
+                out.append(None)
+            after_value = False
+        elif t == "/":
+            break
+        elif t == "'" or t == '"':
+            return None
+        else:
+            out.append(t)
+            after_value = True
+    return out
+
+
+def _unquote(tok: str) -> str:
+    if len(tok) >= 2 and tok[0] == tok[-1] and tok[0] in "'\"":
+        return tok[1:-1]
+    return tok
+
+
+# ------------------------------------------------------------------------------- field specs
+# (name, kind, default): kind "i" integer, "f" real, "s" string; default a value, _REQ, or a
+# callable (fields_so_far: dict, ctx: _Ctx) -> value for the POM's data-dependent defaults.
+def _bus_attr(attr, key="I", fallback=1):
+    def default(rec, ctx):
+        bus = ctx.buses.get(abs(rec.get(key) or 0))
+        return getattr(bus, attr) if bus is not None else fallback
+    return default
+
+
+def _sbase(rec, ctx):
+    return ctx.sbase
+
+
+def _windv(n, bus_key):
+    # POM: WINDVn defaults to 1.0 pu (CW = 1 or 3) or to the bus base voltage in kV (CW = 2)
+    def default(rec, ctx):
+        if rec.get("CW") == 2:
+            bus = ctx.buses.get(abs(rec.get(bus_key) or 0))
+            return bus.BASKV if bus is not None else 1.0
+        return 1.0
+    return default
+
+
+_OWNERSHIP = [("O1", "i", _bus_attr("OWNER")), ("F1", "f", 1.0),
+              ("O2", "i", 0), ("F2", "f", 1.0), ("O3", "i", 0), ("F3", "f", 1.0),
+              ("O4", "i", 0), ("F4", "f", 1.0)]
+
+_BUS = [("I", "i", _REQ), ("NAME", "s", ""), ("BASKV", "f", 0.0), ("IDE", "i", 1),
+        ("AREA", "i", 1), ("ZONE", "i", 1), ("OWNER", "i", 1), ("VM", "f", 1.0), ("VA", "f", 0.0),
+        ("NVHI", "f", 1.1), ("NVLO", "f", 0.9), ("EVHI", "f", 1.1), ("EVLO", "f", 0.9)]
+_LOAD = [("I", "i", _REQ), ("ID", "s", "1"), ("STATUS", "i", 1), ("AREA", "i", _bus_attr("AREA")),
+         ("ZONE", "i", _bus_attr("ZONE")), ("PL", "f", 0.0), ("QL", "f", 0.0), ("IP", "f", 0.0),
+         ("IQ", "f", 0.0), ("YP", "f", 0.0), ("YQ", "f", 0.0), ("OWNER", "i", _bus_attr("OWNER")),
+         ("SCALE", "i", 1), ("INTRPT", "i", 0)]
+_FIXED_SHUNT = [("I", "i", _REQ), ("ID", "s", "1"), ("STATUS", "i", 1), ("GL", "f", 0.0), ("BL", "f", 0.0)]
+_GENERATOR = ([("I", "i", _REQ), ("ID", "s", "1"), ("PG", "f", 0.0), ("QG", "f", 0.0), ("QT", "f", 9999.0),
+               ("QB", "f", -9999.0), ("VS", "f", 1.0), ("IREG", "i", 0), ("MBASE", "f", _sbase),
+               ("ZR", "f", 0.0), ("ZX", "f", 1.0), ("RT", "f", 0.0), ("XT", "f", 0.0), ("GTAP", "f", 1.0),
+               ("STAT", "i", 1), ("RMPCT", "f", 100.0), ("PT", "f", 9999.0), ("PB", "f", -9999.0)]
+              + _OWNERSHIP + [("WMOD", "i", 0), ("WPF", "f", 1.0)])
+_BRANCH = ([("I", "i", _REQ), ("J", "i", _REQ), ("CKT", "s", "1"), ("R", "f", 0.0), ("X", "f", _REQ),
+            ("B", "f", 0.0), ("RATEA", "f", 0.0), ("RATEB", "f", 0.0), ("RATEC", "f", 0.0),
+            ("GI", "f", 0.0), ("BI", "f", 0.0), ("GJ", "f", 0.0), ("BJ", "f", 0.0), ("ST", "i", 1),
+            ("MET", "i", 1), ("LEN", "f", 0.0)] + _OWNERSHIP)
+_XF_LINE1 = ([("I", "i", _REQ), ("J", "i", _REQ), ("K", "i", 0), ("CKT", "s", "1"), ("CW", "i", 1),
+              ("CZ", "i", 1), ("CM", "i", 1), ("MAG1", "f", 0.0), ("MAG2", "f", 0.0), ("NMETR", "i", 2),
+              ("NAME", "s", ""), ("STAT", "i", 1)] + _OWNERSHIP + [("VECGRP", "s", "")])
+_XF_LINE2_2W = [("R1_2", "f", 0.0), ("X1_2", "f", _REQ), ("SBASE1_2", "f", _sbase)]
+_XF_LINE2_3W = _XF_LINE2_2W + [("R2_3", "f", 0.0), ("X2_3", "f", _REQ), ("SBASE2_3", "f", _sbase),
+                               ("R3_1", "f", 0.0), ("X3_1", "f", _REQ), ("SBASE3_1", "f", _sbase),
+                               ("VMSTAR", "f", 1.0), ("ANSTAR", "f", 0.0)]
+
+
+def _winding(n: int, bus_key: str):
+    return [(f"WINDV{n}", "f", _windv(n, bus_key)), (f"NOMV{n}", "f", 0.0), (f"ANG{n}", "f", 0.0),
+            (f"RATA{n}", "f", 0.0), (f"RATB{n}", "f", 0.0), (f"RATC{n}", "f", 0.0), (f"COD{n}", "i", 0),
+            (f"CONT{n}", "i", 0), (f"RMA{n}", "f", 1.1), (f"RMI{n}", "f", 0.9), (f"VMA{n}", "f", 1.1),
+            (f"VMI{n}", "f", 0.9), (f"NTP{n}", "i", 33), (f"TAB{n}", "i", 0), (f"CR{n}", "f", 0.0),
+            (f"CX{n}", "f", 0.0), (f"CNXA{n}", "f", 0.0)]
+
+
+_XF_W1, _XF_W2, _XF_W3 = _winding(1, "I"), _winding(2, "J"), _winding(3, "K")
+_XF_W2_2W = _XF_W2[:2]
+_AREA = [("I", "i", _REQ), ("ISW", "i", 0), ("PDES", "f", 0.0), ("PTOL", "f", 10.0), ("ARNAME", "s", "")]
+_ZONE = [("I", "i", _REQ), ("ZONAME", "s", "")]
+_OWNER = [("I", "i", _REQ), ("OWNAME", "s", "")]
+_SWITCHED_SHUNT = ([("I", "i", _REQ), ("MODSW", "i", 1), ("ADJM", "i", 0), ("STAT", "i", 1),
+                    ("VSWHI", "f", 1.0), ("VSWLO", "f", 1.0), ("SWREM", "i", 0), ("RMPCT", "f", 100.0),
+                    ("RMIDNT", "s", ""), ("BINIT", "f", 0.0)]
+                   + [f for k in range(1, 9) for f in ((f"N{k}", "i", 0), (f"B{k}", "f", 0.0))])
+
+def _record_class(name: str, spec, doc: str):
+    cls = make_dataclass(name, [(f, {"i": int, "f": float, "s": str}[k]) for f, k, _ in spec]
+                         + [("line", int)], frozen=True, slots=True)
+    cls.__doc__ = doc + "\n\nFields (POM names): " + ", ".join(f for f, _, _ in spec) + \
+        "; ``line``: the line of the record in the file (first line for multi-line records)."
+    cls.__module__ = __name__
+    return cls
+
+
+Bus = _record_class("Bus", _BUS, "One bus data record.")
+Load = _record_class("Load", _LOAD, "One load data record (P, I and Z parts kept apart).")
+FixedShunt = _record_class("FixedShunt", _FIXED_SHUNT, "One fixed shunt data record.")
+Generator = _record_class("Generator", _GENERATOR, "One generator data record.")
+Branch = _record_class("Branch", _BRANCH, "One non-transformer branch data record.")
+Transformer = _record_class("Transformer", _XF_LINE1 + _XF_LINE2_3W + _XF_W1 + _XF_W2 + _XF_W3,
+                            "One two- or three-winding transformer data record (K = 0: two-winding; "
+                            "the winding 2 fields beyond WINDV2, NOMV2 and all winding 3 and "
+                            "three-winding line 2 fields then keep their defaults).")
+Area = _record_class("Area", _AREA, "One area interchange data record.")
+Zone = _record_class("Zone", _ZONE, "One zone data record.")
+Owner = _record_class("Owner", _OWNER, "One owner data record.")
+SwitchedShunt = _record_class("SwitchedShunt", _SWITCHED_SHUNT,
+                              "One switched shunt data record (BINIT and the blocks N1, B1 ... N8, B8).")
+
+
+@dataclass(frozen=True)
+class CaseId:
+    """The case identification record and the two title lines."""
+    IC: int
+    SBASE: float
+    REV: int
+    XFRRAT: int
+    NXFRAT: int
+    BASFRQ: float
+    title1: str
+    title2: str
+    line: int
+
+
+@dataclass(frozen=True)
+class Unsupported:
+    """Records of one category this reader does not parse field by field.
+
+    ``section`` is the category (``"two-terminal DC line"``, ``"FACTS device"``, ...),
+    ``spans`` the (first, last) line of each record; ``count`` is ``len(spans)``.
+    """
+    section: str
+    spans: tuple[tuple[int, int], ...]
+
+    @property
+    def count(self) -> int:
+        return len(self.spans)
+
+    def __str__(self) -> str:
+        where = ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in self.spans[:5])
+        more = f", ... ({self.count - 5} more)" if self.count > 5 else ""
+        return f"{self.section} x{self.count} (line{'s' if self.count > 1 else ''} {where}{more})"
+
+
+@dataclass(frozen=True)
+class RawData:
+    """The parsed content of one RAW file: one tuple of records per category."""
+    path: str
+    case: CaseId
+    buses: tuple
+    loads: tuple
+    fixed_shunts: tuple
+    generators: tuple
+    branches: tuple
+    transformers: tuple
+    areas: tuple
+    zones: tuple
+    owners: tuple
+    switched_shunts: tuple
+    unsupported: tuple[Unsupported, ...]
+
+    @property
+    def two_winding(self) -> tuple:
+        """The two-winding transformers (``K == 0``)."""
+        return tuple(t for t in self.transformers if t.K == 0)
+
+    @property
+    def three_winding(self) -> tuple:
+        """The three-winding transformers (``K != 0``)."""
+        return tuple(t for t in self.transformers if t.K != 0)
+
+    def bus(self, number: int):
+        """The bus record numbered ``number`` (``KeyError`` if absent)."""
+        return {b.I: b for b in self.buses}[number]
+
+    def unsupported_summary(self) -> str:
+        """One line per unsupported category, ``''`` when there is none."""
+        return "; ".join(str(u) for u in self.unsupported)
+
+
+def column(records, name: str) -> np.ndarray:
+    """``np.array`` of the field ``name`` over ``records`` (e.g. ``column(raw.buses, "VM")``)."""
+    return np.array([getattr(r, name) for r in records])
+
+
+# ------------------------------------------------------------------------------------ sections
+# (key, record type in messages, spec or None for unsupported)
+_SECTIONS_V32 = [
+    ("buses", "bus"), ("loads", "load"), ("fixed_shunts", "fixed shunt"), ("generators", "generator"),
+    ("branches", "branch"), ("transformers", "transformer"), ("areas", "area"),
+    ("two_terminal_dc", "two-terminal DC line"), ("vsc_dc", "VSC DC line"),
+    ("impedance_correction", "impedance correction table"), ("multi_terminal_dc", "multi-terminal DC line"),
+    ("multi_section", "multi-section line"), ("zones", "zone"), ("inter_area", "inter-area transfer"),
+    ("owners", "owner"), ("facts", "FACTS device"), ("switched_shunts", "switched shunt"),
+    ("gne", "GNE device")]
+_SECTIONS = {32: _SECTIONS_V32, 33: _SECTIONS_V32 + [("induction_machines", "induction machine")]}
+_SIMPLE = {"buses": (_BUS, Bus), "loads": (_LOAD, Load), "fixed_shunts": (_FIXED_SHUNT, FixedShunt),
+           "generators": (_GENERATOR, Generator), "branches": (_BRANCH, Branch), "areas": (_AREA, Area),
+           "zones": (_ZONE, Zone), "owners": (_OWNER, Owner), "switched_shunts": (_SWITCHED_SHUNT, SwitchedShunt)}
+# lines per record of the unsupported categories with a fixed layout (POM v32/v33)
+_FIXED_LINES = {"two_terminal_dc": 3, "vsc_dc": 3, "impedance_correction": 1, "multi_section": 1,
+                "inter_area": 1, "facts": 1, "induction_machines": 1}
+
+
+class _Ctx:
+    __slots__ = ("path", "rev", "sbase", "buses")
+
+    def __init__(self, path, rev, sbase):
+        self.path, self.rev, self.sbase, self.buses = path, rev, sbase, {}
+
+
+def _error(ctx_path, line, msg) -> CaseDataError:
+    return CaseDataError(f"{ctx_path} line {line}: {msg}")
+
+
+def _number(tok, kind):
+    """``tok`` as an int ("i") or finite float ("f"); ``None`` if it is not one."""
+    s = _unquote(tok).strip()
+    if kind == "i":
+        try:
+            return int(s)
+        except ValueError:
+            pass
+    try:
+        v = float(s)
+    except ValueError:
+        try:
+            v = float(s.replace("D", "E").replace("d", "e"))  # Fortran exponent
+        except ValueError:
+            return None
+    if not math.isfinite(v):
+        return None
+    if kind == "i":
+        return int(v) if v == int(v) else None
+    return v
+
+
+def _fields(toks, spec, rec, ctx, line, rtype):
+    """Convert the tokens of one line by ``spec`` into ``rec`` (a dict)."""
+    if len(toks) > len(spec):
+        raise _error(ctx.path, line, f"{rtype} record: {len(toks)} fields, a revision-{ctx.rev} "
+                                     f"{rtype} record line has at most {len(spec)} "
+                                     f"({', '.join(f for f, _, _ in spec)})")
+    for k, (name, kind, default) in enumerate(spec):
+        tok = toks[k] if k < len(toks) else None
+        if tok is None or (kind != "s" and _unquote(tok).strip() == ""):
+            if default is _REQ:
+                what = "is empty" if k < len(toks) else f"is missing (the line has {len(toks)} fields)"
+                raise _error(ctx.path, line, f"{rtype} record: field {name} (field {k + 1}) {what}; "
+                                             f"it is required")
+            rec[name] = default(rec, ctx) if callable(default) else default
+        elif kind == "s":
+            rec[name] = _unquote(tok).strip()
+        else:
+            v = _number(tok, kind)
+            if v is None:
+                what = "an integer" if kind == "i" else "a number"
+                raise _error(ctx.path, line, f"{rtype} record: field {name} = {_unquote(tok)!r} is not {what}")
+            rec[name] = v
+    return rec
+
+
+class _Lines:
+    """The data lines after the title, with their numbers; skips blank and ``@!`` lines."""
+
+    def __init__(self, lines, start):
+        self.lines, self.i = lines, start
+
+    def next(self):
+        """(line number, fields) of the next data line, or ``None`` at the end of the file."""
+        while self.i < len(self.lines):
+            text = self.lines[self.i]
+            self.i += 1
+            s = text.strip()
+            if not s or s.startswith("@!"):
+                continue
+            return self.i, text
+        return None
+
+
+def _tokens(ctx, lineno, text, rtype):
+    toks = split_fields(text)
+    if toks is None:
+        raise _error(ctx.path, lineno, f"{rtype} record: a quoted string is not closed on the line")
+    return toks
+
+
+def _is_end(toks):
+    """``"section"`` for a ``0`` terminator, ``"file"`` for ``Q``, else ``None``."""
+    if not toks or toks[0] is None:
+        return None
+    t = toks[0]
+    if t in ("Q", "q"):
+        return "file"
+    if t[0] in "'\"":
+        return None
+    try:
+        return "section" if float(t) == 0 else None
+    except ValueError:
+        return None
+
+
+def _continuation(ctx, src, first_line, rtype, k, n):
+    got = src.next()
+    if got is None:
+        raise _error(ctx.path, first_line, f"{rtype} record begun here needs {n} lines; the file ends "
+                                           f"after line {k}")
+    lineno, text = got
+    return lineno, _tokens(ctx, lineno, text, rtype)
+
+
+def _transformer(ctx, src, lineno, toks):
+    rtype = "transformer"
+    rec = _fields(toks, _XF_LINE1, {}, ctx, lineno, rtype)
+    three = rec["K"] != 0
+    n = 5 if three else 4
+    ln, t = _continuation(ctx, src, lineno, rtype, lineno, n)
+    _fields(t, _XF_LINE2_3W if three else _XF_LINE2_2W, rec, ctx, ln, rtype + " (line 2)")
+    ln, t = _continuation(ctx, src, lineno, rtype, ln, n)
+    _fields(t, _XF_W1, rec, ctx, ln, rtype + " (line 3)")
+    ln, t = _continuation(ctx, src, lineno, rtype, ln, n)
+    if three:
+        _fields(t, _XF_W2, rec, ctx, ln, rtype + " (line 4)")
+        ln, t = _continuation(ctx, src, lineno, rtype, ln, n)
+        _fields(t, _XF_W3, rec, ctx, ln, rtype + " (line 5)")
+    else:
+        _fields(t, _XF_W2_2W, rec, ctx, ln, rtype + " (line 4)")
+        for name, _kind, default in _XF_LINE2_3W[3:] + _XF_W2[2:] + _XF_W3:   # absent in a 2W record
+            rec[name] = 0.0 if default is _REQ else default(rec, ctx) if callable(default) else default
+    return Transformer(**rec, line=lineno)
+
+
+def _skip_record(ctx, src, key, rtype, lineno, toks):
+    """Consume one record of an unsupported category; its last line number."""
+    def need_int(k, what):
+        v = _number(toks[k], "i") if k < len(toks) and toks[k] is not None else None
+        if v is None or v < 0:
+            raise _error(ctx.path, lineno, f"{rtype} record: field {what} (field {k + 1}) is missing or "
+                                           f"not a non-negative integer")
+        return v
+
+    if key in _FIXED_LINES:
+        extra = _FIXED_LINES[key] - 1
+    elif key == "multi_terminal_dc":   # I, NCONV, NDCBS, NDCLN, ... then one line per item
+        extra = need_int(1, "NCONV") + need_int(2, "NDCBS") + need_int(3, "NDCLN")
+    else:                               # GNE: 'NAME', 'MODEL', NTERM, BUS1..BUSn, NREAL, NINTG, NCHAR
+        nterm = need_int(2, "NTERM")
+        counts = [need_int(3 + nterm + k, w) for k, w in enumerate(("NREAL", "NINTG", "NCHAR"))]
+        extra = 1 + sum(-(-c // 10) for c in counts)
+    last = lineno
+    for _ in range(extra):
+        last, _t = _continuation(ctx, src, lineno, rtype, last, extra + 1)
+    return last
+
+
+def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
+    """Parse the text of a RAW file (see :func:`read_raw`); ``path`` is quoted in errors."""
+    path = str(path)
+    lines = text.splitlines()
+    i = 0
+    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("@!")):
+        i += 1
+    if i >= len(lines):
+        raise CaseDataError(f"{path}: no data (an empty RAW file)")
+    first_line = i + 1
+    toks = split_fields(lines[i]) or []
+    rev_tok = toks[2] if len(toks) > 2 else None
+    rev = _number(rev_tok, "i") if rev_tok is not None else None
+    if rev is None:
+        raise _error(path, first_line, f"case identification record: field REV (field 3) "
+                                       f"{'is missing' if rev_tok is None else f'= {rev_tok!r} is not an integer'}; "
+                                       f"the PSS/E revision cannot be told (this reader reads "
+                                       f"REV = {', '.join(map(str, SUPPORTED_REVISIONS))})")
+    if rev not in SUPPORTED_REVISIONS:
+        why = ("its record layouts (12 branch ratings, NREG/NODE fields, system-wide data) are not "
+               "implemented" if rev > 33 else "older layouts are not implemented")
+        raise _error(path, first_line, f"PSS/E revision REV = {rev} is not supported: this reader reads "
+                                       f"revisions {', '.join(map(str, SUPPORTED_REVISIONS))}; {why}")
+    spec = [("IC", "i", 0), ("SBASE", "f", 100.0), ("REV", "i", rev), ("XFRRAT", "i", 0),
+            ("NXFRAT", "i", 0), ("BASFRQ", "f", 60.0)]
+    ctx = _Ctx(path, rev, 100.0)
+    head = _fields(toks, spec, {}, ctx, first_line, "case identification")
+    if head["SBASE"] <= 0:
+        raise _error(path, first_line, f"case identification record: field SBASE = {head['SBASE']} MVA, "
+                                       f"must be > 0")
+    ctx.sbase = head["SBASE"]
+    titles = [lines[i + k].rstrip() if i + k < len(lines) else "" for k in (1, 2)]
+    case = CaseId(**head, title1=titles[0], title2=titles[1], line=first_line)
+
+    tables: dict[str, list] = {key: [] for key, _ in _SECTIONS[rev]}
+    unsupported = []
+    src = _Lines(lines, i + 3)
+    sections = _SECTIONS[rev]
+    ended = False        # Q seen
+    done = 0             # sections terminated
+    for key, rtype in sections:
+        if ended:
+            break
+        simple = _SIMPLE.get(key)
+        spans = []
+        while True:
+            got = src.next()
+            if got is None:
+                if done >= len(_SECTIONS_V32):   # v33: the induction machine section may be absent
+                    ended = True
+                    break
+                raise CaseDataError(f"{path}: the file ends inside the {rtype} data (no '0 /' record ends "
+                                    f"it and no 'Q' ends the file); is it truncated?")
+            lineno, text = got
+            toks = _tokens(ctx, lineno, text, rtype)
+            end = _is_end(toks)
+            if end == "file":
+                ended = True
+                break
+            if end == "section":
+                done += 1
+                break
+            if key == "transformers":
+                tables[key].append(_transformer(ctx, src, lineno, toks))
+            elif simple is not None:
+                fspec, cls = simple
+                rec = _fields(toks, fspec, {}, ctx, lineno, rtype)
+                obj = cls(**rec, line=lineno)
+                if key == "buses":
+                    prev = ctx.buses.get(obj.I)
+                    if prev is not None:
+                        raise _error(path, lineno, f"bus record: bus {obj.I} is already defined at line "
+                                                   f"{prev.line}; bus numbers must be unique")
+                    ctx.buses[obj.I] = obj
+                tables[key].append(obj)
+            else:
+                spans.append((lineno, _skip_record(ctx, src, key, rtype, lineno, toks)))
+        if spans:
+            unsupported.append(Unsupported(rtype, tuple(spans)))
+    data = RawData(path=path, case=case, buses=tuple(tables["buses"]), loads=tuple(tables["loads"]),
+                   fixed_shunts=tuple(tables["fixed_shunts"]), generators=tuple(tables["generators"]),
+                   branches=tuple(tables["branches"]), transformers=tuple(tables["transformers"]),
+                   areas=tuple(tables["areas"]), zones=tuple(tables["zones"]), owners=tuple(tables["owners"]),
+                   switched_shunts=tuple(tables["switched_shunts"]), unsupported=tuple(unsupported))
+    _validate(data, ctx.buses)
+    return data
+
+
+def read_raw(path: str | Path) -> RawData:
+    """Read a PSS/E RAW file (revision 32 or 33) into a :class:`RawData`.
+
+    The file is read through :func:`cases.files.read_user_text` (a regular file, at most
+    200 MiB, UTF-8 text).  After parsing, the references are checked: bus numbers
+    unique, every load, fixed shunt, generator, branch, transformer and switched shunt
+    at an existing bus, one record per (bus, ID) for generators, loads and fixed shunts.
+
+    Raises
+    ------
+    CaseDataError
+        A malformed record (file, line, record type, field), an unsupported revision,
+        a truncated file or a broken reference (both records' lines).
+    """
+    try:
+        text = read_user_text(path, "PSS/E RAW file")
+    except CaseDataError:
+        raise
+    except ValueError as exc:   # BadInputError from the file checks: a case-data error here
+        raise CaseDataError(str(exc)) from None
+    return parse_raw(text, path)
+
+
+# ---------------------------------------------------------------------------------- validation
+def _validate(data: RawData, buses: dict) -> None:
+    path = data.path
+    bus_lines = f"lines {data.buses[0].line}-{data.buses[-1].line}" if data.buses else "no bus records"
+
+    def need_bus(rec, rtype, field):
+        number = abs(getattr(rec, field))
+        if number not in buses:
+            raise _error(path, rec.line, f"{rtype} record: {field} = {number} is not a bus of the bus data "
+                                         f"({bus_lines})")
+
+    for rtype, table, fields_ in (("load", data.loads, ("I",)), ("fixed shunt", data.fixed_shunts, ("I",)),
+                                  ("generator", data.generators, ("I",)), ("branch", data.branches, ("I", "J")),
+                                  ("switched shunt", data.switched_shunts, ("I",))):
+        for rec in table:
+            for f in fields_:
+                need_bus(rec, rtype, f)
+    for rec in data.transformers:
+        for f in ("I", "J") + (("K",) if rec.K != 0 else ()):
+            need_bus(rec, "transformer", f)
+    for rtype, table in (("generator", data.generators), ("load", data.loads),
+                         ("fixed shunt", data.fixed_shunts)):
+        seen: dict = {}
+        for rec in table:
+            key = (rec.I, rec.ID)
+            if key in seen:
+                raise _error(path, rec.line, f"{rtype} record: bus {rec.I} ID {rec.ID!r} is already used by the "
+                                             f"{rtype} record at line {seen[key]}; the IDs at a bus must differ")
+            seen[key] = rec.line
+
