@@ -17,7 +17,7 @@ from analysis.cli.main import main
 from analysis.dynamics.events import load_scenario
 from analysis.estimation.codegen import find_compiler
 from analysis.estimation.estimator import TrackingEstimator
-from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
+from analysis.estimation.pmu import BadDatum, MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
 from analysis.studies.estimation_study import accuracy, rho_of_channel, run_estimation, true_trajectory
 from analysis.studies.thesis import THESIS_TABLE_3_1
 from cases.catalog import load_case
@@ -60,27 +60,64 @@ def test_estimate_json_matches_metrics_written_out(capsys, pmu_file):
     assert res["mae_rad"] == pytest.approx(dth.mean(), rel=1e-12)
 
 
-def test_estimate_text_reports_bad_datum_drop_and_disturbance(capsys, pmu_file):
+def _hand_run(case, t_end, seed, *, alpha=0.8, beta=0.1, bad_data=(), dropped=(), lambda_max=np.inf):
+    """The CLI's estimate written out: true trajectory, frames (R = sigma^2 = Q = P0 = 1e-6), EKF."""
+    t, v, _ = true_trajectory(case, load_scenario("kundur2-fault"), t_end=t_end, allow_late_events=t_end < 1.1)
+    model = MeasurementModel(case, PmuSet(KUNDUR_PMUS))
+    z, _ = synthesize_measurements(model, v, 1e-3, seed=seed, bad_data=bad_data, dropped=dropped)
+    x = state_from_voltages(v)
+    est = TrackingEstimator(model, x[0], alpha=alpha, beta=beta, P0=1e-6, Q=1e-6, R=1e-6,
+                            lambda_max=lambda_max).run(z)
+    return t, model, x, est
+
+
+def _mape_mae(x, x_hat, nb=13):
+    """Eqs. 3.25-3.28 with numpy: mean over frames of the mean over buses."""
+    mape = np.mean(np.mean(np.abs((x[:, nb:] - x_hat[:, nb:]) / x[:, nb:]), axis=1) * 100)
+    mae = np.mean(np.abs(np.angle(np.exp(1j * (x[:, :nb] - x_hat[:, :nb])))))
+    return mape, mae
+
+
+def test_estimate_text_reports_the_numbers_of_a_hand_run(capsys, pmu_file, kundur2_case):
+    """The printed lambda of the bad datum, the flag, MAPE/MAE, the disturbance steps and the
+    NaN frame equal those of the estimator run by hand on the same frames."""
     rc, out, _ = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "1.5", "--lambda-max", "4", "--bad-datum", "V@13@0.5=0.05",
+                      "--t-end", "1.5", "--seed", "3", "--lambda-max", "4", "--bad-datum", "V@13@0.5=0.05",
                       "--drop-frames", "20")
     assert rc == 0
-    assert "V@13 at t = 0.5 s (+0.05): lambda =" in out and "flagged" in out
+    t, model, x, est = _hand_run(kundur2_case, 1.5, 3, bad_data=(BadDatum("V@13", 50, 0.05),), dropped=(20,),
+                                 lambda_max=4.0)
+    assert t[50] == pytest.approx(0.5) and t[20] == pytest.approx(0.2)
+    lam = est.lam[50, model.channel_index("V@13")]
+    assert lam > 4.0                                            # eq. 3.22: flagged
+    m = re.search(r"V@13 at t = 0\.5 s \(\+0\.05\): lambda = (\S+), flagged", out)
+    assert m and m.group(1) == f"{lam:.2f}"
+    m = re.search(r"MAPE = (\S+) %   MAE = (\S+) rad", out)
+    mape, mae = _mape_mae(x, est.x_hat)
+    assert m and (m.group(1), m.group(2)) == (f"{mape:.4f}", f"{mae:.5f}")
+    dist = t[est.disturbance]
+    assert dist.size and dist[0] >= 1.0                         # the fault at 1 s, nothing before it
+    assert f"large disturbance declared in {dist.size} step(s), t = {dist[0]:g} .. {dist[-1]:g} s" in out
+    no_data = t[est.no_data]
+    assert no_data.tolist() == pytest.approx([0.2])
     assert "1 of 151 frames prediction only: 1 without any valid channel (t = 0.2 s)" in out
-    assert "large disturbance declared" in out                  # the fault at 1 s
-    assert "MAPE =" in out and "per-step time: median" in out
 
 
-def test_tune_lists_thesis_pairs_and_grid(capsys, pmu_file):
+def test_tune_rows_equal_hand_runs_for_the_thesis_pairs(capsys, pmu_file, kundur2_case):
+    """The table covers the (alpha, beta) pairs of thesis Table 3.1 (published inputs), each
+    pair once, and its MAPE/MAE for a pair equal the estimator run by hand with that pair."""
     rc, out, _ = _cli(capsys, "estimate", "kundur2", "--scenario", "kundur2-fault", "--pmus", str(pmu_file),
-                      "--t-end", "0.5", "--allow-late-events", "--tune", "--json")
+                      "--t-end", "0.5", "--seed", "3", "--allow-late-events", "--tune", "--json")
+    assert rc == 0
     rows = json.loads(out)["table"]
     pairs = [(r["alpha"], r["beta"]) for r in rows]
-    for a, b, mp, ma in THESIS_TABLE_3_1:
+    assert len(pairs) == len(set(pairs))
+    assert {(a, b) for a, b, _, _ in THESIS_TABLE_3_1} <= set(pairs)
+    for a, b in ((0.8, 0.1), (0.1, 0.9), (0.3, 0.5)):
+        _, _, x, est = _hand_run(kundur2_case, 0.5, 3, alpha=a, beta=b)
         row = rows[pairs.index((a, b))]
-        assert (row["thesis_mape_percent"], row["thesis_mae_rad"]) == (mp, ma)
-    assert len(pairs) == len(set(pairs)) > 10
-    assert all(r["mape_percent"] > 0 for r in rows)
+        mape, mae = _mape_mae(x, est.x_hat)
+        assert (row["mape_percent"], row["mae_rad"]) == pytest.approx((mape, mae), rel=1e-12), (a, b)
 
 
 def test_bad_input_messages(capsys, tmp_path, pmu_file):
@@ -138,7 +175,7 @@ def test_rho_terms_equal_the_estimators_normalised_innovation():
     z, _ = synthesize_measurements(model, v, 1e-3, seed=2)
     est = TrackingEstimator(model, x[0], alpha=0.8, beta=0.1, P0=1e-6, Q=1e-6, R=1e-6)
     est.run(z[:-1])
-    P_before, x_before, mem = est.P.copy(), est.x.copy(), est.memory
+    P_before = est.P.copy()
     r = est.step(z[-1])
     ch = "Ir@3-101#1"
     i = model.channel_index(ch)
@@ -159,8 +196,17 @@ def test_c_engine_equals_python_engine_through_the_pipeline():
     assert np.abs(a.x_hat - b.x_hat).max() < 1e-9
     assert (a.mape, a.mae) == pytest.approx((b.mape, b.mae), rel=1e-9)
     np.testing.assert_array_equal(a.flagged, b.flagged)
-    mk, ek = accuracy(a.x_true, a.x_hat)
-    assert np.all(mk >= 0) and np.all(ek <= np.pi)
+    assert (a.mape, a.mae) == pytest.approx(_mape_mae(a.x_true, a.x_hat), rel=1e-12)
+
+
+def test_accuracy_equals_eqs_3_25_and_3_27_by_hand():
+    """Two frames, two buses (angles first): numbers worked out on paper, one angle error across
+    +-pi (3.1 vs -3.1 rad is 2 pi - 6.2 = 0.0832 rad apart, not 6.2)."""
+    x_true = np.array([[3.1, 0.0, 1.0, 0.5], [0.1, -0.2, 2.0, 1.0]])
+    x_hat = np.array([[-3.1, 0.1, 1.1, 0.5], [0.1, 0.0, 2.0, 0.9]])
+    mk, ek = accuracy(x_true, x_hat)
+    np.testing.assert_allclose(mk, [5.0, 5.0], rtol=1e-12)                # (10 % + 0)/2, (0 + 10 %)/2
+    np.testing.assert_allclose(ek, [(2 * np.pi - 6.2 + 0.1) / 2, 0.1], rtol=1e-12)
 
 
 @pytest.mark.slow
