@@ -31,7 +31,7 @@ def inter_area(case, op_mw):
 def variants():
     base = load_case("ieee50")
     mach = base.machines
-    d0 = mach.replace(D=np.where(mach["model"] == 0, 0.0, mach["D"]))
+    d0 = mach.replace(D=np.where(mach["model"] == "classical", 0.0, mach["D"]))
     keep = {**dict(base.sweep), "rating_rule": "none"}
     exc = base.exciters
     ac4a_all = exc.replace(**{k: np.full(exc.rows, v) for k, v in IEEE50_AC4A_FALLBACK.items()})
