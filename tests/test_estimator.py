@@ -28,7 +28,6 @@ from analysis.estimation.pmu import (
     state_from_voltages,
     synthesize_measurements,
 )
-from analysis.steady.powerflow import solve_power_flow
 from cases.catalog import load_case
 
 KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)
@@ -38,10 +37,9 @@ ALPHA, BETA = 0.8, 0.1
 
 
 @pytest.fixture(scope="module")
-def kundur():
-    case = load_case("kundur2")
-    v = solve_power_flow(case).v
-    return case, v, MeasurementModel(case, PmuSet(KUNDUR_PMUS))
+def kundur(kundur2_case, kundur2_pf):
+    """``(case, power-flow voltages, measurement model of six PMUs)`` of kundur2."""
+    return kundur2_case, kundur2_pf.v, MeasurementModel(kundur2_case, PmuSet(KUNDUR_PMUS))
 
 
 def swinging(v, n_steps, dt=0.01, amp=0.02):
@@ -148,7 +146,34 @@ def test_class_agrees_with_pure_function_with_bad_data_and_drops(kundur):
             np.testing.assert_array_equal(getattr(r1, name), getattr(r2, name))
         np.testing.assert_allclose(r1.lam, r2.lam, rtol=1e-8, atol=1e-10)
         assert (r1.disturbance, r1.no_data) == (r2.disturbance, r2.no_data)
-    assert est.step(z[0]) is not None
+    # one more step, on the frame of 60 steps before (a jump the bad-data test must see): its
+    # update written out as the textbook EKF with an explicit inverse (eqs. 3.16-3.24), from the
+    # Holt prediction the step reports (the prediction itself: test_matches_filterpy_ekf_over_100_steps)
+    n = model.n_states
+    P_prev = est.P.copy()
+    r = est.step(z[0])
+    c = ALPHA * (1 + BETA)
+    Pm = c * c * P_prev + 1e-6 * np.eye(n)                                  # (3.16)
+    H = model.H_dense(r.x_tilde)
+    nu = z[0] - model.h(r.x_tilde)                                          # (3.21)
+    th = model.theta_channels
+    nu[th] = np.angle(np.exp(1j * nu[th]))                                  # PMU angles are modulo 2 pi
+    S = H @ Pm @ H.T + 1e-6 * np.eye(m)
+    lam = nu / np.sqrt(np.diag(S))                                          # (3.22), (3.23)
+    flagged = np.abs(lam) > 4.0                                             # (3.24)
+    disturbance = np.count_nonzero(flagged & model.v_channels) >= 2
+    if disturbance:                                                         # trust the measurements
+        Pm = Pm + 1e-3 * np.eye(n)
+        S = H @ Pm @ H.T + 1e-6 * np.eye(m)
+    else:                                                                   # replaced by h_i(x~)
+        nu[flagged] = 0.0
+    K = Pm @ H.T @ np.linalg.inv(S)       # cond(S) ~ 1e8 here: good to ~ cond * eps ~ 2e-8 relative
+    assert flagged.any()
+    np.testing.assert_array_equal(r.flagged, flagged)
+    assert r.disturbance == disturbance
+    np.testing.assert_allclose(r.lam, lam, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(r.x_hat, r.x_tilde + K @ nu, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(est.P, (np.eye(n) - K @ H) @ Pm, rtol=0, atol=1e-8 * np.abs(Pm).max())
 
 
 @settings(max_examples=8, deadline=None, derandomize=True)
@@ -168,21 +193,20 @@ def test_covariance_stays_symmetric_positive_definite(kundur, alpha, beta, log_q
 
 
 @pytest.fixture(scope="module")
-def ieee50():
-    case = load_case("ieee50")
-    v = solve_power_flow(case).v
-    return case, v, MeasurementModel(case, PmuSet(IEEE50_PMUS))
+def ieee50_thesis_pmus(ieee50_case, ieee50_pf):
+    """``(case, power-flow voltages, measurement model of the thesis's 34 PMUs)`` of ieee50."""
+    return ieee50_case, ieee50_pf.v, MeasurementModel(ieee50_case, PmuSet(IEEE50_PMUS))
 
 
-def test_ieee50_counts():
-    model = MeasurementModel(load_case("ieee50"), PmuSet(IEEE50_PMUS))
+def test_ieee50_counts(ieee50_case):
+    model = MeasurementModel(ieee50_case, PmuSet(IEEE50_PMUS))
     assert model.n_states == 290                     # 145 buses (thesis: 290 states)
     assert model.n_measurements == 2 * 34 + 2 * model.n_currents
 
 
 @pytest.mark.slow
-def test_ieee50_thesis_placement_is_observable(ieee50):
-    case, v, model = ieee50
+def test_ieee50_thesis_placement_is_observable(ieee50_thesis_pmus):
+    case, v, model = ieee50_thesis_pmus
     assert model.check_observable(state_from_voltages(v)) == 290
 
 
@@ -215,8 +239,8 @@ def test_bad_datum_on_current_channel_is_flagged_and_replaced(kundur):
 
 
 @pytest.mark.slow
-def test_bad_datum_on_ieee50_channel_69_63(ieee50):
-    case, v, model = ieee50
+def test_bad_datum_on_ieee50_channel_69_63(ieee50_thesis_pmus):
+    case, v, model = ieee50_thesis_pmus
     _bad_datum_runs(model, v, "Ir@69-63", 40, 25)
 
 
@@ -331,7 +355,7 @@ def test_metrics_closed_form():
         mape_k(np.zeros((1, 2)), np.zeros((1, 2)))
 
 
-def test_estimate_leaves_the_mirrored_phasor():
+def test_estimate_leaves_the_mirrored_phasor(kundur2_op):
     """A state on the mirror branch (V < 0, theta - pi) returns to the physical one.
 
     The branch currents are identical at the mirror, so without the V > 0 rule the
@@ -340,7 +364,6 @@ def test_estimate_leaves_the_mirrored_phasor():
     from analysis.estimation.estimator import TrackingEstimator, holt_init, physical_branch
     from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages
     from analysis.steady.operating_point import operating_point
-    from cases.catalog import load_case
     op = operating_point(load_case("kundur2"))
     case = op.case
     nb = case.buses.rows
