@@ -11,6 +11,15 @@ synthesized frames by a CSV (one frame per line, the channel order of
 :class:`analysis.estimation.pmu.MeasurementModel`, ``nan`` for a missing channel); the truth is still the
 simulation.  ``--tune`` runs the Table 3.1 pairs and a coarse grid.
 
+``factsdse estimate CASE --listen HOST:PORT [--protocol tcp|udp] [--wait S] [--speed X]
+[--engine python|c] [--out-csv FILE] [--out-npz FILE] [--signal A-B] [--signal-to HOST:PORT]
+[--max-snapshots N] [--max-seconds S] [--idle-timeout S]`` receives IEEE C37.118.2 frames
+(``factsdse pmu-serve``, or any PMU/PDC sending the layout of
+:class:`analysis.estimation.stream.StreamLayout`), aligns them by time tag and runs the
+estimator on each snapshot from the power-flow state of the operating point
+(:func:`analysis.estimation.stream_estimator.listen_and_estimate`); it writes estimates as they
+come and prints the receiver's counts at the end.
+
 ``factsdse codegen estimator CASE [--pmus FILE] --out DIR [--alpha ...]`` writes the C
 estimator (:mod:`analysis.estimation.codegen`) and, with ``--compile``, builds its driver.
 """
@@ -28,7 +37,7 @@ from cases.errors import BadInputError
 from cases.files import read_user_text
 from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
-__all__ = ["register", "cmd_estimate", "cmd_codegen_estimator", "load_frames"]
+__all__ = ["register", "cmd_estimate", "cmd_estimate_listen", "cmd_codegen_estimator", "load_frames"]
 
 log = logging.getLogger(__name__)
 
@@ -115,7 +124,80 @@ def _estimator_kwargs(args, model, t):
     return kw
 
 
+def cmd_estimate_listen(args) -> int:
+    """``estimate --listen``: the estimator on a C37.118 stream (module docstring)."""
+    from analysis.cli.common import check_op, load_case_arg
+    from analysis.cli.paths import check_output_path
+    from analysis.estimation.pmu import MeasurementModel, case_placement, read_pmu_file, state_from_voltages
+    from analysis.estimation.stream import StreamLayout, parse_address
+    from analysis.estimation.stream_estimator import angle_difference_signal, listen_and_estimate
+    from analysis.steady.operating_point import operating_point
+    host, port = parse_address(args.listen, "--listen")
+    signal_to = parse_address(args.signal_to, "--signal-to") if args.signal_to else None
+    for path, flag in ((args.out_csv, "--out-csv"), (args.out_npz, "--out-npz")):
+        if path:
+            check_output_path(path, flag, "file")
+    if args.engine == "c":
+        _check_compiler("--engine c")
+    case = load_case_arg(args)
+    model = MeasurementModel(case, read_pmu_file(args.pmus, case) if args.pmus else case_placement(case))
+    op_mw = check_op(args, case)
+    if op_mw is None and case.sweep and args.scenario:
+        from analysis.dynamics.events import load_scenario
+        op_mw = load_scenario(args.scenario).op_mw
+    x0 = state_from_voltages(operating_point(case, op_mw).power_flow.v)
+    model.check_observable(x0)
+    signals = []
+    for spec in args.signal or []:
+        try:
+            a, b = (int(x) for x in spec.split("-"))
+        except ValueError:
+            raise BadInputError(f"--signal {spec!r}: expected BUS_A-BUS_B (angle difference), e.g. 7-142") from None
+        signals.append(angle_difference_signal(model, a, b))
+    layout = StreamLayout(model, rate=args.rate)
+    speed = float("inf") if args.speed == 0 else args.speed
+    kw = dict(alpha=args.alpha, beta=args.beta, Q=args.q if args.q is not None else args.noise ** 2,
+              P0=args.p0 if args.p0 is not None else args.noise ** 2, R=args.noise ** 2,
+              lambda_max=args.lambda_max if args.lambda_max is not None else np.inf, fast=args.mode == "fast",
+              max_blind_frames=args.max_blind_frames)
+
+    def listening(address):
+        if not args.json:
+            print(f"{case.name}: listening on {args.protocol} {address[0]}:{address[1]} for {layout.n_pmus} PMUs "
+                  f"({model.n_measurements} channels, {args.rate} frames/s, wait {args.wait:g} s, {args.engine} "
+                  f"engine)", flush=True)
+    res = listen_and_estimate(layout, model, x0, host=host, port=port, protocol=args.protocol, wait=args.wait,
+                              speed=speed, engine=args.engine, signals=signals, csv_path=args.out_csv,
+                              npz_path=args.out_npz, signal_to=signal_to, max_snapshots=args.max_snapshots,
+                              max_seconds=args.max_seconds, idle_timeout=args.idle_timeout, on_listening=listening,
+                              **kw)
+    res.pop("arrays")
+    res.update(case=case.name, listen=f"{host}:{port}", protocol=args.protocol)
+    if args.json:
+        print(json.dumps(res, default=str))
+        return 0
+    print(f"  {res['snapshots']} snapshots: {res['snapshots_complete']} complete, {res['snapshots_partial']} "
+          f"with PMUs missing, {res['snapshots_predicted']} without data (Holt prediction)")
+    print(f"  frames: {res['frames']['data']} data, {res['frames']['config']} configuration; "
+          f"{res['config_changes']} configuration change(s)")
+    if res["errors"]:
+        print("  rejected: " + ", ".join(f"{k} {n} (IDCODE {', '.join(map(str, res['error_idcodes'].get(k, [])[:5]))})"
+                                         for k, n in res["errors"].items()))
+    if res["step_ms_median"] is not None:
+        print(f"  estimator: {res['steps']} steps ({res['predicted_steps']} prediction only), step median "
+              f"{res['step_ms_median']:.3f} ms, p99 {res['step_ms_p99']:.3f} ms; {res['queue_dropped']} snapshots "
+              f"dropped by a full queue")
+    for path in (args.out_csv, args.out_npz):
+        if path:
+            print(f"  wrote {path}")
+    return 0
+
+
 def cmd_estimate(args) -> int:
+    if args.listen:
+        return cmd_estimate_listen(args)
+    if not args.scenario:
+        raise BadInputError("estimate: give --scenario NAME|FILE (simulated frames) or --listen HOST:PORT (a stream)")
     from analysis.studies.estimation_study import TUNE_GRID, run_estimation, tune
     from analysis.studies.thesis import THESIS_TABLE_3_1
     case, model, scenario, t, v = _setup(args)
@@ -230,7 +312,8 @@ def register(subparsers) -> None:
     sp = subparsers.add_parser("estimate", help="tracking state estimation on simulated PMU frames")
     add_case_args(sp)
     _common(sp)
-    sp.add_argument("--scenario", required=True, help="built-in scenario (e.g. fault-bus7) or a .toml file")
+    sp.add_argument("--scenario", help="built-in scenario (e.g. fault-bus7) or a .toml file (required "
+                    "without --listen; with it, only its operating point is used)")
     sp.add_argument("--t-end", type=positive_float, help="simulated time in s (default: the scenario's)")
     sp.add_argument("--allow-late-events", action="store_true",
                     help="run even when scenario events fall after --t-end (they are not simulated)")
@@ -249,6 +332,23 @@ def register(subparsers) -> None:
     sp.add_argument("--drop-frames", type=int_list, help="comma-separated frame numbers replaced by NaN")
     sp.add_argument("--frames", help="CSV of measured frames instead of synthesized ones")
     sp.add_argument("--tune", action="store_true", help="Table 3.1: thesis (alpha, beta) pairs and a coarse grid")
+    st = sp.add_argument_group("stream input (--listen)")
+    st.add_argument("--listen", metavar="HOST:PORT", help="receive IEEE C37.118.2 frames on HOST:PORT instead of "
+                    "simulating (factsdse pmu-serve)")
+    st.add_argument("--protocol", choices=("tcp", "udp"), default="tcp")
+    st.add_argument("--rate", type=positive_int, default=100, help="frames per second of the stream (default 100)")
+    st.add_argument("--wait", type=positive_float, default=0.05,
+                    help="wait window in s for the PMUs of a snapshot (default 0.05)")
+    st.add_argument("--speed", type=float, default=1.0,
+                    help="the sender's speed (times real time; 0: as fast as possible), default 1")
+    st.add_argument("--out-csv", help="CSV of estimates, one row per snapshot, written as they come")
+    st.add_argument("--out-npz", help="NPZ of the estimates at the end")
+    st.add_argument("--signal", action="append", metavar="A-B", help="wide-area signal theta_A - theta_B (repeatable)")
+    st.add_argument("--signal-to", metavar="HOST:PORT", help="publish the signals as a C37.118 stream (UDP)")
+    st.add_argument("--max-snapshots", type=positive_int, default=10 ** 9, help="stop after this many snapshots")
+    st.add_argument("--max-seconds", type=positive_float, default=3600.0, help="stop after this many seconds")
+    st.add_argument("--idle-timeout", type=positive_float, default=5.0,
+                    help="stop after this many seconds without a byte (default 5)")
     sp.set_defaults(func=cmd_estimate)
 
     cg = subparsers.add_parser("codegen", help="generate C code")

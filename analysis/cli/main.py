@@ -11,13 +11,13 @@ import logging
 import sys
 import time
 
-from analysis.cli import demo, design, estimate, modes, pf, simulate
+from analysis.cli import demo, design, estimate, modes, pf, pmu_serve, simulate
 from cases.errors import BadInputError, NumericalFailure, user_path_error
 
 __all__ = ["main", "build_parser", "run_command", "configure_logging", "COMMANDS"]
 
 #: The command modules, in the order of ``factsdse --help``; each has ``register(subparsers)``.
-COMMANDS = (pf, modes, simulate, estimate, design, demo)
+COMMANDS = (pf, modes, simulate, estimate, pmu_serve, design, demo)
 
 log = logging.getLogger("factsdse")
 

@@ -289,7 +289,15 @@ class Publisher:
     def _open(self) -> None:
         for _ in self.configs:
             if self.protocol == "tcp":
-                s = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
+                give_up = time.monotonic() + self.connect_timeout
+                while True:                   # the receiver may still be starting: retry until the timeout
+                    try:
+                        s = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
+                        break
+                    except ConnectionRefusedError:
+                        if time.monotonic() > give_up:
+                            raise
+                        time.sleep(0.1)
                 s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 s.settimeout(self.connect_timeout)
             else:
@@ -562,7 +570,8 @@ class Aligner:
     * as soon as every PMU has reported for it (complete);
     * when every PMU missing from it has moved on: it sent a frame at least
       ``horizon = ceil(wait * rate * speed)`` frames newer, or it is silent (its newest frame is
-      more than ``dead = max(2 horizon, rate)`` frames older than the newest of any PMU); the
+      more than ``dead = max(2 horizon, rate)`` frames older than the newest of any PMU, and it
+      has sent nothing for ``wait`` wall seconds); the
       missing PMUs are NaN (partial), or the snapshot is predicted when none reported;
 
     and, in :meth:`poll` (called by the receiver when no socket has data waiting, so a backlog
@@ -606,6 +615,7 @@ class Aligner:
         self.horizon = max(1, math.ceil(wait * layout.rate * speed)) if math.isfinite(speed) else max_pending
         self.dead = max(2 * self.horizon, layout.rate)
         self.seen = np.zeros(layout.n_pmus, np.int64)     # newest frame number per PMU
+        self.seen_at = np.zeros(layout.n_pmus)              # wall time of each PMU's last frame
         self.max_gap = max_gap if max_gap is not None else 10 * layout.rate
         self.max_predicted = max_predicted if max_predicted is not None else 5 * layout.rate
         self.errors = errors if errors is not None else {k: 0 for k in ERROR_KINDS}
@@ -616,6 +626,7 @@ class Aligner:
         self.last_arrival = math.nan              # when a frame was last added
         self.blind = 0
         self.emitted = {"complete": 0, "partial": 0, "predicted": 0, "restarts": 0}
+        self.reasons = {"complete": 0, "moved_on": 0, "deadline": 0, "overflow": 0, "flush": 0}
 
     def _count(self, kind: str, idcode, message: str) -> None:
         if self.on_error is not None:
@@ -630,6 +641,7 @@ class Aligner:
         if self.next_key is None:
             self.next_key = key
             self.seen[:] = key - 1
+            self.seen_at[:] = now
         if key < self.next_key:
             self._count("late", idc, f"PMU {idc}: frame {key} arrived after its snapshot left")
             return []
@@ -639,6 +651,7 @@ class Aligner:
             self.next_key = key
             self.last_key = None
             self.seen[:] = key - 1
+            self.seen_at[:] = now
             self.emitted["restarts"] += 1
         snap = self.pending.get(key)
         if snap is None:
@@ -653,23 +666,27 @@ class Aligner:
         self.last_key = key if self.last_key is None else max(self.last_key, key)
         if key > self.seen[slot]:
             self.seen[slot] = key
+        self.seen_at[slot] = now
         self.blind = 0
         while len(self.pending) > self.max_pending:
             self._count("overflow", idc, f"more than {self.max_pending} snapshots pending")
-            out.append(self._pop())
+            out.append(self._pop("overflow"))
         while self.pending:
             head = self.pending.get(self.next_key)
             if head is not None and head.present.all():
-                out.append(self._pop())
+                out.append(self._pop("complete"))
                 continue
-            seen = self.seen if head is None else self.seen[~head.present]
-            if np.all((seen >= self.next_key + self.horizon) | (seen < self.last_key - self.dead)):
-                out.append(self._pop())
+            missing = slice(None) if head is None else ~head.present
+            seen, seen_at = self.seen[missing], self.seen_at[missing]
+            if np.all((seen >= self.next_key + self.horizon)
+                      | ((seen < self.last_key - self.dead) & (now - seen_at > self.wait))):
+                out.append(self._pop("moved_on"))
             else:
                 break
         return out
 
-    def _pop(self) -> Snapshot:
+    def _pop(self, reason: str) -> Snapshot:
+        self.reasons[reason] += 1
         k = self.next_key
         snap = self.pending.pop(k, None)
         if snap is None:
@@ -697,7 +714,7 @@ class Aligner:
         while now >= self.deadline() and len(out) <= 10 * self.max_pending:
             if self.next_key not in self.pending and not self.pending:
                 self.blind += 1
-            out.append(self._pop())
+            out.append(self._pop("deadline"))
         return out
 
     def poll(self, now: float) -> list[Snapshot]:
@@ -708,7 +725,7 @@ class Aligner:
         """Emit every pending snapshot in order (end of stream)."""
         out = []
         while self.pending:
-            out.append(self._pop())
+            out.append(self._pop("flush"))
         return out
 
 
@@ -792,17 +809,18 @@ class Receiver:
                 for key, _ in events:
                     now = time.perf_counter()
                     if key.data is None and self.protocol == "tcp":
-                        try:
-                            conn, _ = self.sock.accept()
-                        except (BlockingIOError, InterruptedError):
-                            continue
-                        if len(framers) >= self.max_connections:
-                            conn.close()
-                            continue
-                        conn.setblocking(False)
-                        framers[conn] = Framer(on_error=self.ingest.error)
-                        sel.register(conn, selectors.EVENT_READ, conn)
-                        self.connections += 1
+                        for _ in range(self.max_connections):       # every connection waiting
+                            try:
+                                conn, _ = self.sock.accept()
+                            except (BlockingIOError, InterruptedError):
+                                break
+                            if len(framers) >= self.max_connections:
+                                conn.close()
+                                continue
+                            conn.setblocking(False)
+                            framers[conn] = Framer(on_error=self.ingest.error)
+                            sel.register(conn, selectors.EVENT_READ, conn)
+                            self.connections += 1
                         continue
                     if self.protocol == "udp":
                         for _ in range(256):
@@ -851,6 +869,7 @@ class Receiver:
     def summary(self) -> dict:
         ing = self.ingest
         return {"snapshots": self.snapshots, **{f"snapshots_{k}": v for k, v in self.aligner.emitted.items()},
+                "released_by": dict(self.aligner.reasons),
                 "frames": dict(ing.frames), "errors": {k: v for k, v in ing.errors.items() if v},
                 "error_idcodes": {k: sorted(v, key=str) for k, v in ing.error_idcodes.items() if v},
                 "config_changes": ing.config_changes, "bytes": self.bytes, "connections": self.connections}

@@ -6,7 +6,8 @@ frame with NaN channels (those channels drop out of the update), an empty (predi
 snapshot is a frame of NaN (Holt prediction only, ``predicted`` set), and a gap in the frame
 numbers is filled with predicted steps so that the Holt memory keeps its time step.  Frames
 whose channel set leaves the state unobservable for more than ``max_blind_frames`` in a row are
-prediction only (:class:`~analysis.estimation.estimator.BlindGuard`), for both engines.
+prediction only (the rule of :class:`~analysis.estimation.estimator.BlindGuard`, with the cheaper
+rank test of :class:`GramBlindGuard`), for both engines.
 
 Engines: ``"python"`` is :class:`~analysis.estimation.estimator.TrackingEstimator`; ``"c"``
 the generated C of :mod:`analysis.estimation.codegen` compiled as a shared library and called
@@ -37,11 +38,12 @@ from pathlib import Path
 import numpy as np
 
 from analysis.estimation.c37118 import ConfigFrame, PmuConfig, PmuData, Stat, TimeTag, encode_config, encode_data
-from analysis.estimation.estimator import BlindGuard, TrackingEstimator
+from analysis.estimation.estimator import TrackingEstimator
+from scipy.linalg import lapack
 from cases.errors import BadInputError, NumericalFailure
 from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
-__all__ = ["CEstimatorLib", "StreamEstimator", "EstimatorThread", "StreamStep", "EstimateWriter", "SignalStream", "build_c_library"]
+__all__ = ["CEstimatorLib", "StreamEstimator", "EstimatorThread", "GramBlindGuard", "listen_and_estimate", "angle_difference_signal", "StreamStep", "EstimateWriter", "SignalStream", "build_c_library"]
 
 log = logging.getLogger(__name__)
 
@@ -129,6 +131,58 @@ class CEstimatorLib:
             pass
 
 
+class GramBlindGuard:
+    """:class:`~analysis.estimation.estimator.BlindGuard` with a rank test cheap enough for a stream.
+
+    On a stream every snapshot may miss a different set of PMUs, and an SVD of the dense
+    :math:`H_{valid}` (m x n) per new set costs tens of ms.  Here the rank is that of the Gram
+    matrix :math:`G_{valid} = G - H_{miss}^T H_{miss}` (:math:`G = H^T H` at ``x_ref``, formed
+    once; :math:`H_{miss}` the few missing rows), by LAPACK's pivoted Cholesky ``dpstrf``
+    with tolerance :math:`n \varepsilon \max_i G_{ii}`: about 1 ms for ieee50.  It agrees
+    with the SVD test except for a set whose :math:`\sigma_{\min}/\sigma_{\max}` lies below
+    about :math:`\sqrt{n\varepsilon}` (then it calls the set blind: prediction only, the safe
+    side).  Same interface and blind-run rule as ``BlindGuard``; results cached per set.
+    """
+
+    CACHE_SIZE = 4096
+
+    def __init__(self, model, x_ref, max_blind_frames: int = DEFAULT_MAX_BLIND_FRAMES):
+        if isinstance(max_blind_frames, bool) or int(max_blind_frames) != max_blind_frames or max_blind_frames < 0:
+            raise BadInputError(f"max_blind_frames = {max_blind_frames!r}, must be an integer >= 0")
+        self.model = model
+        self.max_blind_frames = int(max_blind_frames)
+        self._H = model.H_dense(np.asarray(x_ref, float))
+        self._G = self._H.T @ self._H
+        self._cache: dict[bytes, bool] = {}
+        self.blind_run = 0
+
+    def observable(self, valid: np.ndarray) -> bool:
+        n = self.model.n_states
+        count = int(np.count_nonzero(valid))
+        if count == valid.size:
+            return True
+        if count < n:
+            return False
+        key = np.packbits(valid).tobytes()
+        hit = self._cache.get(key)
+        if hit is None:
+            miss = self._H[~valid]
+            g = self._G - miss.T @ miss
+            _, _, rank, info = lapack.dpstrf(g, tol=n * np.finfo(float).eps * float(np.max(np.diag(g))))
+            hit = bool(info == 0 or rank >= n)
+            if len(self._cache) >= self.CACHE_SIZE:
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def __call__(self, valid: np.ndarray) -> bool:
+        if self.observable(valid):
+            self.blind_run = 0
+            return False
+        self.blind_run += 1
+        return self.blind_run > self.max_blind_frames
+
+
 @dataclass
 class StreamStep:
     """One estimator step on the stream."""
@@ -165,7 +219,7 @@ class StreamEstimator:
         self.model, self.engine, self.max_gap = model, engine, max_gap
         self.signals = tuple(signals)
         self.on_step = on_step
-        self.guard = BlindGuard(model, x0, max_blind_frames)
+        self.guard = GramBlindGuard(model, x0, max_blind_frames)
         self.last_key: int | None = None
         self.steps = 0
         self.predicted_steps = 0
@@ -174,6 +228,7 @@ class StreamEstimator:
         if engine == "python":
             self._est = TrackingEstimator(model, x0, alpha=alpha, beta=beta, P0=P0, Q=Q, R=R,
                                           lambda_max=lambda_max, fast=fast, max_blind_frames=max_blind_frames)
+            self._est.guard = self.guard         # same rule, the cheap rank test
         else:
             from analysis.estimation.codegen import EstimatorConfig
             model.check_observable(x0)
@@ -376,3 +431,73 @@ class EstimatorThread:
         self._thread.join(timeout)
         if self.error is not None:
             raise self.error
+
+
+def angle_difference_signal(model, bus_a: int, bus_b: int):
+    """``(name, f)`` with ``f(x) = theta_a - theta_b`` (rad, wrapped to (-pi, pi]) from a state."""
+    index = {int(b): i for i, b in enumerate(model.bus_numbers)}
+    for b in (bus_a, bus_b):
+        if int(b) not in index:
+            raise BadInputError(f"signal theta{bus_a}-theta{bus_b}: bus {b} is not a bus of case {model.case.name!r}")
+    ia, ib = index[int(bus_a)], index[int(bus_b)]
+
+    def f(x):
+        d = x[ia] - x[ib]
+        return float(np.angle(np.exp(1j * d)))
+    return f"dtheta{bus_a}-{bus_b}", f
+
+
+def listen_and_estimate(layout, model, x0, *, host: str = "127.0.0.1", port: int = 0, protocol: str = "tcp",
+                        wait: float = 0.05, speed: float = 1.0, engine: str = "python", signals=(),
+                        csv_path=None, npz_path=None, keep_states: bool = True, signal_to=None,
+                        signal_protocol: str = "udp", max_snapshots: int = 10 ** 9, max_seconds: float = 3600.0,
+                        idle_timeout: float = 5.0, max_queue: int = 200, on_listening=None, c_library=None,
+                        **est_kw) -> dict:
+    """Receiver -> aligner -> estimator (worker thread) -> CSV/NPZ and optional signal stream.
+
+    ``on_listening((host, port))`` is called once the socket is bound (port 0: the one chosen).
+    Returns the receiver summary with the estimator's counts (``steps``, ``predicted_steps``,
+    ``filled``, ``queue_dropped``, ``step_ms_median``/``p99``, ``latency_ms_median``/``p99``).
+    """
+    from analysis.estimation.stream import Receiver
+    est = StreamEstimator(model, x0, engine=engine, signals=signals, c_library=c_library, **est_kw)
+    writer = EstimateWriter(layout.rate, csv_path=csv_path, npz_path=npz_path,
+                            signal_names=[n for n, _ in signals],
+                            state_names=[f"theta@{b}" for b in model.bus_numbers] +
+                                        [f"V@{b}" for b in model.bus_numbers], keep_states=keep_states)
+    sig = None
+    if signal_to is not None:
+        sig = SignalStream([n for n, _ in signals], host=signal_to[0], port=signal_to[1], rate=layout.rate,
+                           protocol=signal_protocol)
+    times = []
+
+    def consume(snap):
+        for step in est(snap):
+            writer(step)
+            if sig is not None:
+                sig(step)
+            if len(times) < 10 ** 6:
+                times.append(step.step_s)
+
+    worker = EstimatorThread(consume, max_queue=max_queue)
+    rx = Receiver(layout, worker, host=host, port=port, protocol=protocol, wait=wait, speed=speed,
+                  max_snapshots=max_snapshots, max_seconds=max_seconds, idle_timeout=idle_timeout)
+    if on_listening is not None:
+        on_listening(rx.address)
+    try:
+        summary = rx.run()
+    finally:
+        worker.close()
+        arrays = writer.close()
+        if sig is not None:
+            sig.close()
+    ms = np.array(times) * 1e3
+    lat = np.array(worker.latency_s) * 1e3
+    summary.update(steps=est.steps, predicted_steps=est.predicted_steps, filled=est.filled,
+                   queue_dropped=worker.dropped, engine=engine,
+                   step_ms_median=float(np.median(ms)) if ms.size else None,
+                   step_ms_p99=float(np.percentile(ms, 99)) if ms.size else None,
+                   latency_ms_median=float(np.median(lat)) if lat.size else None,
+                   latency_ms_p99=float(np.percentile(lat, 99)) if lat.size else None)
+    summary["arrays"] = arrays
+    return summary
