@@ -92,7 +92,32 @@ def split_fields(text: str) -> list[str | None] | None:
     ``None``; quoted strings keep their quotes (so a caller can tell ``'1'`` from ``1``).
     Returns ``None`` when a quote is not closed on the line.
     """
-    out: list[str | None] = []
+    if '"' not in text:   # split at the single quotes: odd pieces are the strings
+        out: list[str | None] = []
+        after_value = False
+        pieces = text.split("'")
+        last = len(pieces) - 1
+        for idx, piece in enumerate(pieces):
+            if idx & 1:
+                if idx == last:
+                    return None
+                out.append("'" + piece + "'")
+                after_value = True
+                continue
+            cut = piece.find("/")
+            for k, part in enumerate((piece if cut < 0 else piece[:cut]).split(",")):
+                if k:                     # a comma before this part
+                    if not after_value:
+                        out.append(None)
+                    after_value = False
+                words = part.split()
+                if words:
+                    out.extend(words)
+                    after_value = True
+            if cut >= 0:
+                break
+        return out
+    out = []
     after_value = False
     for m in _TOKEN.finditer(text):
         t = m.group()
@@ -340,28 +365,40 @@ def _number(tok, kind):
     return v
 
 
+_INF = float("inf")
+
+
 def _fields(toks, spec, rec, ctx, line, rtype):
     """Convert the tokens of one line by ``spec`` into ``rec`` (a dict)."""
-    if len(toks) > len(spec):
-        raise _error(ctx.path, line, f"{rtype} record: {len(toks)} fields, a revision-{ctx.rev} "
+    ntok = len(toks)
+    if ntok > len(spec):
+        raise _error(ctx.path, line, f"{rtype} record: {ntok} fields, a revision-{ctx.rev} "
                                      f"{rtype} record line has at most {len(spec)} "
                                      f"({', '.join(f for f, _, _ in spec)})")
     for k, (name, kind, default) in enumerate(spec):
-        tok = toks[k] if k < len(toks) else None
-        if tok is None or (kind != "s" and _unquote(tok).strip() == ""):
+        tok = toks[k] if k < ntok else None
+        if tok is not None and tok[0] in "'\"":
+            tok = tok[1:-1] if kind == "s" else (tok[1:-1].strip() or None)
+        if tok is None:
             if default is _REQ:
-                what = "is empty" if k < len(toks) else f"is missing (the line has {len(toks)} fields)"
+                what = "is empty" if k < ntok else f"is missing (the line has {ntok} fields)"
                 raise _error(ctx.path, line, f"{rtype} record: field {name} (field {k + 1}) {what}; "
                                              f"it is required")
             rec[name] = default(rec, ctx) if callable(default) else default
-        elif kind == "s":
-            rec[name] = _unquote(tok).strip()
-        else:
+            continue
+        if kind == "s":
+            rec[name] = tok.strip()
+            continue
+        try:
+            v = int(tok) if kind == "i" else float(tok)
+            if kind == "f" and not -_INF < v < _INF:
+                v = None
+        except ValueError:
             v = _number(tok, kind)
-            if v is None:
-                what = "an integer" if kind == "i" else "a number"
-                raise _error(ctx.path, line, f"{rtype} record: field {name} = {_unquote(tok)!r} is not {what}")
-            rec[name] = v
+        if v is None:
+            what = "an integer" if kind == "i" else "a number"
+            raise _error(ctx.path, line, f"{rtype} record: field {name} = {tok!r} is not {what}")
+        rec[name] = v
     return rec
 
 
@@ -466,7 +503,7 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
     while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("@!")):
         i += 1
     if i >= len(lines):
-        raise CaseDataError(f"{path}: no data (an empty RAW file)")
+        raise CaseDataError(f"{path} line {len(lines) or 1}: no data (an empty RAW file)")
     first_line = i + 1
     toks = split_fields(lines[i]) or []
     rev_tok = toks[2] if len(toks) > 2 else None
@@ -509,8 +546,8 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
                 if done >= len(_SECTIONS_V32):   # v33: the induction machine section may be absent
                     ended = True
                     break
-                raise CaseDataError(f"{path}: the file ends inside the {rtype} data (no '0 /' record ends "
-                                    f"it and no 'Q' ends the file); is it truncated?")
+                raise _error(path, len(lines), f"the file ends inside the {rtype} data (no '0 /' record ends "
+                                               f"it and no 'Q' ends the file); is it truncated?")
             lineno, text = got
             toks = _tokens(ctx, lineno, text, rtype)
             end = _is_end(toks)
