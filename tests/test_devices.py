@@ -332,6 +332,25 @@ def test_sexs_and_tgov1_in_kundur2_from_csv(tmp_path):
     assert [m for m in res.electromechanical() if m.kind == "inter-area"]
 
 
+def test_tgov1_valve_limit_in_a_simulation(tmp_path):
+    """The TGOV1 valve's non-windup limit (declared by limited_states/limits) is honoured by the
+    simulator: a load-reference step that asks for more than V_max holds the valve there."""
+    from analysis.dynamics.events import InputStep
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    folder = _kundur_folder(tmp_path)
+    buses = [ln.split(",")[0] for ln in (folder / "machines.csv").read_text().splitlines()[1:]]
+    (folder / "governors.csv").write_text("bus,model,R,T1,VMAX,VMIN,T2,T3,Dt\n" + "".join(
+        f"{b},tgov1,0.05,0.5,0.82,0.0,1.0,3.0,0.0\n" for b in buses))
+    op = operating_point(read_case(folder))
+    g = f"GOV{buses[0]}"
+    assert op.value(f"{g}.xv") < 0.82
+    tr = simulate(op, [InputStep(f"{g}.Pref", 0.2, delta=0.01)], t_end=2.0, compiled=False)
+    assert f"{g}.xv -> upper" in [m for _, m in tr.log]
+    xv = tr.channel(f"{g}.xv")[0]
+    assert np.max(xv) <= 0.82 + 1e-9 and xv[-1] == pytest.approx(0.82, abs=1e-9)
+
+
 def test_unknown_model_names_file_line_and_known(tmp_path):
     folder = _kundur_folder(tmp_path)
     exc = folder / "exciters.csv"
