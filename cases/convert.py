@@ -231,7 +231,8 @@ same layout can be loaded with `cases.catalog.load_case(path)`):
 
 | file | content |
 |---|---|
-| `case.toml` | `name`, `title`, `base_mva`, `frequency_hz`; tables `[citation]`, `[sweep]` (optional), `[notes]` (optional) |
+| `case.toml` | `name`, `title`, `base_mva`, `frequency_hz`; tables `[citation]`, `[sweep]` (optional), \
+`[notes]` (optional) |
 | {tables} | one CSV per non-empty table |
 | `pmus.txt` (optional) | the case's PMU placement: one bus number per line, `#` starts a comment |
 | `README.md` | every modelling choice made for the case |

@@ -118,18 +118,21 @@ def _bind(specs: list[_Spec], vsup_source: dict[int, str]) -> list[DeviceGroup]:
         groups.append(DeviceGroup(sp.model, sp.labels, np.array(sp.buses, dtype=np.int64), sp.params, bindings,
                                   flags={s: np.zeros(len(sp.buses), dtype=np.int64)
                                          for s in sp.model.limited_states}))
+    here: dict[int, list[tuple[_Spec, int]]] = {}
+    for sp in specs:
+        for k, b in enumerate(sp.buses):
+            here.setdefault(b, []).append((sp, k))
     for sp in specs:
         if not sp.model.role.attached:
             continue
         for k, b in enumerate(sp.buses):
             for port in sp.model.gives:
-                takers = [o for (ob, _), (o, _) in at.items() if ob == b and any(
-                    t.kind == "port" and t.role is sp.model.role and t.port == port for t in o.model.takes.values())]
-                if not takers:
-                    here = ", ".join(f"{o.model.name} ({o.where[j]})" for (ob, _), (o, j) in at.items()
-                                     if ob == b and o is not sp)
+                taken = any(t.kind == "port" and t.role is sp.model.role and t.port == port
+                            for o, _ in here[b] for t in o.model.takes.values())
+                if not taken:
+                    there = ", ".join(f"{o.model.name} ({o.where[j]})" for o, j in here[b] if o is not sp)
                     raise CaseDataError(f"{sp.where[k]}: model {sp.model.name} gives {port}, but no device at "
-                                        f"bus {b} takes it (there: {here or 'nothing'})")
+                                        f"bus {b} takes it (there: {there or 'nothing'})")
     return groups
 
 

@@ -298,12 +298,14 @@ class DeviceModel:
                     raise CaseDataError(f"{table.where(i)}, field {par.name}: not given; model {cls.name} "
                                         f"needs it ({par.meaning}, {par.unit})")
                 arr[blank] = par.default
-            for k, value in enumerate(arr):
-                rule = _rule_broken(par, value)
-                if rule:
-                    unit = "" if par.unit in ("-", "") else f" {par.unit}"
-                    raise CaseDataError(f"{table.where(rows[k])}, field {par.name}: {_fmt(value)}{unit}, "
-                                        f"{rule} (model {cls.name}: {par.meaning})")
+            bad = ~np.isfinite(arr) if par.finite else np.zeros(arr.shape, bool)
+            bad |= (arr <= par.lo) if par.lo_open else (arr < par.lo)
+            bad |= arr > par.hi
+            if np.any(bad):
+                k = int(np.flatnonzero(bad)[0])
+                unit = "" if par.unit in ("-", "") else f" {par.unit}"
+                raise CaseDataError(f"{table.where(rows[k])}, field {par.name}: {_fmt(arr[k])}{unit}, "
+                                    f"{_rule_broken(par, arr[k])} (model {cls.name}: {par.meaning})")
             out[par.name] = arr
         for lead, lag in cls.lead_lags:
             bad = np.flatnonzero((out[lag] == 0) & (out[lead] != 0))

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from cases.errors import BadInputError
 from modelgen.device import INIT_ORDER, InitContext, Role
 from modelgen.system import System
 
@@ -83,8 +82,8 @@ def initialize_devices(system: System, v: np.ndarray, s_gen: np.ndarray, s_load:
             elif name in inputs:
                 slots = widx[:, inputs.index(name)]
             else:
-                raise BadInputError(f"{model.name}: initialize returned {name!r}, which is neither a variable "
-                                    f"nor an input of the model")
+                raise TypeError(f"{model.name}: initialize returned {name!r}, which is neither a variable "
+                                f"nor an input of the model")
             zu[slots] = np.broadcast_to(np.asarray(arr, float), (g.n,))
             known[slots] = True
         for name, arr in result.parameters.items():

@@ -1,8 +1,8 @@
 """Speed-input power system stabilizer, IEEE PSS1A form (IEEE Std 421.5-2016 sec. 8.1; thesis A.3, eq. A.18-A.22).
 
 .. math::
-    V_s = \\mathrm{clamp}\\Big(K_S\\frac{sT_W}{1+sT_W}\\,\\frac{1+sT_1}{1+sT_2}\\,\\frac{1+sT_3}{1+sT_4}\\,\\Delta\\omega,
-          \\;V_{Smin},\\,V_{Smax}\\Big)
+    V_s = \\mathrm{clamp}\\Big(K_S\\frac{sT_W}{1+sT_W}\\,\\frac{1+sT_1}{1+sT_2}\\,
+          \\frac{1+sT_3}{1+sT_4}\\,\\Delta\\omega,\\;V_{Smin},\\,V_{Smax}\\Big)
 
 realized with the washout state :math:`T_W\\dot x_w = \\Delta\\omega - x_w` and two lead-lag
 states; the output limit is a plain (windup) clamp, as in the standard's diagram
