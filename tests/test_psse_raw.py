@@ -6,6 +6,7 @@ markers below, not the parser), spot values against numbers read by hand from th
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 from pathlib import Path
@@ -77,6 +78,35 @@ def test_counts_match_an_independent_count(name):
 def test_sizes_stated_by_the_sources(name, rev, buses, gens):
     raw = read_raw(SHARED_DATA / name)
     assert (raw.case.REV, len(raw.buses), len(raw.generators)) == (rev, buses, gens)
+
+
+# ANDES 2.0.0, ``andes.load(raw, setup=False)`` on each file (run here on 2026-12-16): its Bus, PQ,
+# PV + Slack, Shunt (fixed and switched shunts), Line (branches and transformers) and Area counts.
+ANDES_COUNTS = {
+    "psse/ACTIVSg2000.RAW": (2000, 1350, 544, 157, 3206, 8), "psse/IEEE_39_bus.RAW": (39, 31, 10, 2, 46, 1),
+    "psse/Hawaii40_20231026.RAW": (37, 27, 45, 1, 89, 1), "andes/kundur.raw": (10, 2, 4, 0, 15, 2),
+    "andes/ieee14.raw": (14, 11, 5, 2, 20, 2), "andes/npcc.raw": (140, 92, 48, 0, 233, 6),
+    "andes/wecc.raw": (179, 104, 29, 40, 263, 0)}
+
+
+def _andes_view(raw):
+    return (len(raw.buses), len(raw.loads), len(raw.generators), len(raw.fixed_shunts) + len(raw.switched_shunts),
+            len(raw.branches) + len(raw.two_winding) + 3 * len(raw.three_winding), len(raw.areas))
+
+
+@pytest.mark.parametrize("name", _with_data(*[(n,) for n in ANDES_COUNTS]))
+def test_counts_match_andes(name):
+    assert _andes_view(read_raw(SHARED_DATA / name)) == ANDES_COUNTS[name]
+
+
+if importlib.util.find_spec("andes") is not None:   # a test-only reference, not in the [test] extra yet
+    @pytest.mark.slow
+    @pytest.mark.parametrize("name", _with_data(("andes/ieee14.raw",), ("andes/npcc.raw",)))
+    def test_counts_match_live_andes(name):
+        import andes
+        ss = andes.load(str(SHARED_DATA / name), setup=False, no_output=True, default_config=True)
+        live = (ss.Bus.n, ss.PQ.n, ss.PV.n + ss.Slack.n, ss.Shunt.n, ss.Line.n, ss.Area.n)
+        assert live == ANDES_COUNTS[name] == _andes_view(read_raw(SHARED_DATA / name))
 
 
 @needs_data("psse", "ACTIVSg2000.RAW")
