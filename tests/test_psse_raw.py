@@ -193,6 +193,12 @@ TITLE TWO
 0 / END OF TWO-TERMINAL DC DATA, BEGIN VOLTAGE SOURCE CONVERTER DATA
 0 / END OF VSC DATA, BEGIN IMPEDANCE CORRECTION DATA
 0 / END OF IMPEDANCE CORRECTION DATA, BEGIN MULTI-TERMINAL DC DATA
+'MTDC1', 2, 2, 1, 1, 500.0, 0, 0.0
+ 2, 4, 30.0, 5.0, 15.0, 0.0, 0.0, 230.0, 1.0, 1.1, 0.9, 0.00625, 500.0, 1.0, 100.0, 0.0
+ 4, 4, 20.0, 15.0, 15.0, 0.0, 0.0, 115.0, 1.0, 1.1, 0.9, 0.00625, -500.0, 1.0, 100.0, 0.0
+ 1, 2, 1, 1, 'DCB1', 0, 0.0, 1
+ 2, 4, 1, 1, 'DCB2', 0, 0.0, 1
+ 1, 2, '1', 1, 5.0, 0.0
 0 / END OF MULTI-TERMINAL DC DATA, BEGIN MULTI-SECTION LINE DATA
 0 / END OF MULTI-SECTION LINE DATA, BEGIN ZONE DATA
     2,'ZONE 2'
@@ -204,8 +210,7 @@ TITLE TWO
 0 / END OF FACTS DEVICE DATA, BEGIN SWITCHED SHUNT DATA
     4,1,0,1,1.05,0.95,0,100.0,'',  15.0, 2, 10.0, 1, -5.0
 0 / END OF SWITCHED SHUNT DATA, BEGIN GNE DEVICE DATA
-'GNE1', 'MYMODEL', 2, 1, 2, 12, 1, 0
-1, 1, 0
+'GNE1', 'MYMODEL', 2, 1, 2, 12, 1, 0, 1, 1, 0
 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0
 0.0, 12.0
 3
@@ -249,7 +254,8 @@ def test_v33_snippet_fields_defaults_and_syntax(tmp_path):
     assert (ss.BINIT, ss.N1, ss.B1, ss.N2, ss.B2, ss.N3) == (15.0, 2, 10.0, 1, -5.0, 0)
     # counted, with their line spans, never silently dropped
     assert [(u.section, u.count, u.spans) for u in raw.unsupported] == [
-        ("two-terminal DC line", 1, ((33, 35),)), ("FACTS device", 1, ((46, 46),)), ("GNE device", 1, ((50, 54),))]
+        ("two-terminal DC line", 1, ((33, 35),)), ("multi-terminal DC line", 1, ((39, 44),)),
+        ("FACTS device", 1, ((52, 52),)), ("GNE device", 1, ((56, 59),))]
     assert "two-terminal DC line x1 (line 33-35)" in raw.unsupported_summary()
 
 
@@ -347,7 +353,7 @@ def test_truncated_files(tmp_path):
     (10, "    2,'1 ',1", r"line 10: load record: bus 2 ID '1' is already used by the load record at line 9"),
     (18, "    1,     7,'1 ', 0.01, 0.1", r"line 18: branch record: J = 7 is not a bus"),
     (24, "    2,     3,     8,'1 ',1,2,1, 0.001, -0.002,1,'THREE WDG',1", r"line 24: transformer record: K = 8 is not"),
-    (48, "    6,1,0,1,1.05,0.95,0,100.0,'',  15.0", r"line 48: switched shunt record: I = 6 is not a bus"),
+    (54, "    6,1,0,1,1.05,0.95,0,100.0,'',  15.0", r"line 54: switched shunt record: I = 6 is not a bus"),
 ])
 def test_broken_references_name_both_records(tmp_path, lineno, new, match):
     with pytest.raises(CaseDataError, match=match):

@@ -485,10 +485,11 @@ def _skip_record(ctx, src, key, rtype, lineno, toks):
         extra = _FIXED_LINES[key] - 1
     elif key == "multi_terminal_dc":   # I, NCONV, NDCBS, NDCLN, ... then one line per item
         extra = need_int(1, "NCONV") + need_int(2, "NDCBS") + need_int(3, "NDCLN")
-    else:                               # GNE: 'NAME', 'MODEL', NTERM, BUS1..BUSn, NREAL, NINTG, NCHAR
+    else:   # GNE: 'NAME', 'MODEL', NTERM, BUS1..BUSn, NREAL, NINTG, NCHAR, STATUS, OWNER, NMET, then
+        #         the reals, the integers and the strings, on lines of up to 10 values each
         nterm = need_int(2, "NTERM")
         counts = [need_int(3 + nterm + k, w) for k, w in enumerate(("NREAL", "NINTG", "NCHAR"))]
-        extra = 1 + sum(-(-c // 10) for c in counts)
+        extra = sum(-(-c // 10) for c in counts)
     last = lineno
     for _ in range(extra):
         last, _t = _continuation(ctx, src, lineno, rtype, last, extra + 1)
