@@ -287,6 +287,11 @@ class PmuConfig:
     def n_phasors(self) -> int:
         return len(self.phasor_names)
 
+    def first_phasors(self, n: int) -> "PmuConfig":
+        """The same PMU with only its first ``n`` phasors (a changed channel count)."""
+        return replace(self, phasor_names=self.phasor_names[:n], phasor_current=self.phasor_current[:n],
+                       phasor_factor=self.phasor_factor[:n], phasor_angle_offset=self.phasor_angle_offset[:n])
+
     @property
     def n_analogs(self) -> int:
         return len(self.analog_names)

@@ -170,7 +170,8 @@ class StreamLayout:
 # ---------------------------------------------------------------------------------- faults
 @dataclass(frozen=True)
 class Faults:
-    """Faults the publisher injects (probabilities per data frame and stream).
+    """Faults the publisher injects (probabilities per data frame and stream; at most one fault
+    per frame, so the probabilities add up to at most 1).
 
     ``loss``: frame not sent; ``duplicate``: sent twice; ``reorder``: held back and sent after
     the next frame of its stream; ``delay``/``delay_s``: sent ``delay_s`` seconds (stream
@@ -199,6 +200,9 @@ class Faults:
             p = getattr(self, name)
             if not 0.0 <= p <= 1.0:
                 raise BadInputError(f"fault {name} = {p}, must be a probability in [0, 1]")
+        total = self.loss + self.duplicate + self.reorder + self.delay + self.corrupt
+        if total > 1.0:
+            raise BadInputError(f"fault probabilities add up to {total:g} > 1 (one fault per frame at most)")
         if self.delay_s < 0:
             raise BadInputError(f"fault delay_s = {self.delay_s} s, must be >= 0")
         if isinstance(self.skew, dict):
@@ -254,10 +258,7 @@ class Publisher:
             cfgs = [replace(c, pmus=tuple(replace(p, phasor_float=not p.phasor_float, cfgcnt=p.cfgcnt + 1)
                                           for p in c.pmus)) for c in cfgs]
         if f.channel_change_at is not None and k >= f.channel_change_at:
-            cfgs = [replace(c, pmus=tuple(replace(p, phasor_names=p.phasor_names[:-1],
-                                                  phasor_current=p.phasor_current[:-1],
-                                                  phasor_factor=p.phasor_factor[:-1],
-                                                  phasor_angle_offset=p.phasor_angle_offset[:-1], cfgcnt=p.cfgcnt + 1)
+            cfgs = [replace(c, pmus=tuple(replace(p.first_phasors(p.n_phasors - 1), cfgcnt=p.cfgcnt + 1)
                                           for p in c.pmus)) for c in cfgs]
         return cfgs
 
@@ -284,6 +285,17 @@ class Publisher:
             skew = self._skew.get(p.idcode, skew)
         t = TimeTag.at(self.t0 + k / rate + skew, cfg.time_base)
         return encode_data(cfg, t, blocks)
+
+    def _draw(self) -> str | None:
+        """At most one fault per data frame (so each can be counted at the receiver)."""
+        f = self.faults
+        u = self.rng.random()
+        for name, p in (("lost", f.loss), ("duplicate", f.duplicate), ("reordered", f.reorder),
+                        ("delayed", f.delay), ("corrupted", f.corrupt)):
+            if u < p:
+                return name
+            u -= p
+        return None
 
     # -- sockets
     def _open(self) -> None:
@@ -386,27 +398,24 @@ class Publisher:
                 stalled = f.stall is not None and f.stall[0] <= k < f.stall[0] + f.stall[1]
                 for i, c in enumerate(cfgs):
                     data = None if stalled else self._data(c, k)
-                    if data is None or self.rng.random() < f.loss:
+                    fault = self._draw() if data is not None else "lost"
+                    if fault == "lost":
                         self.sent["lost"] += 1
                         continue
-                    if f.corrupt and self.rng.random() < f.corrupt:
+                    if fault == "corrupted":
                         j = int(self.rng.integers(14, len(data) - 2))
                         data = data[:j] + bytes([data[j] ^ 0xFF]) + data[j + 1:]
-                        self.sent["corrupted"] += 1
-                    due = t_k
-                    if f.delay and self.rng.random() < f.delay:
-                        due += f.delay_s
-                        self.sent["delayed"] += 1
-                    copies = 2 if f.duplicate and self.rng.random() < f.duplicate else 1
-                    self.sent["duplicate"] += copies - 1
-                    if f.reorder and i not in held and self.rng.random() < f.reorder:
+                    elif fault == "reordered" and i not in held:
                         held[i] = data
                         self.sent["reordered"] += 1
                         continue
-                    for _ in range(copies):
+                    if fault in ("corrupted", "duplicate", "delayed"):
+                        self.sent[fault] += 1
+                    due = t_k + (f.delay_s if fault == "delayed" else 0.0)
+                    for _ in range(2 if fault == "duplicate" else 1):
                         heapq.heappush(heap, (due, seq, i, data))
                         seq += 1
-                    if i in held:
+                    if i in held:                     # the held frame goes after this one
                         heapq.heappush(heap, (due, seq, i, held.pop(i)))
                         seq += 1
                 # send everything due up to this frame's time, pacing against the wall clock

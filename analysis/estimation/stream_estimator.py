@@ -107,7 +107,6 @@ class CEstimatorLib:
         self._z = np.zeros(m)
         self._zp = self._z.ctypes.data_as(dp)
         self._info = _Info()
-        self._x = np.ctypeslib.as_array(self._fn["x"](self._state), shape=(n,))
 
     def step(self, z) -> tuple[np.ndarray, _Info]:
         self._z[:] = z
@@ -117,7 +116,7 @@ class CEstimatorLib:
         if rc != 0:
             raise NumericalFailure(f"C estimator: innovation covariance not positive definite (channel "
                                    f"{self._info.failed_channel})")
-        return self._x, self._info
+        return np.ctypeslib.as_array(self._fn["x"](self._state), shape=(self.n,)).copy(), self._info
 
     def close(self) -> None:
         if self._state:
@@ -132,7 +131,7 @@ class CEstimatorLib:
 
 
 class GramBlindGuard:
-    """:class:`~analysis.estimation.estimator.BlindGuard` with a rank test cheap enough for a stream.
+    r""":class:`~analysis.estimation.estimator.BlindGuard` with a rank test cheap enough for a stream.
 
     On a stream every snapshot may miss a different set of PMUs, and an SVD of the dense
     :math:`H_{valid}` (m x n) per new set costs tens of ms.  Here the rank is that of the Gram
