@@ -180,6 +180,9 @@ def test_attachments_report_missing_generators_and_orphan_controls(tmp_path):
     att2 = attachments(parse_dyr(DYR + "  1 'EXST1' 1 0 1 -1 0 0 100 0.1 5 -5 0 0 1 /\n", "case.dyr"), raw)
     assert any("EXST1 at bus 1 ID '1' is a second exciter of this generator (the first: SEXS at line 4)"
                in i.message for i in att2.errors)
+    # a stabilizer whose remote input bus (BUSR = 99) is not in the RAW
+    att4 = attachments(parse_dyr(DYR.replace("3 'IEEEST' 1 1 0 ", "3 'IEEEST' 1 1 99 "), "case.dyr"), raw)
+    assert any("IEEEST at bus 3 ID '1': BUSR = 99 is not a bus of case.raw" in i.message for i in att4.errors)
     # a record at a bus whose generators have other IDs: both records' lines
     att3 = attachments(parse_dyr("  4 'GENCLS' 1 3.0 0.0 /\n", "x.dyr"), raw)
     (err,) = att3.errors

@@ -281,6 +281,12 @@ Q
 """
 
 
+def test_blank_continuation_line_takes_the_defaults(tmp_path):
+    # line 23 (WINDV2, NOMV2 of a CW = 2 transformer) left blank: WINDV2 = base kV of bus J (13.8 kV)
+    t2 = read_raw(_write(tmp_path, _replace_line(V33, 23, ""))).transformers[0]
+    assert (t2.WINDV2, t2.NOMV2) == (13.8, 0.0)
+
+
 def test_v32_snippet_and_q_ends_early(tmp_path):
     raw = read_raw(_write(tmp_path, V32))
     assert raw.case.REV == 32 and len(raw.buses) == 2 and raw.loads[0].INTRPT == 0

@@ -340,6 +340,9 @@ class Attachments:
         return tuple(i for i in self.issues if i.severity == "warning")
 
 
+_BUS_ICONS = frozenset({"BUSR", "BUSR2", "REMBUS1", "REMBUS2", "JBUS"})
+
+
 def attachments(dyr: DyrData, raw) -> Attachments:
     """Which machine, exciter, governor and stabilizer models attach to each generator.
 
@@ -355,7 +358,8 @@ def attachments(dyr: DyrData, raw) -> Attachments:
         ``machines[(bus, id)]`` a :class:`MachineModels` for every (bus, ID) a DYR record
         names; ``issues``: errors for a record that names a generator the RAW lacks (DYR
         line and, when the bus exists, the RAW lines of the bus and its generators), for a
-        control without a machine model, for two models of one family at one generator;
+        control without a machine model, for two models of one family at one generator,
+        for a remote bus (a stabilizer's BUSR/REMBUS, IEEEG1's JBUS) the RAW lacks;
         a warning for a stabilizer without an exciter (the stabilizer then has no input
         to act on; PSS/E accepts it, ANDES issue #380 fails on it).
     """
@@ -406,6 +410,14 @@ def attachments(dyr: DyrData, raw) -> Attachments:
                                          f"{', '.join(f'{r.model} (line {r.line})' for r in controls)} at bus "
                                          f"{bus} ID '{ident}' have no machine model{raw_where}",
                                 tuple(r.line for r in controls) + ((gen.line,) if gen is not None else ())))
+        for rec in recs:   # remote buses a model names (a stabilizer's input bus, IEEEG1's second machine)
+            if rec.spec is None:
+                continue
+            for name, value in zip(rec.spec.names, rec.params):
+                if name in _BUS_ICONS and value != 0 and int(value) not in buses:
+                    issues.append(Issue("error", f"{dyr.path} line {rec.line}: {rec.model} at bus {bus} ID "
+                                                 f"'{ident}': {name} = {int(value)} is not a bus of {raw.path}",
+                                        (rec.line,)))
         if slots["stabilizer"] is not None and slots["exciter"] is None:
             st = slots["stabilizer"]
             issues.append(Issue("warning", f"{dyr.path} line {st.line}: stabilizer {st.model} at bus {bus} ID "

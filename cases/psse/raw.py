@@ -52,8 +52,10 @@ section ends with a record whose first field is ``0`` (``0 / END OF BUS DATA, BE
 DATA``), ``Q`` ends the data, missing trailing fields take the POM defaults (a load's
 AREA/ZONE/OWNER those of its bus, a generator's MBASE the system SBASE, a CW = 2
 transformer's WINDV the bus base voltage ...).  Blank lines and ``@!`` comment lines
-between records are skipped.  Revisions 34 and 35 (12 ratings per branch, NREG/NODE
-fields, system-wide data sections) are detected from REV and refused with a message.
+between records are skipped; a blank continuation line of a multi-line record (a
+transformer's line 4, say) is a line whose fields all take their defaults.  Revisions 34
+and 35 (12 ratings per branch, NREG/NODE fields, system-wide data sections) are detected
+from REV and refused with a message.
 
 Every error is a :class:`~cases.errors.CaseDataError` naming the file, the line, the
 record type and the field, e.g. ``npcc.raw line 153: generator record: field MBASE =
@@ -408,8 +410,15 @@ class _Lines:
     def __init__(self, lines, start):
         self.lines, self.i = lines, start
 
-    def next(self):
-        """(line number, fields) of the next data line, or ``None`` at the end of the file."""
+    def next(self, blank_ok=False):
+        """(line number, text) of the next data line, or ``None`` at the end of the file.
+
+        ``blank_ok``: take the next line even when it is blank (a continuation line of a
+        multi-line record: blank means every field takes its default).
+        """
+        if blank_ok and self.i < len(self.lines):
+            self.i += 1
+            return self.i, self.lines[self.i - 1]
         while self.i < len(self.lines):
             text = self.lines[self.i]
             self.i += 1
@@ -443,7 +452,7 @@ def _is_end(toks):
 
 
 def _continuation(ctx, src, first_line, rtype, k, n):
-    got = src.next()
+    got = src.next(blank_ok=True)
     if got is None:
         raise _error(ctx.path, first_line, f"{rtype} record begun here needs {n} lines; the file ends "
                                            f"after line {k}")
