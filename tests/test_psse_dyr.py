@@ -195,7 +195,7 @@ def test_attachments_report_missing_generators_and_orphan_controls(tmp_path):
     ("  1 'SEXS' 1 0.1 10.0\n 100.0 abc 0.0 4.0 /\n",
      r"case\.dyr line 2: SEXS record at bus 1 ID '1': parameter 4 \(TE\) = 'abc' is not a number"),
     ("  1 'GENCLS' 1 3.0 0.0 /\n  2 'GENROU' 1 6.5 0.05\n 1.26 0.08\n",
-     r"case\.dyr line 2: the record begun here \(2 GENROU 1 \.\.\.\) has no closing '/' before the end of the file "
+     r"case\.dyr line 2: the GENROU record at bus 2 ID '1' begun here has no closing '/' before the end of the file "
      r"\(line 3\)"),
     ("  1 'GENCLS' /\n", r"line 1: DYR record .* has 2 fields; a record needs BUS 'MODEL' ID"),
     ("  1 'GENCLS 1 3.0 0.0 /\n", r"line 1: a quoted string is not closed"),

@@ -258,9 +258,12 @@ def parse_dyr(text: str, path: str | Path = "<text>") -> DyrData:
                 (non_psse if isinstance(rec, NonPsseRecord) else records).append(rec)
             toks, tok_lines = [], []
     if toks:
-        head = " ".join(_unquote(t) for t in toks[:3])
-        raise CaseDataError(f"{path} line {tok_lines[0]}: the record begun here ({head} ...) has no closing '/' "
-                            f"before the end of the file (line {tok_lines[-1]}); is the file truncated?")
+        if _as_int(toks[0]) is not None and len(toks) >= 3:
+            what = f"{_unquote(toks[1]).strip().upper()} record at bus {toks[0]} ID '{_unquote(toks[2]).strip()}'"
+        else:
+            what = f"record {' '.join(_unquote(t) for t in toks[:3])} ..."
+        raise CaseDataError(f"{path} line {tok_lines[0]}: the {what} begun here has no closing '/' before the end "
+                            f"of the file (line {tok_lines[-1]}); is the file truncated?")
     return DyrData(path, tuple(records), tuple(non_psse))
 
 
