@@ -135,6 +135,17 @@ def closed_loop(plant: Plant, controller: Controller) -> tuple[np.ndarray, np.nd
     The controller drives the last ``controller.n_outputs`` plant inputs and
     reads the last ``controller.n_inputs`` plant outputs.
 
+    Parameters
+    ----------
+    plant : Plant
+        Open-loop plant :math:`(A, B, C, D)`; its last inputs and outputs are the loop's.
+    controller : Controller
+        :math:`K = (A_k, B_k, C_k, D_k)`, closed with positive feedback ``u = K y``.
+
+    Returns
+    -------
+    (A_cl, eigenvalues) : tuple of ndarray
+
     Raises
     ------
     ValueError
@@ -163,6 +174,11 @@ def closed_loop(plant: Plant, controller: Controller) -> tuple[np.ndarray, np.nd
 
 def damping_table(eigs) -> dict[str, np.ndarray]:
     """Modes sorted by damping: one row per real pole or conjugate pair.
+
+    Parameters
+    ----------
+    eigs : array_like of complex
+        Eigenvalues (1/s); of a conjugate pair only the one with Im >= 0 is kept.
 
     Returns a dict of equal-length arrays ``real`` (1/s), ``imag`` (rad/s),
     ``freq_hz`` (:math:`|\\mathrm{Im}\\lambda|/2\\pi`) and ``damping``

@@ -407,6 +407,8 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         Generalised plants ``[w; u] -> [z; y]`` with ``D22 = 0``; the last
         ``n_u`` inputs and ``n_y`` outputs are control and measurement.  Put a
         fixed series block (washout) in with :func:`with_output_filter`.
+    n_u, n_y : int
+        Number of control inputs and of measured outputs (the last ones of each plant).
     initial : Controller
         Start point (order ``n_k`` fixed by it), e.g. a lead-lag design.
     region : PoleRegion or sequence of PoleRegion

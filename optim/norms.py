@@ -42,7 +42,14 @@ _log = logging.getLogger(__name__)
 
 
 def sigma_max(plant: Plant, freqs_hz) -> np.ndarray:
-    """Largest singular value of :math:`G(j 2\\pi f)` at each frequency ``f`` (Hz)."""
+    """Largest singular value of :math:`G(j 2\\pi f)` at each frequency ``f`` (Hz).
+
+    Parameters
+    ----------
+    plant : Plant
+    freqs_hz : array_like of float
+        Frequencies (Hz).
+    """
     G = frequency_response(plant, freqs_hz)
     if G.shape[1] == 0 or G.shape[2] == 0:
         return np.zeros(G.shape[0])
@@ -51,6 +58,14 @@ def sigma_max(plant: Plant, freqs_hz) -> np.ndarray:
 
 def peak_gain(plant: Plant, band_hz: tuple[float, float], n_points: int = 400) -> tuple[float, float]:
     """Peak of :math:`\\bar\\sigma(G(j\\omega))` over a band, on a log grid.
+
+    Parameters
+    ----------
+    plant : Plant
+    band_hz : (float, float)
+        Lower and upper frequency of the band (Hz, > 0).
+    n_points : int
+        Points of the logarithmic grid.
 
     Returns ``(peak, f_peak_hz)``; a grid value (a lower bound of the true peak
     in the band, accurate to the grid spacing).
@@ -96,6 +111,9 @@ def hinf_norm(plant: Plant, rel_tol: float = 1e-6, max_iter: int = 60) -> tuple[
         Must be asymptotically stable (all poles in Re < 0).
     rel_tol : float
         Relative accuracy of the returned norm.
+    max_iter : int
+        Largest number of level steps (Hamiltonian imaginary-axis crossings at
+        gamma = (1 + 2 rel_tol) * lower bound) before ``ArithmeticError``.
 
     Returns
     -------

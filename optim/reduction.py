@@ -175,7 +175,14 @@ def _gramians_factors(G: Plant) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hankel_singular_values(plant: Plant) -> np.ndarray:
-    """Hankel singular values :math:`\\sigma_k = \\sqrt{\\lambda_k(PQ)}` of a stable plant."""
+    """Hankel singular values :math:`\\sigma_k = \\sqrt{\\lambda_k(PQ)}` of a stable plant.
+
+    Parameters
+    ----------
+    plant : Plant
+        Asymptotically stable; :math:`P`, :math:`Q` are its controllability and
+        observability Gramians.
+    """
     if not plant.is_stable():
         raise ValueError("hankel_singular_values: plant is not stable")
     Lp, Lq = _gramians_factors(plant)
