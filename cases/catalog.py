@@ -32,7 +32,13 @@ def list_cases() -> list[str]:
 
 
 def builtin_folder(name: str) -> Path:
-    """Folder of the built-in case ``name``; :class:`CaseDataError` listing the known ones if unknown."""
+    """Folder of the built-in case ``name``; :class:`CaseDataError` listing the known ones if unknown.
+
+    Parameters
+    ----------
+    name : str
+        A built-in case name (see :func:`list_cases`).
+    """
     folder = _HERE / name
     if not (folder / "case.toml").is_file():
         raise CaseDataError(f"unknown case {name!r}; built-in cases: {list_cases()} "

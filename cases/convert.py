@@ -73,7 +73,13 @@ def default_data_dir() -> Path:
 
 # ------------------------------------------------------------------ ieee50
 def build_ieee50(data_dir: Path) -> tuple[Case, str, str]:
-    """The IEEE 145-bus, 50-machine case from PSTess ``data50m.m`` plus an SVC at bus 44."""
+    """The IEEE 145-bus, 50-machine case from PSTess ``data50m.m`` plus an SVC at bus 44.
+
+    Parameters
+    ----------
+    data_dir : Path
+        Source-data folder (holding the PSTess files; see :func:`default_data_dir`).
+    """
     src = data_dir / "pstess" / "data50m.m"
     cit = dict(_PSTESS, path="data/data50m.m",
                derived_from="SVC K = 100 and T5 = 0.05 s: PST v3.0 sample SVC in "
@@ -148,7 +154,13 @@ Converted by `python -m cases.convert` from PSTess `data/data50m.m` (see CITATIO
 
 # ------------------------------------------------------------------ kundur2
 def build_kundur2(data_dir: Path) -> tuple[Case, str, str]:
-    """Kundur's two-area system with PSS, from PSTess ``d2asbegp.m``."""
+    """Kundur's two-area system with PSS, from PSTess ``d2asbegp.m``.
+
+    Parameters
+    ----------
+    data_dir : Path
+        Source-data folder (holding the PSTess files; see :func:`default_data_dir`).
+    """
     src = data_dir / "pstess" / "d2asbegp.m"
     cit = dict(_PSTESS, path="data/d2asbegp.m")
     case = read_pst(src, name="kundur2", citation=cit)
@@ -179,7 +191,13 @@ Converted by `python -m cases.convert` from PSTess `data/d2asbegp.m` (see CITATI
 
 # ------------------------------------------------------------------ smib
 def build_smib(data_dir: Path | None = None) -> tuple[Case, str, str]:
-    """Kundur (1994) Example 12.3 as a three-bus case (``data_dir`` is not used)."""
+    """Kundur (1994) Example 12.3 as a three-bus case.
+
+    Parameters
+    ----------
+    data_dir : Path, optional
+        Not used (the textbook data are typed in here); accepted so every builder has one signature.
+    """
     d = SMIB_KUNDUR_12_3
     src = f"{__name__}.SMIB_KUNDUR_12_3"
     buses = Table("buses", {
@@ -312,7 +330,14 @@ BUILDERS: dict[str, Callable[[Path], tuple[Case, str, str]]] = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry: regenerate the case folders."""
+    """Command-line entry: regenerate the case folders.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments without the program name (default ``sys.argv[1:]``): ``[--data-dir DIR]
+        [--out DIR] [NAME ...]``.
+    """
     parser = argparse.ArgumentParser(prog="python -m cases.convert", description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", type=Path, default=None,
                         help="source data folder (default: $FACTSDSE_DATA or ../shared/data)")

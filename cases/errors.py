@@ -42,6 +42,13 @@ def user_path_error(exc: OSError, what: str = "") -> BadInputError:
     The message names the path and says what is wrong with it in words
     (permission denied, is a folder, exists, ...), e.g.
     ``output file /tmp/x.json: permission denied``.
+
+    Parameters
+    ----------
+    exc : OSError
+        The error; its ``filename`` is the path named in the message.
+    what : str
+        What the path is for the user (``"output file"``), put before it; empty: the path alone.
     """
     path = exc.filename if exc.filename is not None else "?"
     reason = (exc.strerror or str(exc)).lower()

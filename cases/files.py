@@ -32,7 +32,13 @@ _KINDS = ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character de
 
 
 def file_kind(mode: int) -> str:
-    """``"a file"``, ``"a folder"``, ``"a named pipe (FIFO)"``, ... for an ``st_mode``."""
+    """``"a file"``, ``"a folder"``, ``"a named pipe (FIFO)"``, ... for an ``st_mode``.
+
+    Parameters
+    ----------
+    mode : int
+        ``os.stat_result.st_mode``.
+    """
     if stat.S_ISREG(mode):
         return "a file"
     if stat.S_ISDIR(mode):
@@ -43,6 +49,14 @@ def file_kind(mode: int) -> str:
 def check_regular_file(path: str | Path, what: str = "file", *,
                        max_bytes: int = MAX_FILE_BYTES) -> os.stat_result:
     """``os.stat`` of ``path``, checked to be a regular file of at most ``max_bytes``.
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        What the file is for the user (``"scenario file"``), used in the messages.
+    max_bytes : int
+        Largest accepted size (default :data:`MAX_FILE_BYTES`).
 
     Raises
     ------

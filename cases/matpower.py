@@ -55,7 +55,15 @@ _BUS_TYPE = {3: BUS_SLACK, 2: BUS_PV, 1: BUS_PQ}
 
 
 def empty_table(kind: str, source: str = "<memory>") -> Table:
-    """A :class:`Table` of ``kind`` with every column present and no rows."""
+    """A :class:`Table` of ``kind`` with every column present and no rows.
+
+    Parameters
+    ----------
+    kind : str
+        A table name of :data:`cases.model.SCHEMAS` (``"svcs"``, ...).
+    source : str
+        Where the (absent) rows come from, quoted in errors.
+    """
     return Table(kind, {c.name: [] for c in SCHEMAS[kind]}, source)
 
 

@@ -221,6 +221,13 @@ def parse_scalars(text: str, source: str = "<string>") -> dict[str, float]:
     single number (strings, matrices, expressions) are ignored; ``...`` continues
     a statement on the next line.
 
+    Parameters
+    ----------
+    text : str
+        The ``.m`` file's text.
+    source : str
+        File name quoted in errors.
+
     Returns
     -------
     dict of str to float

@@ -98,7 +98,15 @@ _AC4A_REQUIRED = ("TC", "TB", "KA", "TA", "VRmax", "VRmin")
 
 
 def empty_table(kind: str, source: str = "<memory>") -> Table:
-    """A table of ``kind`` with no rows (every schema column present, length 0)."""
+    """A table of ``kind`` with no rows (every schema column present, length 0).
+
+    Parameters
+    ----------
+    kind : str
+        A table name of :data:`cases.model.SCHEMAS`.
+    source : str
+        Where the (absent) rows come from, quoted in errors.
+    """
     return Table(kind, {c.name: np.zeros(0) for c in SCHEMAS[kind]}, source)
 
 
@@ -315,6 +323,10 @@ def case_from_pst_matrices(mats: Mapping[str, np.ndarray], source: str, *, name:
         VImin, KC) for exciters of PST type other than 0.
     base_mva, frequency_hz : float
         System base (MVA) and nominal frequency (Hz); PST's defaults are 100 and 60.
+    citation : mapping, optional
+        The case's ``[citation]`` (source, licence, ...).
+    sweep : mapping, optional
+        The case's ``[sweep]`` (machines raised together; rules in ``cases/FORMAT.md``).
     """
     src = source
     mats = dict(mats)

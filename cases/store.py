@@ -218,7 +218,13 @@ def _check_keys(table: Mapping, allowed, path: Path, where: str) -> None:
 
 
 def read_case_meta(folder: str | Path) -> dict:
-    """The checked contents of ``<folder>/case.toml`` as a dict."""
+    """The checked contents of ``<folder>/case.toml`` as a dict.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The case folder.
+    """
     path = Path(folder) / "case.toml"
     text = read_user_text(path, "case metadata file (case.toml)")
     try:
@@ -319,6 +325,11 @@ def _read_table(kind: str, path: Path) -> Table:
 
 def read_case(folder: str | Path) -> Case:
     """Read a case folder written by :func:`write_case` (or by hand) into a :class:`Case`.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The case folder (``case.toml`` and the CSV tables, ``cases/FORMAT.md``).
 
     Raises
     ------
