@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cases.errors import CaseDataError
-from cases.psse.raw import column, parse_raw, read_raw, split_fields
+from cases.files import MAX_FILE_BYTES
+from cases.psse.raw import column, columns, parse_raw, read_raw, split_fields
 
 RAW_FILES = ["psse/ACTIVSg2000.RAW", "psse/IEEE_39_bus.RAW", "psse/Hawaii40_20231026.RAW",
              "andes/kundur.raw", "andes/ieee14.raw", "andes/npcc.raw", "andes/wecc.raw"]
@@ -256,7 +257,7 @@ def test_v33_snippet_fields_defaults_and_syntax(tmp_path):
     assert [(u.section, u.count, u.spans) for u in raw.unsupported] == [
         ("two-terminal DC line", 1, ((33, 35),)), ("multi-terminal DC line", 1, ((39, 44),)),
         ("FACTS device", 1, ((52, 52),)), ("GNE device", 1, ((56, 59),))]
-    assert "two-terminal DC line x1 (line 33-35)" in raw.unsupported_summary()
+    assert raw.unsupported_summary().startswith("two-terminal DC line x1 (lines 33-35); multi-terminal DC line x1")
 
 
 V32 = """\
@@ -292,6 +293,12 @@ def test_v32_snippet_and_q_ends_early(tmp_path):
     assert raw.case.REV == 32 and len(raw.buses) == 2 and raw.loads[0].INTRPT == 0
     assert (raw.generators[0].MBASE, raw.transformers[0].X1_2, raw.transformers[0].line) == (900.0, 0.012, 13)
     assert raw.areas == () and raw.switched_shunts == ()
+
+
+def test_columns_are_numpy_arrays(tmp_path):
+    cols = columns(read_raw(_write(tmp_path, V33)).buses)
+    assert list(cols["I"]) == [1, 2, 3, 4] and cols["VM"].dtype == float and cols["VA"][1] == -3.5
+    assert columns(()) == {}
 
 
 def test_split_fields():
@@ -375,6 +382,11 @@ def test_file_rules_apply(tmp_path):
         read_raw(tmp_path)
     with pytest.raises(CaseDataError, match="no such file"):
         read_raw(tmp_path / "missing.raw")
+    big = tmp_path / "big.raw"                       # sparse: refused from its size, never read
+    with open(big, "wb") as fh:
+        fh.truncate(MAX_FILE_BYTES + 1)
+    with pytest.raises(CaseDataError, match=r"big\.raw: \d+ bytes, larger than the \d+ bytes accepted for a PSS/E RAW"):
+        read_raw(big)
     if hasattr(os, "mkfifo"):
         fifo = tmp_path / "pipe.raw"
         os.mkfifo(fifo)

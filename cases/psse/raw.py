@@ -75,7 +75,7 @@ from cases.files import read_user_text
 
 __all__ = ["read_raw", "parse_raw", "RawData", "CaseId", "Unsupported", "SUPPORTED_REVISIONS",
            "Bus", "Load", "FixedShunt", "Generator", "Branch", "Transformer", "Area", "Zone", "Owner",
-           "SwitchedShunt", "column", "split_fields"]
+           "SwitchedShunt", "column", "columns", "split_fields"]
 
 #: RAW revisions (the REV field of the first record) this reader parses.
 SUPPORTED_REVISIONS = (32, 33)
@@ -271,7 +271,8 @@ class Unsupported:
     def __str__(self) -> str:
         where = ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in self.spans[:5])
         more = f", ... ({self.count - 5} more)" if self.count > 5 else ""
-        return f"{self.section} x{self.count} (line{'s' if self.count > 1 else ''} {where}{more})"
+        plural = self.count > 1 or self.spans[0][0] != self.spans[0][1]
+        return f"{self.section} x{self.count} (line{'s' if plural else ''} {where}{more})"
 
 
 @dataclass(frozen=True)
@@ -313,6 +314,14 @@ class RawData:
 def column(records, name: str) -> np.ndarray:
     """``np.array`` of the field ``name`` over ``records`` (e.g. ``column(raw.buses, "VM")``)."""
     return np.array([getattr(r, name) for r in records])
+
+
+def columns(records) -> dict[str, np.ndarray]:
+    """Every field of ``records`` (one record type) as a numpy array, by field name."""
+    if not records:
+        return {}
+    names = records[0].__dataclass_fields__
+    return {name: column(records, name) for name in names}
 
 
 # ------------------------------------------------------------------------------------ sections
