@@ -80,7 +80,30 @@ def reduce_algebraic(jz: sp.csc_matrix, mass: np.ndarray, names: list[str]):
 
 def linearize(op: OperatingPoint, inputs: list[str] | tuple[str, ...] = (),
               outputs: list[OutputSignal] | tuple = ()) -> LinearModel:
-    """State-space model of ``op`` for the named exogenous inputs and output signals."""
+    """State-space model of ``op`` for the named exogenous inputs and output signals.
+
+    The algebraic variables are eliminated through :math:`g_y^{-1}` (Schur complement):
+    :math:`A = M^{-1}(f_x - f_y g_y^{-1} g_x)`, :math:`B = M^{-1}(f_u - f_y g_y^{-1} g_u)`.
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        The equilibrium (:func:`analysis.steady.operating_point.operating_point`).
+    inputs : sequence of str
+        Exogenous inputs of ``op.system`` (e.g. ``"SVC44.Vsup"``, ``"AVR1.Vref"``): the columns of B, D.
+    outputs : sequence of OutputSignal
+        Output signals (``modelgen.outputs``: branch currents, powers, angle combinations...):
+        the rows of C, D; a signal with ``derivative`` gives :math:`\\dot h = C A x + C B u`.
+
+    Returns
+    -------
+    LinearModel
+
+    Raises
+    ------
+    BadInputError
+        An input that is not an exogenous input of the system.
+    """
     s = op.system
     unknown = [n for n in inputs if n not in s.u_index]
     if unknown:

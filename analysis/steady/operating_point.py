@@ -167,6 +167,22 @@ def operating_point(case: Case, op_mw: float | None = None, *, all_classical: bo
     ``compiled=True`` evaluates the device equations through generated C, compiled
     once per equation hash and cached on disk (:mod:`modelgen.codegen`); without a
     C compiler it logs a warning and stays on the uncompiled path.
+
+    Parameters
+    ----------
+    case : Case
+    op_mw : float, optional
+        MW per swept machine (:func:`dispatch_sweep`); ``None``: the case as stored.
+    all_classical : bool
+        Build every machine as the classical model (E' behind x'_d).
+    include_svc : bool
+        Build the FACTS devices (SVCs); ``False`` drops them.
+    tol : float
+        Largest accepted residual norm of the initialized equations (``InitializationError`` above).
+    system_kwargs : dict, optional
+        Further keyword arguments of :func:`modelgen.build.build_system`.
+    compiled : bool
+        Evaluate the device equations through generated, compiled C (above).
     """
     notes: list[str] = []
     if op_mw is not None:

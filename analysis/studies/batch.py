@@ -69,7 +69,26 @@ def _run_one(task: dict) -> dict:
 
 def run_batch(tasks: list[dict], out_csv, *, scheduler: str | None = None, n_workers: int = 2,
               progress=None) -> Path:
-    """Run ``tasks`` (skipping those already in ``out_csv``) and append their rows."""
+    """Run ``tasks`` (skipping those already in ``out_csv``) and append their rows.
+
+    Parameters
+    ----------
+    tasks : list of dict
+        Case-study tasks (:func:`analysis.studies.case_studies.run_task`).
+    out_csv : str or Path
+        Result table; created with its header, or appended to when it is a batch table.
+    scheduler : str, optional
+        Address of a running Dask scheduler; ``None``: a local cluster of ``n_workers`` processes.
+    n_workers : int
+        Worker processes (one thread each) of the local cluster.
+    progress : callable, optional
+        Called with one line per finished task.
+
+    Returns
+    -------
+    Path
+        ``out_csv``.
+    """
     from dask.distributed import Client, LocalCluster, as_completed
     out_csv = Path(out_csv)
     done = completed_keys(out_csv)
