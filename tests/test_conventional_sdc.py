@@ -15,7 +15,7 @@ from optim.plant import frequency_response
 
 
 def test_state_space_realisation_matches_the_transfer_function():
-    sdc = LeadLagSDC("y", -0.7, 10.0, 0.9, 0.2, 2)
+    sdc = LeadLagSDC("y", -0.7, 10.0, 0.9, 0.2, 2, "SVC44")
     K = sdc.controller()
     for f in (0.05, 0.3, 1.0, 4.0):
         s = 2j * math.pi * f

@@ -6,6 +6,8 @@ import math
 
 from analysis.cli.args import bounded_float, fraction, positive_int
 from analysis.cli.common import add_case_args
+from analysis.control.spec import DESIGN, ZETA_LOST_MAX
+from analysis.studies.thesis import DESIGN_OPS
 from cases.errors import BadInputError
 
 __all__ = ["register"]
@@ -64,7 +66,7 @@ def cmd_design(args) -> int:
         return 0
     r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out,
                     residue_fraction=args.residue_fraction, max_iter=args.max_iter, alpha=args.alpha,
-                    zeta_lost=args.zeta_lost if args.zeta_lost is not None else min(args.zeta, 0.08))
+                    zeta_lost=args.zeta_lost)
     if args.json:
         print(json.dumps({"signals": r.signals, "verification": r.verification, "reduction": r.reduction,
                           "timing": r.timing, "synthesis": {k: v for k, v in r.synthesis.items()
@@ -98,7 +100,7 @@ def cmd_design(args) -> int:
         print(f"  design model of the implementation: {1e3 * impl['ts']:g} ms frames, ZOH + "
               f"{impl['compute_frames']} frame(s) computation delay (Pade of {1e3 * impl['input_delay_s']:g} ms), "
               f"remote delay {impl['delay_s']:g} s as Pade order {impl['pade_order']} (phase error <= "
-              f"{impl['pade_phase_error_deg']:.2g} deg up to {impl['rolloff_hz'] or 3:g} Hz), roll-off "
+              f"{impl['pade_phase_error_deg']:.2g} deg up to {impl['pade_phase_error_band_hz']:g} Hz), roll-off "
               f"{impl['rolloff_hz']} Hz")
     print(f"  total {r.timing['total_s']:.1f} s (sampled + nonlinear checks "
           f"{r.timing.get('sampled_and_nonlinear_verification_s', 0):.1f} s)")
@@ -133,16 +135,20 @@ def register(sub) -> None:
     sp.set_defaults(func=cmd_signals)
     sp = sub.add_parser("design", help="robust TISO SDC for the SVC by fixed-order LMI synthesis")
     add_case_args(sp)
-    sp.add_argument("--ops", default="1600,1700,1800", help="operating points, MW per swept machine")
-    sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=0.12,
+    sp.add_argument("--ops", default=",".join(str(p) for p in DESIGN_OPS),
+                    help="operating points, MW per swept machine (default: the thesis's design points)")
+    sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=DESIGN.zeta,
                     help="damping ratio sought for every design-plant mode with both signals")
-    sp.add_argument("--max-iter", type=positive_int, default=10, help="H-inf (performance) steps of the LMI sequence")
-    sp.add_argument("--alpha", type=bounded_float(0.0, 10.0, lo_open=False, unit="1/s"), default=0.2, help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
+    sp.add_argument("--max-iter", type=positive_int, default=DESIGN.max_iter,
+                    help="H-inf (performance) steps of the LMI sequence")
+    sp.add_argument("--alpha", type=bounded_float(0.0, 10.0, lo_open=False, unit="1/s"), default=DESIGN.alpha,
+                    help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
     sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
     sp.add_argument("--local", help="local signal (default: best local current)")
-    sp.add_argument("--residue-fraction", type=fraction, default=0.05,
+    sp.add_argument("--residue-fraction", type=fraction, default=DESIGN.residue_fraction,
                     help="plant reduction keeps in-band modes with residue >= this fraction of the largest")
-    sp.add_argument("--zeta-lost", type=bounded_float(0.0, 0.9), help="damping sought with the remote signal lost (default min(zeta, 0.08))")
+    sp.add_argument("--zeta-lost", type=bounded_float(0.0, 0.9),
+                    help=f"damping sought with the remote signal lost (default min(zeta, {ZETA_LOST_MAX:g}))")
     sp.add_argument("--method", choices=("lmi", "residue"), default="lmi",
                     help="lmi: fixed-order multi-plant LMI synthesis; residue: residue-angle lead-lags, verified")
     sp.add_argument("--out", default="ctrl.json", help="controller JSON")

@@ -90,12 +90,14 @@ def cmd_modes(args) -> int:
     if controller:
         from analysis.control.closed_loop import input_delay_of, load_controller
         from analysis.control.design import closed_loop_critical
+        from analysis.control.spec import LoopSpec
         from analysis.smallsignal.signals import find_critical_mode, mode_mac
         K, meta = load_controller(controller)
         try:
             open_crit = find_critical_mode(modal_analysis(linearize(op)))
+            loop = LoopSpec.from_meta(meta)
             m = closed_loop_critical(op, K, meta.get("remote_inputs", []), args.remote_lost, res, open_crit,
-                                     meta.get("delay_s", 0.1), meta.get("pade_order", 2),
+                                     loop.delay_s, loop.pade_order,
                                 input_delay_s=input_delay_of(meta))
             print(f"critical mode (open loop {open_crit.damping * 100:.2f}% @ {open_crit.freq_hz:.3f} Hz, "
                   f"followed along the root locus): {m.damping * 100:.2f}% @ {m.freq_hz:.3f} Hz, "

@@ -145,8 +145,11 @@ def cmd_simulate(args) -> int:
 
 
 def _default_channels(traj) -> list[str]:
-    if "G93" in traj.machines and "G139" in traj.machines:
-        return ["G93.delta_rel", "G139.P"]
+    """The thesis's plot channels when the case has those machines (ieee50), else the rotor
+    angles of the first four machines other than the reference."""
+    from analysis.studies.thesis import PLOT_CHANNELS
+    if all(ch.partition(".")[0] in traj.machines for ch in PLOT_CHANNELS):
+        return list(PLOT_CHANNELS)
     return [f"{m}.delta_rel" for m in traj.machines if m != traj.reference][:4]
 
 

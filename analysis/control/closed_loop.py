@@ -3,7 +3,8 @@
 The open-loop model (``analysis.smallsignal.linearize``) has the input :math:`u = V_{sup}` of the SVC and the
 controller's measurements :math:`y = [y_r; y_l]` as outputs.  The remote (wide-area) measurement
 reaches the controller through a transport delay modelled by a diagonal Pade approximant
-:math:`P_d(s) \\approx e^{-s\\tau}` (``optim.plant.pade``; thesis sec. 2.6, 100 ms, 2nd order); a lost
+:math:`P_d(s) \\approx e^{-s\\tau}` (``optim.plant.pade``; defaults :data:`analysis.control.spec.LOOP`:
+thesis sec. 2.6, 100 ms, 2nd order); a lost
 remote signal is a zero on that input.  The controller :math:`K(s)` closes the loop with the
 positive-feedback convention of :mod:`optim`, :math:`u = K(s)\\,y`:
 
@@ -16,7 +17,9 @@ positive-feedback convention of :mod:`optim`, :math:`u = K(s)\\,y`:
 ``th93-th137``, ``f44``, ``V44`` or any variable name).
 
 Controller files carry, besides ``optim``'s fields, a ``factsdse`` block:
-``{"remote_inputs": [...], "vsup_limits": [lo, hi], "delay_s": tau, "pade_order": N, "svc": "SVC44"}``.
+``{"remote_inputs": [...], "vsup_limits": [lo, hi], "delay_s": tau, "pade_order": N, "svc": label}``
+(``svc``: the label of the SVC driven, e.g. ``"SVC44"``); :meth:`analysis.control.spec.LoopSpec.from_meta`
+reads the loop back, missing fields taking the defaults.
 """
 from __future__ import annotations
 
@@ -28,7 +31,9 @@ import re
 
 import numpy as np
 
+from analysis.control.spec import LOOP, LoopSpec
 from analysis.smallsignal.linearize import LinearModel, linearize
+from analysis.steady.devices import svc_input, the_svc
 from analysis.steady.operating_point import OperatingPoint
 from cases.errors import BadInputError
 from modelgen.outputs import (
@@ -73,16 +78,20 @@ def signal_from_name(case, name: str, system=None) -> OutputSignal:
     return state_signal(name)
 
 
-def measured_plant(op: OperatingPoint, signals: list[str], remote: list[str], *, delay_s: float = 0.1,
-                   pade_order: int = 2, remote_lost: bool = False, input_name: str = "SVC44.Vsup",
+def measured_plant(op: OperatingPoint, signals: list[str], remote: list[str], *, delay_s: float = LOOP.delay_s,
+                   pade_order: int = LOOP.pade_order, remote_lost: bool = False, input_name: str | None = None,
                    input_delay_s: float = 0.0):
     """``(Plant u -> y, LinearModel)``: the grid with the remote measurements behind the delay.
 
-    ``input_delay_s`` puts a second-order Pade delay in front of the control input: the
-    sampled implementation's zero-order hold (half a frame) plus its computation delay."""
+    ``input_name``: the control input, default the supplementary input of the case's only SVC
+    (:func:`analysis.steady.devices.svc_input`).  ``input_delay_s`` puts a second-order Pade
+    delay in front of the control input: the sampled implementation's zero-order hold (half a
+    frame) plus its computation delay."""
     unknown = [r for r in remote if r not in signals]
     if unknown:
         raise BadInputError(f"remote input(s) {unknown} are not controller inputs {signals}")
+    if input_name is None:
+        input_name = svc_input(op)
     lin = linearize(op, [input_name], [signal_from_name(op.case, s, op.system) for s in signals])
     G = Plant(lin.A, lin.B, lin.C, lin.D, [input_name], list(signals), lin.state_names)
     meas = []
@@ -114,9 +123,14 @@ def input_delay_of(meta: dict) -> float:
         if meta.get("sample_s") else 0.0
 
 
-def save_controller(K: Controller, path, *, remote_inputs, vsup_limits=(-0.1, 0.1), delay_s=0.1,
-                    pade_order=2, svc="SVC44", extra=None) -> None:
-    """Write ``K`` (``Controller.to_json``) plus the ``factsdse`` block of the module docstring."""
+def save_controller(K: Controller, path, *, remote_inputs, vsup_limits=LOOP.vsup_limits, delay_s=LOOP.delay_s,
+                    pade_order=LOOP.pade_order, svc: str | None = None, extra=None) -> None:
+    """Write ``K`` (``Controller.to_json``) plus the ``factsdse`` block of the module docstring
+    (``svc``: default the device of K's output ``<svc>.Vsup``)."""
+    if svc is None:
+        svc = _output_device(K)
+        if svc is None:
+            raise BadInputError(f"controller output {K.output_names[0]!r} names no device (<svc>.Vsup); give svc=")
     K.to_json(path)
     with open(os.fspath(path), encoding="utf-8") as fh:
         doc = json.load(fh)
@@ -148,20 +162,22 @@ def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool
     """Linear closed loop of ``op`` with a controller (object or JSON path).
 
     ``delay_s``/``pade_order``/``remote_inputs`` default to the file's ``factsdse`` block, else
-    0.1 s, 2 and no remote input.  State order: grid, Pade, controller.  The returned model has
-    the additive input ``<svc>.Vsup`` (summed with the controller output) and the measurements
-    as outputs.
+    :data:`analysis.control.spec.LOOP`'s and no remote input; the SVC to the block's ``svc``, else
+    the device of the controller's output, else the case's only SVC.  State order: grid, Pade,
+    controller.  The returned model has the additive input ``<svc>.Vsup`` (summed with the
+    controller output) and the measurements as outputs.
     """
     if isinstance(controller_or_path, Controller):
         K, meta = controller_or_path, {}
     else:
         K, meta = load_controller(controller_or_path)
-    delay_s = meta.get("delay_s", 0.1) if delay_s is None else delay_s
-    pade_order = meta.get("pade_order", 2) if pade_order is None else pade_order
+    loop = LoopSpec.from_meta(meta)
+    delay_s = loop.delay_s if delay_s is None else delay_s
+    pade_order = loop.pade_order if pade_order is None else pade_order
     remote = list(meta.get("remote_inputs", [])) if remote_inputs is None else list(remote_inputs)
     if K.D.shape[0] != 1:
         raise BadInputError(f"controller has {K.D.shape[0]} outputs; one (V_sup) expected")
-    svc = meta.get("svc", K.output_names[0].split(".")[0] if "." in K.output_names[0] else "SVC44")
+    svc = meta.get("svc") or _output_device(K) or the_svc(op)
     # a controller designed for the sampled loop records its frame and computation delay
     input_delay_s = input_delay_of(meta)
     P, _ = measured_plant(op, list(K.input_names), remote, delay_s=delay_s, pade_order=pade_order,
@@ -170,6 +186,12 @@ def closed_loop_linear(op: OperatingPoint, controller_or_path, remote_lost: bool
     return closed_loop_model(P, K, svc, label, {"remote_lost": remote_lost, "delay_s": delay_s,
                                                 "pade_order": pade_order, "input_delay_s": input_delay_s},
                              machine_ports=op.system.machine_ports())
+
+
+def _output_device(K: Controller) -> str | None:
+    """``"SVC44"`` of a controller whose output is ``"SVC44.Vsup"`` (None for a bare name)."""
+    dev, dot, _ = K.output_names[0].partition(".")
+    return dev if dot else None
 
 
 def closed_loop_model(P, K: Controller, svc: str, label: str, meta: dict,

@@ -2,7 +2,7 @@
 
 .. math::
     H(s) = K\\,\\frac{sT_w}{1+sT_w}\\left(\\frac{1+sT_1}{1+sT_2}\\right)^{m},\\qquad
-    V_{sup} = H(s)\\,y,\\quad |V_{sup}| \\le 0.1\\ \\text{pu}
+    V_{sup} = H(s)\\,y,\\quad V_{sup,min} \\le V_{sup} \\le V_{sup,max}
 
 tuned by the residue-angle method.  For the loop :math:`u = H(s)y` (positive feedback) the
 critical eigenvalue moves, to first order, by
@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.control.closed_loop import closed_loop_linear
+from analysis.control.spec import CONVENTIONAL_TW, LOOP
 from analysis.smallsignal.modal import modal_analysis
 from analysis.smallsignal.signals import rank_signals
 from analysis.steady.operating_point import OperatingPoint
@@ -47,7 +48,9 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class LeadLagSDC:
-    """Parameters of :math:`H(s)` (times in s, gain in pu V_sup per pu of the signal)."""
+    """Parameters of :math:`H(s)` (times in s, gain in pu V_sup per pu of the signal); ``svc`` is
+    the label of the SVC it drives (its output is ``<svc>.Vsup``; :meth:`controller` needs it),
+    ``limits`` the V_sup limits (default :data:`analysis.control.spec.LOOP`'s)."""
 
     signal: str
     K: float
@@ -55,14 +58,16 @@ class LeadLagSDC:
     T1: float
     T2: float
     stages: int
-    svc: str = "SVC44"
-    limits: tuple[float, float] = (-0.1, 0.1)
+    svc: str | None = None
+    limits: tuple[float, float] = LOOP.vsup_limits
 
     def response(self, s: complex) -> complex:
         return self.K * (s * self.Tw / (1 + s * self.Tw)) * ((1 + s * self.T1) / (1 + s * self.T2)) ** self.stages
 
     def controller(self) -> Controller:
         """State space (washout then ``stages`` lead-lags), ``optim`` sign convention u = H y."""
+        if not self.svc:
+            raise BadInputError(f"lead-lag SDC on {self.signal}: no svc named (the device whose V_sup it drives)")
         n = 1 + self.stages
         A = np.zeros((n, n))
         B = np.zeros((n, 1))
@@ -83,8 +88,9 @@ class LeadLagSDC:
                           [f"{self.svc}.Vsup"], notes=f"conventional lead-lag SDC: {self}")
 
 
-def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw: float = 10.0,
-                         signal: str = "y", max_stage_deg: float = 60.0, compensation: str = "lead") -> LeadLagSDC:
+def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw: float = CONVENTIONAL_TW,
+                         signal: str = "y", max_stage_deg: float = 60.0, compensation: str = "lead",
+                         svc: str | None = None) -> LeadLagSDC:
     """Lead-lag stages and first gain from the residue (module docstring).
 
     ``compensation="lead"`` picks the sign of K that needs a phase lead in [0, 180) deg;
@@ -111,7 +117,7 @@ def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw:
     alpha = (1 - s_) / (1 + s_)
     T1 = 1 / (w * math.sqrt(alpha))
     T2 = alpha * T1
-    sdc = LeadLagSDC(signal, 1.0, Tw, T1, T2, m)
+    sdc = LeadLagSDC(signal, 1.0, Tw, T1, T2, m, svc)
     sigma_t = -zeta_target * w / math.sqrt(1 - zeta_target ** 2)
     shift = sigma_t - lam.real
     gain = abs(shift) / abs(residue * sdc.response(1j * w)) if shift < 0 else 0.0
@@ -124,7 +130,7 @@ def _mode_near(res, lam0: complex):
 
 
 def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: str | None = None,
-                          Tw: float = 10.0, max_iter: int = 8, tol: float = 2e-3,
+                          Tw: float = CONVENTIONAL_TW, max_iter: int = 8, tol: float = 2e-3,
                           compensation: str = "auto") -> tuple[LeadLagSDC, dict]:
     """Residue-angle design on ``signal`` (default: the best local candidate), gain corrected on
     the full closed loop until the critical mode's damping is within ``tol`` of the target.
@@ -157,7 +163,8 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
 
 def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
     lam0 = rk.mode.eigenvalue
-    sdc = residue_angle_design(cand.residue, lam0, zeta_target, Tw, cand.name, compensation=kind)
+    sdc = residue_angle_design(cand.residue, lam0, zeta_target, Tw, cand.name, compensation=kind,
+                               svc=rk.input_name.partition(".")[0])
     hist = []
     K_est = sdc.K
 

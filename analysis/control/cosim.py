@@ -7,7 +7,7 @@ Every PMU period ``ts`` (10 ms):
 2. case C: the tracking estimator updates and the wide-area signal is computed
    from the estimate; case B: from the true state;
 3. the wide-area signal enters an exact transport-delay buffer (100 ms by
-   default; Pade appears only inside the controller design);
+   default, :data:`analysis.control.spec.LOOP`; Pade appears only inside the controller design);
 4. the local signal comes from the PMU at the SVC bus (its measured branch current);
 5. the SDC -- discretized with the bilinear (Tustin) rule at ``ts`` -- updates and
    its output, limited to [V_sup,min, V_sup,max], is applied to ``SVC.Vsup``
@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis.control.sampled import discretize_controller
+from analysis.control.spec import LOOP
+from analysis.steady.devices import svc_input
 from analysis.steady.operating_point import OperatingPoint
 from cases.errors import BadInputError
 from cases.model import Case
@@ -51,7 +53,9 @@ log = logging.getLogger(__name__)
 def signal_function(case: Case, name: str):
     """``f(v) -> value`` for a signal name, from complex bus voltages (bus-table order).
 
-    ``I<p>-<q>``: current magnitude at the p end of branch p-q (two-port model);
+    ``I<p>-<q>``: current magnitude at the p end of branch p-q, two-port model (the same as
+    :func:`modelgen.outputs.branch_current`, which the design linearizes; not the series-impedance
+    current of eq. 3.29, :func:`analysis.estimation.estimator.series_current_magnitude`);
     ``P<p>-<q>``: active power leaving bus p on it;
     ``th93+th110-th137-th140``: an angle combination (rad).
     """
@@ -75,14 +79,15 @@ def signal_function(case: Case, name: str):
 
 @dataclass
 class LoopConfig:
-    """One closed-loop case (see the module docstring)."""
+    """One closed-loop case (see the module docstring); the loop's defaults are
+    :data:`analysis.control.spec.LOOP`'s."""
 
     kind: str                                   # "A", "B", "C", "D"
     controller: object | None = None            # optim.controller.Controller
     remote_inputs: tuple[str, ...] = ()         # controller inputs that are wide-area (delayed)
-    vsup_limits: tuple[float, float] = (-0.1, 0.1)
-    delay_s: float = 0.1
-    svc: str = "SVC44"
+    vsup_limits: tuple[float, float] = LOOP.vsup_limits
+    delay_s: float = LOOP.delay_s
+    svc: str | None = None                      # None: the device of the controller's output, else the case's SVC
     noise_sigma: float = 0.001
     noise: str = "white"
     seed: int = 0
@@ -95,7 +100,7 @@ class LoopConfig:
     lambda_max: float = np.inf
     fast_estimator: bool = False
     pmus: tuple[int, ...] | None = None     # None: the case's own placement (pmus.txt)
-    compute_delay_frames: int = 1               # frames between a measurement and its V_sup
+    compute_delay_frames: int = LOOP.compute_frames   # frames between a measurement and its V_sup
 
     def __post_init__(self):
         if self.kind not in ("A", "B", "C", "D"):
@@ -124,7 +129,7 @@ class ClosedLoopRun:
     meta: dict = field(default_factory=dict)
 
 
-def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float, ts: float = 0.01,
+def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float, ts: float = LOOP.ts,
                     dt: float = 0.005, compiled: bool = True, progress=None) -> ClosedLoopRun:
     """Co-simulate ``cfg`` on ``op`` with ``events`` for ``t_end`` seconds (module docstring)."""
     from analysis.dynamics.simulate import Simulator
@@ -144,9 +149,10 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         raise BadInputError(f"t_end = {t_end} s must be a positive multiple of the PMU period {ts} s")
     if abs(round(ts / dt) * dt - ts) > 1e-12:
         raise BadInputError(f"the step dt = {dt} s must divide the PMU period {ts} s")
-    vsup_name = f"{cfg.svc}.Vsup"
-    if cfg.kind != "A" and vsup_name not in op.system.u_index:
-        raise BadInputError(f"{case.name}: no input {vsup_name!r} (is there an SVC at that bus?)")
+    vsup_name = None
+    if cfg.kind != "A":
+        out_dev, dot, _ = cfg.controller.output_names[0].partition(".")
+        vsup_name = svc_input(op, cfg.svc or (out_dev if dot else None))
     sim = Simulator(op, dt=dt, compiled=compiled, sample_rate=1.0 / ts)
     for ev in events:
         sim.add_event(ev)

@@ -1,26 +1,39 @@
 """Robust two-input single-output (TISO) damping controller for the SVC (thesis sec. 2.6, ch. 4).
 
-Pipeline (:func:`design_tiso`):
+Pipeline (:func:`design_tiso`; every default in :data:`analysis.control.spec.DESIGN`):
 
-1. **Plants.** At each operating point the full linearization ``V_sup -> [y_r, y_l]`` with the
-   remote (wide-area) measurement :math:`y_r` behind a 100 ms delay (2nd-order Pade,
-   :func:`analysis.control.closed_loop.measured_plant`), plus the same plant with :math:`y_r = 0`
+1. **Plants** (:func:`design_plants`). At each operating point the full linearization
+   ``V_sup -> [y_r, y_l]`` (:func:`analysis.control.closed_loop.measured_plant`) with the remote
+   (wide-area) measurement :math:`y_r` behind the transport delay as a Pade approximant of order
+   ``pade_order`` and, on V_sup, the sampled implementation's zero-order hold plus computation
+   delay as a 2nd-order Pade of :math:`T_s(c + 1/2)`; plus the same plant with :math:`y_r = 0`
    (communication lost).
-2. **Reduction.** The rigid-body angle mode (:math:`\\lambda = 0`, invisible in currents and in
-   angle differences) is split off and dropped after checking its gain is negligible; the rest is
-   reduced by balanced truncation (``optim.reduction.balanced_reduction``); the H-inf error and
-   the peak error over 0.1-2 Hz are reported.
+2. **Reduction** (:func:`_residue_modal_reduction`). The rigid-body angle mode
+   (:math:`\\lambda = 0`, invisible in currents and in angle differences) is split off and dropped
+   after checking its gain is negligible.  Of the rest, the modes in 0.2-0.5 Hz whose residue
+   (any channel) is at least ``residue_fraction`` of the largest there are kept exactly; the
+   remainder is replaced by a strictly proper fit with fixed real poles at 1 and 30 1/s
+   (:func:`_remainder_fit`: one least-squares solve for its residues over 0.02-10 Hz), so the
+   pole region binds only the modes the controller can move.  The H-inf error and the peak
+   error over 0.1-2 Hz are reported.
 3. **Synthesis.** ``optim.fixed_order.fixed_order_synthesis``: one controller of fixed order for
-   all plants, every closed-loop pole of every (reduced) plant in the cone
-   :math:`\\zeta \\ge \\zeta_{min}` (one Lyapunov certificate per plant), started from the
-   conventional lead-lag SDC on the local signal; the washout :math:`sT_w/(1+sT_w)` is a fixed
-   block in front of the SVC input (``with_output_filter``).
-4. **Verification, never trusting the solver.** Eigenvalues of the closed loop of the *full,
-   unreduced* model (:func:`analysis.control.closed_loop.closed_loop_linear`) at every operating point,
-   with and without the remote signal.
+   all plants, every closed-loop pole of every reduced plant in the region
+   :math:`\\zeta \\ge \\zeta_{min}`, :math:`\\mathrm{Re}\\,s \\le -\\alpha` (``zeta``, or ``zeta_lost``
+   for the plants that lost the remote signal; one Lyapunov certificate per plant), then H-inf
+   steps on the input-disturbance channel (:func:`performance_weights`).  The start is the
+   residue-angle lead-lags on the local and the remote signal (:func:`initial_tiso`), balanced-
+   truncated to ``controller_order``; the roll-off low-pass and the washout :math:`sT_w/(1+sT_w)`
+   are fixed blocks in front of the SVC input (``with_output_filter``).  The result is then
+   balanced-truncated to the lowest order that keeps every design plant's poles in its region
+   (:func:`reduce_controller`).
+4. **Verification, never trusting the solver.** (b) eigenvalues of the closed loop of the *full,
+   unreduced* model (:func:`verify_controller`) at every operating point, with and without the
+   remote signal; (a) the exact sampled loop (:func:`verify_sampled_rows`), whose critical-mode
+   damping must agree with (b) within 2 points; (c) with ``nonlinear``, the co-simulated loop
+   (:func:`verify_nonlinear_rows`).  Any failure raises ``SynthesisError``.
 
-The written controller is ``series(K, washout)`` with the ``factsdse`` block naming the remote
-input, the delay and the +/-0.1 pu V_sup limits.
+The written controller is ``series(K, roll-off, washout)`` with the ``factsdse`` block naming the
+remote input, the delay, the Pade order, the frame and computation delay and the V_sup limits.
 """
 from __future__ import annotations
 
@@ -32,9 +45,11 @@ import numpy as np
 
 from analysis.control.closed_loop import closed_loop_model, hold_and_compute_delay, measured_plant, save_controller
 from analysis.control.conventional_sdc import LeadLagSDC, tune_conventional_sdc
+from analysis.control.spec import DESIGN, LOOP, RESIDUE_DESIGN
 from analysis.smallsignal.linearize import linearize
 from analysis.smallsignal.modal import modal_analysis
 from analysis.smallsignal.signals import find_critical_mode, mode_mac, rank_signals
+from analysis.steady.devices import device_bus
 from analysis.steady.operating_point import operating_point
 from optim.controller import Controller
 from optim.fixed_order import fixed_order_synthesis, with_output_filter
@@ -134,8 +149,8 @@ def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0), keep
                            f"critical-band modes (residue >= {fraction} of max) + fixed-pole remainder fit")
 
 
-def design_plants(case, ops_mw, signals, remote, *, delay_s=0.1, pade_order=2,
-                  residue_fraction=0.05, input_delay_s=0.0):
+def design_plants(case, ops_mw, signals, remote, *, delay_s=LOOP.delay_s, pade_order=LOOP.pade_order,
+                  residue_fraction=DESIGN.residue_fraction, input_delay_s=0.0):
     """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op).
 
     Reduction (:func:`_residue_modal_reduction`): the in-band modes whose residue is at least
@@ -237,7 +252,8 @@ def track_eigenvalue(P: Plant, K: Controller, lam0: complex, max_halvings: int =
 
 
 def closed_loop_critical(op, K: Controller, remote: list[str], remote_lost: bool, res, open_crit,
-                         delay_s=0.1, pade_order=2, plant: Plant | None = None, input_delay_s: float = 0.0):
+                         delay_s=LOOP.delay_s, pade_order=LOOP.pade_order, plant: Plant | None = None,
+                         input_delay_s: float = 0.0):
     """The closed-loop mode (of the modal result ``res``) that the open-loop critical mode
     ``open_crit`` becomes under ``K``, followed along the root locus (``plant``: the measured
     plant of ``op`` when the caller has it already)."""
@@ -248,7 +264,7 @@ def closed_loop_critical(op, K: Controller, remote: list[str], remote_lost: bool
     return min(res.modes, key=lambda m: abs(m.eigenvalue - lam))
 
 
-def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=0.1, pade_order=2,
+def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=LOOP.delay_s, pade_order=LOOP.pade_order,
                       input_delay_s: float = 0.0):
     """Full-model closed-loop figures at every op, with and without the remote signal.
 
@@ -288,7 +304,7 @@ def _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw):
     op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
     rk = rank_signals(op_mid)
     remote = remote or rk.best(local=False, kind="current").name
-    svc_bus = int(case.svcs["bus"][0])
+    svc_bus = device_bus(op_mid, rk.input_name.partition(".")[0])
     # the local signal is an active power flow at the SVC bus: the current magnitudes there
     # rectify the SVC's own reactive action (docs/design.md, section 4)
     local = local or rk.best(local=True, kind="power", measured_at=svc_bus).name
@@ -300,21 +316,23 @@ def _unstable(ver: list[dict]) -> list[dict]:
     return [v for v in ver if v["max_real"] > 1e-6]
 
 
-def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, local=None,
-                Tw=3.0, delay_s=0.1, pade_order=4, sdc_zeta=0.18, out=None, max_iter=10,
-                residue_fraction=0.05, zeta_lost=0.08, max_iter_region=60,
-                warm_start: bool = False, remote_zeta: float | None = 0.20, performance: bool = True,
-                u_weight: float = 0.3, controller_order: int = 4,
-                alpha: float = 0.2, ts: float = 0.01, compute_frames: int = 1,
-                rolloff_hz: float | None = 3.0, nonlinear: bool = True,
-                vsup_limits=(-0.1, 0.1)) -> DesignResult:
-    """The whole pipeline of the module docstring; raises ``SynthesisError`` (with the failed
-    constraint family in the message) or ``ArithmeticError``, never returns an unverified controller.
+def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
+                Tw=DESIGN.Tw, delay_s=DESIGN.loop.delay_s, pade_order=DESIGN.loop.pade_order,
+                sdc_zeta=DESIGN.sdc_zeta, out=None, max_iter=DESIGN.max_iter,
+                residue_fraction=DESIGN.residue_fraction, zeta_lost: float | None = DESIGN.zeta_lost,
+                max_iter_region=60, warm_start: bool = False, remote_zeta: float | None = DESIGN.remote_zeta,
+                performance: bool = True, u_weight: float = 0.3, controller_order: int = 4,
+                alpha: float = DESIGN.alpha, ts: float = DESIGN.loop.ts,
+                compute_frames: int = DESIGN.loop.compute_frames, rolloff_hz: float | None = DESIGN.rolloff_hz,
+                nonlinear: bool = True, vsup_limits=DESIGN.loop.vsup_limits) -> DesignResult:
+    """The whole pipeline of the module docstring at the operating points ``ops_mw`` (MW per swept
+    machine); raises ``SynthesisError`` (with the failed constraint family in the message) or
+    ``ArithmeticError``, never returns an unverified controller.  Defaults and their reasons:
+    :class:`analysis.control.spec.DesignSpec`.
 
     Pole region of every design plant: damping cone ``zeta`` (``zeta_lost`` for the plants that
-    lost the remote signal) and the half-plane shift Re s <= -``alpha`` (1/s; 0.2: every closed-loop
-    time constant under 5 s, so that V_sup returns to rest within the acceptance window after a
-    fault; the 3 s washout's pole at -0.33 1/s leaves it reachable).
+    lost the remote signal; None: ``min(zeta, ZETA_LOST_MAX)``) and the half-plane shift
+    Re s <= -``alpha`` (1/s).
 
     The plants describe the loop that runs (docs/design.md section 4): ZOH and ``compute_frames``
     frames of computation delay at the frame ``ts`` on V_sup, the remote delay as a Pade of order
@@ -346,7 +364,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
                         K0.output_names, K0.notes + f", balanced truncation to order {controller_order}")
     # one region per plant: zeta for the plants with both signals, zeta_lost for those that lost
     # the remote signal (only the local signal acts there, so a lower target is reachable)
-    zeta_lost = zeta if zeta_lost is None else zeta_lost
+    zeta_lost = DESIGN.zeta_lost_target(zeta) if zeta_lost is None else zeta_lost
     regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta, alpha=alpha) for _, lost, _ in plants]
     log.info("design: fixed-order LMI synthesis on %d plants (order %d)", len(design), K0.order)
     K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
@@ -374,7 +392,7 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     impl = dict(ts=ts, delay_s=delay_s, compute_frames=compute_frames, vsup_limits=vsup_limits)
     sampled = verify_sampled_rows(case, ops_mw, total, remote, ver, **{k: impl[k] for k in
                                                                         ("ts", "delay_s", "compute_frames")})
-    _raise_if_disagrees(ver, sampled, "sampled-loop (10 ms, exact delays)", tol=0.02)
+    _raise_if_disagrees(ver, sampled, f"sampled-loop ({1e3 * ts:g} ms, exact delays)", tol=0.02)
     nl = verify_nonlinear_rows(case, ops_mw, total, remote, **impl) if nonlinear else []
     if nl:
         _raise_if_nonlinear_fails(nl, zeta, zeta_lost)
@@ -396,8 +414,9 @@ def design_tiso(case, ops_mw=(1600, 1700, 1800), zeta=0.12, *, remote=None, loca
     synth.update({"sampled_verification": sampled, "nonlinear_verification": nl,
                   "implementation": {**impl, "input_delay_s": input_delay_s, "rolloff_hz": rolloff_hz,
                                      "pade_order": pade_order,
+                                     "pade_phase_error_band_hz": rolloff_hz or DESIGN.rolloff_hz,
                                      "pade_phase_error_deg": pade_phase_error(delay_s, pade_order,
-                                                                              rolloff_hz or 3.0)}})
+                                                                              rolloff_hz or DESIGN.rolloff_hz)}})
     timing = {"signals_and_sdc_s": t1 - t0, "plants_s": t2 - t1, "synthesis_s": t3 - t2,
               "reduction_and_verification_s": t4 - t3, "sampled_and_nonlinear_verification_s": t5 - t4,
               "total_s": t5 - t0}
@@ -540,8 +559,10 @@ def reduce_controller(K: Controller, design: list[Plant], regions: list[PoleRegi
     return K, info
 
 
-def residue_tiso(case, ops_mw=(1600, 1700, 1800), *, remote=None, local=None, Tw=10.0, delay_s=0.1,
-                 pade_order=2, sdc_zeta=0.18, remote_zeta=0.20, out=None, reason: str = "") -> DesignResult:
+def residue_tiso(case, ops_mw, *, remote=None, local=None, Tw=RESIDUE_DESIGN.Tw,
+                 delay_s=RESIDUE_DESIGN.loop.delay_s, pade_order=RESIDUE_DESIGN.loop.pade_order,
+                 sdc_zeta=RESIDUE_DESIGN.sdc_zeta, remote_zeta=RESIDUE_DESIGN.remote_zeta, out=None,
+                 reason: str = "") -> DesignResult:
     """The TISO start of :func:`design_tiso` on its own: residue-angle lead-lags on the remote
     and on the local signal plus one washout, verified on the full model at every operating
     point with and without the remote signal (never the LMI-certified robust design).

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from analysis.control.spec import LOOP
 from analysis.dynamics.events import InputPulse
 
 __all__ = ["vsup_stats", "nonlinear_check"]
@@ -41,7 +42,7 @@ def vsup_stats(t: np.ndarray, vsup: np.ndarray, limits: tuple[float, float], win
 
 
 def nonlinear_check(op, K, remote: list[str], open_crit, *, delay_s: float, ts: float,
-                    compute_frames: int, remote_lost: bool, vsup_limits=(-0.1, 0.1), sigma: float = 0.001,
+                    compute_frames: int, remote_lost: bool, vsup_limits=LOOP.vsup_limits, sigma: float = 0.001,
                     pulse_pu: float = 0.05, t_pulse_run: float = 15.0, t_noise_run: float = 8.0,
                     pmus=None) -> dict:
     """One row of the nonlinear check (module docstring) at ``op``."""

@@ -92,8 +92,8 @@ class Simulator:
     tol : float
         Newton tolerance on :math:`\\|\\Delta z\\|_\\infty` (pu, rad).
     reference : str, optional
-        Machine whose rotor angle is the reference (default ``G145`` if present,
-        else the first machine).
+        Machine whose rotor angle is the reference (default: the machine at the
+        slack bus, else the first machine; :func:`analysis.steady.devices.reference_machine`).
     limiters : bool
         Apply the non-windup limits (default).  ``False`` leaves every limited
         state free (the windup clamps inside the equations stay): the model

@@ -10,7 +10,8 @@ derived channels
   :math:`I_f = y_{ff}V_f + y_{ft}V_t`, :math:`I_t = y_{tf}V_f + y_{tt}V_t`
   (pu, zero while the branch is out of service), channel ``I<f>-<t>.mag``
   (from end; a second parallel circuit is ``I<f>-<t>#2.mag``);
-* rotor angles relative to a reference machine,
+* rotor angles relative to a reference machine (default: the slack-bus machine,
+  :func:`analysis.steady.devices.reference_machine`),
   :math:`\\delta_i - \\delta_{ref}` (rad), channel ``G<k>.delta_rel``;
 * machine electrical active/reactive power :math:`P + jQ = V I^*` at the
   terminal (MW, Mvar), channels ``G<k>.P`` and ``G<k>.Q``.
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.steady.devices import reference_machine
 from cases.errors import BadInputError
 from modelgen.device import Role
 from modelgen.system import device_functions
@@ -192,7 +194,7 @@ def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, referenc
         key = f"{int(a)}-{int(b)}"
         seen[key] = seen.get(key, 0) + 1
         names.append(key if seen[key] == 1 else f"{key}#{seen[key]}")
-    machines, deltas, powers = [], [], []
+    machines, machine_buses, deltas, powers = [], [], [], []
     for gi, g in system.groups_of(Role.MACHINE):
         if "delta" in g.model.gives and g.model.injects:
             lim = g.flag_matrix()
@@ -207,10 +209,11 @@ def build_trajectory(system, case, sf, t, Z, U, branch_on, branches, *, referenc
             k = (g.model.names("states") + g.model.names("algebraics")).index(g.model.gives["delta"])
             deltas.append(Z[:, system.own_index[gi][:, k]])
             machines.extend(g.labels)
+            machine_buses.extend(int(b) for b in g.bus)
     delta = np.hstack(deltas) if deltas else np.zeros((len(t), 0))
     s = np.hstack(powers) if powers else np.zeros((len(t), 0), complex)
     if reference is None:
-        reference = "G145" if "G145" in machines else (machines[0] if machines else "")
+        reference = reference_machine(case, machines, machine_buses)
     elif reference not in machines:
         raise BadInputError(f"reference machine {reference!r} is not a machine of {case.name}")
     rel = delta - delta[:, [machines.index(reference)]] if machines else delta

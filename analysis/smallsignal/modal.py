@@ -35,7 +35,8 @@ import scipy.sparse.linalg as spla
 from analysis.smallsignal.linearize import LinearModel
 from cases.errors import BadInputError, NumericalFailure
 
-__all__ = ["Mode", "ModalResult", "modal_analysis", "eigs_near", "damping_ratio", "residues", "band_modal_analysis"]
+__all__ = ["Mode", "ModalResult", "ModeNotFound", "select_mode",
+           "modal_analysis", "eigs_near", "damping_ratio", "residues", "band_modal_analysis"]
 
 log = logging.getLogger(__name__)
 
@@ -86,14 +87,52 @@ class ModalResult:
         return [m for m in self.modes if m.kind in ("inter-area", "local")]
 
     def critical(self, kind: str = "inter-area") -> Mode:
-        """Least-damped mode of the given kind."""
-        cands = [m for m in self.modes if m.kind == kind]
-        if not cands:
-            raise BadInputError(f"no {kind} mode found")
-        return min(cands, key=lambda m: m.damping)
+        """Least-damped mode of the given kind (:func:`select_mode` with ``kind`` only)."""
+        return select_mode(self, kind=kind)
 
     def participation_matrix(self) -> np.ndarray:
         return self.right * self.left.T
+
+
+class ModeNotFound(BadInputError):
+    """No mode of a modal result meets the criteria asked for; the message lists the three
+    inter-area modes nearest them (damping, frequency, coherent groups)."""
+
+
+def select_mode(result: ModalResult, *, kind: str | None = "inter-area",
+                band_hz: tuple[float, float] | None = None, machines=None,
+                near_hz: float | None = None) -> Mode:
+    """The one selector of a mode of ``result``; every critical-mode rule is a call of it.
+
+    Candidates: the oscillatory modes of ``kind`` (None: any kind) whose frequency lies in
+    ``band_hz`` (inclusive; None: any) and, with ``machines``, whose coherent groups hold at
+    least one of them.  Returns the candidate nearest ``near_hz`` when given, else the least
+    damped one.  Raises :class:`ModeNotFound` when there is no candidate.
+    """
+    machines = set(machines or ())
+    cands = [m for m in result.modes if (kind is None or m.kind == kind)
+             and (band_hz is None or band_hz[0] <= m.freq_hz <= band_hz[1])
+             and (not machines or machines & set(m.groups[0] + m.groups[1]))]
+    if cands:
+        if near_hz is not None:
+            return min(cands, key=lambda m: abs(m.freq_hz - near_hz))
+        return min(cands, key=lambda m: m.damping)
+    want = ([f"{kind}"] if kind else ["oscillatory"]) + ["mode"]
+    if band_hz is not None:
+        want.append(f"in {band_hz[0]:g}-{band_hz[1]:g} Hz")
+    if machines:
+        want.append(f"swinging {', '.join(sorted(machines))}")
+
+    def distance(m: Mode) -> float:        # to the band (0 inside), then to near_hz
+        if band_hz is not None:
+            return max(band_hz[0] - m.freq_hz, m.freq_hz - band_hz[1], 0.0)
+        return abs(m.freq_hz - near_hz) if near_hz is not None else 0.0
+
+    nearest = sorted((m for m in result.modes if m.kind == "inter-area"), key=lambda m: (distance(m), m.damping))[:3]
+    listed = "; ".join(f"{100 * m.damping:.2f} % @ {m.freq_hz:.3f} Hz ({', '.join(m.groups[0][:3])} vs "
+                       f"{', '.join(m.groups[1][:3])})" for m in nearest) or "none"
+    raise ModeNotFound(f"no {' '.join(want)} among the {len(result.modes)} oscillatory modes; nearest "
+                       f"inter-area modes: {listed}")
 
 
 def _machine_rows(names, machine_ports):

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis.smallsignal.linearize import linearize
-from analysis.smallsignal.modal import ModalResult, Mode, modal_analysis
+from analysis.smallsignal.modal import ModalResult, Mode, ModeNotFound, modal_analysis, select_mode
+from analysis.steady.devices import device_bus, svc_input
 from analysis.steady.operating_point import OperatingPoint
 from cases.errors import BadInputError
 from modelgen.network import branch_admittances
@@ -92,19 +93,21 @@ class SignalRanking:
 
 def find_critical_mode(result: ModalResult, mode_hz: float | None = None,
                        band_hz: tuple[float, float] = CRITICAL_BAND_HZ) -> Mode:
-    """The critical inter-area mode: least-damped inter-area mode in ``band_hz``.
+    """The critical inter-area mode: least-damped inter-area mode in ``band_hz``
+    (:func:`~analysis.smallsignal.modal.select_mode`).
 
-    With ``mode_hz`` the oscillatory mode nearest that frequency is returned instead.
-    Raises ``ValueError`` when the band holds no inter-area mode.
+    With ``mode_hz`` the oscillatory mode (of any kind) nearest that frequency is returned instead.
+    Raises :class:`~analysis.smallsignal.modal.ModeNotFound` when the band holds no inter-area mode
+    (the message lists the nearest; ``--mode-hz`` picks one).
     """
     if mode_hz is not None:
         if not mode_hz > 0:
             raise BadInputError(f"--mode-hz = {mode_hz}, must be > 0 Hz")
-        return min(result.modes, key=lambda m: abs(m.freq_hz - mode_hz))
-    cands = [m for m in result.modes if m.kind == "inter-area" and band_hz[0] <= m.freq_hz <= band_hz[1]]
-    if not cands:
-        raise BadInputError(f"no inter-area mode in {band_hz[0]}-{band_hz[1]} Hz; give --mode-hz")
-    return min(cands, key=lambda m: m.damping)
+        return select_mode(result, kind=None, near_hz=mode_hz)
+    try:
+        return select_mode(result, band_hz=band_hz)
+    except ModeNotFound as exc:
+        raise ModeNotFound(f"{exc}; give --mode-hz") from None
 
 
 def mode_mac(a: Mode, b: Mode) -> float:
@@ -194,9 +197,14 @@ def _neighbours(case, bus: int) -> set[int]:
     return nb
 
 
-def rank_signals(op: OperatingPoint, mode_hz: float | None = None, input_name: str = "SVC44.Vsup",
+def rank_signals(op: OperatingPoint, mode_hz: float | None = None, input_name: str | None = None,
                  extra: list[tuple[OutputSignal, str, tuple]] = ()) -> SignalRanking:
-    """Residues and observabilities of all candidates for the critical mode (eq. 2.25)."""
+    """Residues and observabilities of all candidates for the critical mode (eq. 2.25).
+
+    ``input_name``: the controlled input, default the supplementary input of the case's only SVC
+    (:func:`analysis.steady.devices.svc_input`); locality is judged from that device's bus."""
+    if input_name is None:
+        input_name = svc_input(op)
     if input_name not in op.system.u_index:
         raise BadInputError(f"input {input_name!r} is not an exogenous input of {op.label}")
     lin0 = linearize(op, [input_name])
@@ -208,7 +216,7 @@ def rank_signals(op: OperatingPoint, mode_hz: float | None = None, input_name: s
     phi, psi = res.right[:, i], res.left[i]
     obs = lin.C @ phi
     ctr = complex(psi @ lin.B[:, 0])
-    svc_bus = int(input_name.split(".")[0].lstrip("SVC"))
+    svc_bus = device_bus(op, input_name.partition(".")[0])
     local_set = _neighbours(op.case, svc_bus)
     rows = [SignalCandidate(sig.name, kind, bool(buses) and all(b in local_set for b in buses), tuple(buses),
                             complex(obs[k] * ctr), float(abs(obs[k])))

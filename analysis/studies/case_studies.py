@@ -8,7 +8,8 @@ closed-loop run and a row of metrics:
 
 * ``damping``, ``freq_hz``: the post-fault inter-area oscillation identified by
   the matrix pencil from the G93-G145 rotor-angle difference (``task["monitor"]``
-  names another machine; the reference is G145, else the first machine), from 1 s after the
+  names another machine; the reference is the slack-bus machine, G145 on ieee50,
+  :func:`analysis.steady.devices.reference_machine`), from 1 s after the
   last event to the end (the identified mode nearest the critical mode's
   frequency, within +-35 %);
 * ``peak_deg``: the largest deviation of that angle from its pre-fault value;
@@ -32,8 +33,7 @@ __all__ = ["run_task", "critical_frequency", "load_loop_config"]
 
 log = logging.getLogger(__name__)
 
-REFERENCE = "G145"
-MONITORED = "G93"
+MONITORED = "G93"        # the thesis's monitored machine; the angle is relative to the slack-bus G145
 
 
 VSUP_WINDOWS = ("pre", "first_swing", "after", "last5")
@@ -68,6 +68,7 @@ def critical_frequency(op) -> tuple[float, float]:
 def load_loop_config(task: dict):
     from analysis.control.closed_loop import load_controller
     from analysis.control.cosim import LoopConfig
+    from analysis.control.spec import LoopSpec
     kind = task["kind"]
     K = None
     meta: dict = {}
@@ -75,9 +76,10 @@ def load_loop_config(task: dict):
         K, meta = load_controller(task["controller"])
     elif kind == "D":
         K, meta = load_controller(task["conventional"])
+    loop = LoopSpec.from_meta(meta)
     return LoopConfig(kind, K, remote_inputs=tuple(meta.get("remote_inputs", ())),
-                      vsup_limits=tuple(task.get("vsup_limits") or meta.get("vsup_limits", (-0.1, 0.1))),
-                      delay_s=float(task.get("delay_s", meta.get("delay_s", 0.1))),
+                      vsup_limits=tuple(task.get("vsup_limits") or loop.vsup_limits),
+                      delay_s=float(task.get("delay_s", loop.delay_s)),
                       noise_sigma=float(task.get("noise", 0.001)), noise=task.get("noise_type", "white"),
                       seed=int(task.get("seed", 0)), remote_lost_at=task.get("remote_lost_at"),
                       remote_lost_mode=task.get("remote_lost_mode", "hold"),

@@ -95,10 +95,10 @@ def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str =
     """The TISO SDC, from the disk cache when the same inputs were designed before.
 
     ``method="lmi"`` (the demo's default): the multi-plant fixed-order LMI design
-    (:func:`analysis.control.design.design_tiso`, damping ``zeta`` with both signals, 0.08 with the
-    remote signal lost); should it fail, the failure is reported and the residue-angle TISO
-    (:func:`analysis.control.design.residue_tiso`, verified on the full model) is used instead, named
-    as such in the files.  ``"residue"``: the residue-angle TISO directly.
+    (:func:`analysis.control.design.design_tiso`, damping ``zeta`` with both signals, its default
+    ``min(zeta, ZETA_LOST_MAX)`` with the remote signal lost); should it fail, the failure is
+    reported and the residue-angle TISO (:func:`analysis.control.design.residue_tiso`, verified on
+    the full model) is used instead, named as such in the files.  ``"residue"``: the residue-angle TISO directly.
     """
     from analysis.control.design import design_tiso, residue_tiso
     from modelgen.codegen import cache_dir
@@ -112,8 +112,7 @@ def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str =
     res = None
     if method == "lmi":
         try:
-            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json,
-                              zeta_lost=min(zeta, 0.08))
+            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json)
         except (SynthesisError, ArithmeticError) as exc:
             say(f"design: LMI synthesis FAILED ({exc}); using the residue-angle TISO")
             reason = str(exc)
@@ -134,9 +133,11 @@ def _followed_mode(op, controller, remote_lost, res, open_mode):
     ``controller``: ``load_controller``'s ``(K, meta)``."""
     from analysis.control.closed_loop import input_delay_of
     from analysis.control.design import closed_loop_critical
+    from analysis.control.spec import LoopSpec
     K, meta = controller
+    loop = LoopSpec.from_meta(meta)
     return closed_loop_critical(op, K, meta.get("remote_inputs", []), remote_lost, res, open_mode,
-                                meta.get("delay_s", 0.1), meta.get("pade_order", 2),
+                                loop.delay_s, loop.pade_order,
                                 input_delay_s=input_delay_of(meta))
 
 

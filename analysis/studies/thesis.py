@@ -9,7 +9,7 @@ from __future__ import annotations
 
 __all__ = ["THESIS_TABLE_2_1", "THESIS_TABLE_2_3", "THESIS_TABLE_2_4_NEW_SIGNAL", "THESIS_TABLE_3_1",
            "THESIS_TABLE_4_1_CONVENTIONAL", "ANGLE_SIGNAL", "DESIGN_OPS", "DESIGN_ZETA", "MAIN_SCENARIOS",
-           "CASE_STUDY_SCENARIOS", "SWEPT_MACHINES", "thesis_mode"]
+           "CASE_STUDY_SCENARIOS", "SWEPT_MACHINES", "PLOT_CHANNELS", "thesis_mode"]
 
 #: Table 2.1: open-loop critical inter-area mode, op (MW per swept machine) -> (damping, Hz).
 THESIS_TABLE_2_1 = {1400: (0.0811, 0.285), 1500: (0.0648, 0.279), 1600: (0.0414, 0.272),
@@ -30,13 +30,13 @@ SWEPT_MACHINES = ("G93", "G110")
 #: Section 4.2: the faults of the case studies, and the two the report plots first.
 CASE_STUDY_SCENARIOS = ("fault-bus7", "fault-bus33", "fault-bus67", "fault-bus142")
 MAIN_SCENARIOS = ("fault-bus7", "fault-bus33")
+#: The channels the thesis's time plots show: G93's rotor angle and G139's active power (Ch. 4).
+PLOT_CHANNELS = ("G93.delta_rel", "G139.P")
 
 
 
 def thesis_mode(res, band=(0.2, 0.35), area1=SWEPT_MACHINES):
-    """The thesis's critical mode: the inter-area mode in ``band`` that swings ``area1``."""
-    cands = [m for m in res.modes if m.kind == "inter-area" and band[0] <= m.freq_hz <= band[1]
-             and set(area1) & set(m.groups[0] + m.groups[1])]
-    if not cands:
-        raise ArithmeticError(f"no inter-area mode with {area1} in {band[0]}-{band[1]} Hz")
-    return min(cands, key=lambda m: m.damping)
+    """The thesis's critical mode: the least-damped inter-area mode in ``band`` that swings one of
+    ``area1`` (:func:`analysis.smallsignal.modal.select_mode`; ``ModeNotFound`` lists the nearest)."""
+    from analysis.smallsignal.modal import select_mode
+    return select_mode(res, band_hz=band, machines=area1)
