@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 
 from analysis.estimation.estimator import (
     TrackingEstimator,
-    branch_current_magnitude,
     ekf_step,
     holt_init,
+    series_current_magnitude,
 )
 from analysis.estimation.metrics import mae, mae_k, mape, mape_k
 from analysis.estimation.pmu import (
@@ -328,16 +328,16 @@ def test_control_signals(kundur):
     x = state_from_voltages(v)
     pos = case.bus_index()
     # branch 1-10 has no charging and no tap: eq. 3.29 equals the PMU current channel
-    i_129 = branch_current_magnitude(model, x, 1, 10)
+    i_129 = series_current_magnitude(model, x, 1, 10)
     assert i_129 == pytest.approx(abs((v[pos[1]] - v[pos[10]]) / 0.0167j), rel=1e-13)
     full = MeasurementModel(case, PmuSet((10,)))
     h = full.h(x)
     ch = full.channel_index("Ir@10-1")
     assert i_129 == pytest.approx(abs(complex(h[ch], h[ch + full.n_currents])), rel=1e-12)
     xs = np.stack([x, x])
-    assert branch_current_magnitude(model, xs, 10, 1).shape == (2,)
+    assert series_current_magnitude(model, xs, 10, 1).shape == (2,)
     with pytest.raises(ValueError, match="has 2 in-service branches between buses 3 and 101"):
-        branch_current_magnitude(model, x, 3, 101)
+        series_current_magnitude(model, x, 3, 101)
 
 
 def test_metrics_closed_form():

@@ -95,7 +95,7 @@ from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
 __all__ = ["wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init", "holt_predict", "StepResult",
            "Estimate", "ekf_step", "BlindGuard", "DEFAULT_MAX_BLIND_FRAMES", "check_some_frame_observable",
-           "TrackingEstimator", "branch_current_magnitude"]
+           "TrackingEstimator", "series_current_magnitude"]
 
 log = logging.getLogger(__name__)
 
@@ -696,22 +696,28 @@ def _branch_impedance(model: MeasurementModel, from_bus: int, to_bus: int) -> tu
     hits = [i for i in range(br.rows) if br["status"][i] == 1 and
             {int(br["from_bus"][i]), int(br["to_bus"][i])} == {int(from_bus), int(to_bus)}]
     if len(hits) != 1:
-        raise BadInputError(f"branch_current_magnitude: case {model.case.name!r} has {len(hits)} "
+        raise BadInputError(f"series_current_magnitude: case {model.case.name!r} has {len(hits)} "
                             f"in-service branches between buses {from_bus} and {to_bus}, need exactly one")
     pos = model.case.bus_index()
     i = hits[0]
     return pos[int(from_bus)], pos[int(to_bus)], complex(br["r"][i], br["x"][i])
 
 
-def branch_current_magnitude(model: MeasurementModel, x, from_bus: int, to_bus: int) -> np.ndarray:
-    """Estimated branch current magnitude, eq. 3.29 (pu).
+def series_current_magnitude(model: MeasurementModel, x, from_bus: int, to_bus: int) -> np.ndarray:
+    """Magnitude of the current through the *series impedance* of branch p-q, eq. 3.29 (pu).
 
     .. math::
-        \\hat I_{pq} = \\left| \\frac{\\hat V_p e^{j\\hat\\theta_p} - \\hat V_q e^{j\\hat\\theta_q}}
+        \\hat I^{series}_{pq} = \\left| \\frac{\\hat V_p e^{j\\hat\\theta_p} - \\hat V_q e^{j\\hat\\theta_q}}
         {z_{pq}} \\right|
 
     with :math:`z_{pq} = r + jx` the primitive series impedance (charging and taps ignored,
-    as in eq. 3.29).  ``x`` is one state (n,) or a trajectory (T, n).
+    as in eq. 3.29): the thesis's estimated control signal (Fig. 3.13).  It is *not* the
+    signal ``I<p>-<q>`` that the controller design linearizes and the co-simulation feeds
+    back (:func:`modelgen.outputs.branch_current`, :func:`analysis.control.cosim.signal_function`):
+    that is the two-port current leaving bus p, :math:`y_{pp} V_p + y_{pq} V_q`, which adds the
+    charging current :math:`j\\tfrac{b}{2} V_p` (and the tap).  The two agree on a branch without
+    charging or tap, e.g. ieee50's 63-66 (``tests/test_branch_current_definitions.py``).
+    ``x`` is one state (n,) or a trajectory (T, n); a parallel pair is refused.
     """
     p, q, zpq = _branch_impedance(model, from_bus, to_bus)
     x = np.asarray(x, dtype=float)

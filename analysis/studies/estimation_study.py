@@ -414,7 +414,7 @@ def plot_lambda_runs(path, lam_runs: dict, n_runs: int, threshold: float = 2.0) 
 def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None) -> dict:
     """Section 3.4 on our ieee50 model (module docstring); writes PNGs, returns the numbers."""
     from analysis.dynamics.events import load_scenario
-    from analysis.estimation.estimator import branch_current_magnitude
+    from analysis.estimation.estimator import series_current_magnitude
     from cases.catalog import load_case
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -465,8 +465,8 @@ def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None)
                                                            (py.x_hat[:, col], "estimated", "x--")],
               ylabel=f"bus 6 voltage {what} ({unit})", xlim=(4.9, 5.4),
               title=f"bus 6 voltage {what} around the fault (frames every 10 ms)")
-    i_true = branch_current_magnitude(model, py.x_true, 63, 66)
-    i_hat = branch_current_magnitude(model, py.x_hat, 63, 66)
+    i_true = series_current_magnitude(model, py.x_true, 63, 66)
+    i_hat = series_current_magnitude(model, py.x_hat, 63, 66)
     res["i63_66_max_abs_error_pu"] = float(np.abs(i_hat - i_true).max())
     res["i63_66_mean_abs_error_pu"] = float(np.abs(i_hat - i_true).mean())
     _plot(out / "est_i63_66.png", t, [(i_true, "true |I_63-66| (eq. 3.29 on the true state)", "-"),
