@@ -87,7 +87,17 @@ class SynthesisError(RuntimeError):
 class PoleRegion:
     """LMI region: damping ratio >= ``zeta_min``, real part <= ``-alpha`` (1/s)
     and modulus :math:`|s| \\le` ``r_max`` (rad/s, a disc about the origin that
-    caps the natural frequency, i.e. the speed of the closed-loop poles)."""
+    caps the natural frequency, i.e. the speed of the closed-loop poles).
+
+    Attributes
+    ----------
+    zeta_min : float or None
+        Smallest damping ratio (the cone); ``None``: no cone.
+    alpha : float or None
+        Half-plane shift (1/s): real part <= ``-alpha``; ``None``: no strip.
+    r_max : float or None
+        Disc radius (rad/s); ``None``: no disc.
+    """
 
     zeta_min: float | None = None
     alpha: float | None = None
@@ -114,6 +124,12 @@ def region_margin(region: PoleRegion, eigs: np.ndarray) -> float:
     Margin of one eigenvalue is ``min(zeta - zeta_min, -Re - alpha)`` over the
     constraints present (dimensionless for the cone, 1/s for the strip,
     ``r_max - |s|`` in rad/s for the disc).
+
+    Parameters
+    ----------
+    region : PoleRegion
+    eigs : ndarray of complex
+        Closed-loop eigenvalues (1/s).
     """
     eigs = np.asarray(eigs)
     m = np.inf
@@ -138,6 +154,16 @@ class HinfResult:
 
     ``gamma_lmi`` is the LMI bound, ``gamma`` the closed-loop H-infinity norm
     recomputed independently; ``eigenvalues`` are the closed-loop poles.
+
+    Attributes
+    ----------
+    controller : Controller
+    gamma, gamma_lmi : float
+        Recomputed closed-loop H-infinity norm and the LMI bound.
+    eigenvalues : ndarray of complex
+        Closed-loop poles (1/s).
+    solve_times_s : list of float
+        Wall time of each LMI solve (s).
     """
 
     controller: Controller
@@ -161,7 +187,14 @@ class _Parts:
 
 
 def partition(plant: Plant, n_u: int, n_y: int) -> _Parts:
-    """Split a generalised plant; the last ``n_u`` inputs / ``n_y`` outputs are u / y."""
+    """Split a generalised plant; the last ``n_u`` inputs / ``n_y`` outputs are u / y.
+
+    Parameters
+    ----------
+    plant : Plant
+    n_u, n_y : int
+        Number of control inputs and of measurements.
+    """
     m, p = plant.n_inputs, plant.n_outputs
     if not (0 < n_u <= m and 0 < n_y <= p):
         raise ValueError(f"partition: n_u = {n_u}, n_y = {n_y} with a plant of {m} inputs and "
@@ -173,7 +206,16 @@ def partition(plant: Plant, n_u: int, n_y: int) -> _Parts:
 
 
 def closed_loop_performance(plant: Plant, controller: Controller, n_u: int, n_y: int) -> Plant:
-    """Closed-loop ``w -> z`` plant for ``u = K y`` (requires ``D22 = 0``)."""
+    """Closed-loop ``w -> z`` plant for ``u = K y`` (requires ``D22 = 0``).
+
+    Parameters
+    ----------
+    plant : Plant
+        Generalised plant ``[w; u] -> [z; y]``.
+    controller : Controller
+    n_u, n_y : int
+        Number of control inputs and measurements (the last inputs / outputs of ``plant``).
+    """
     P = partition(plant, n_u, n_y)
     if np.any(P.D22 != 0):
         raise ValueError("closed_loop_performance: D22 (y/u feed-through) must be zero")

@@ -162,7 +162,15 @@ class Plant:
 
 
 def static_gain(K, input_names=None, output_names=None) -> Plant:
-    """A memoryless plant ``y = K u``."""
+    """A memoryless plant ``y = K u``.
+
+    Parameters
+    ----------
+    K : array_like
+        Gain matrix (outputs x inputs); a scalar is 1 x 1.
+    input_names, output_names : sequence of str, optional
+        Channel names (default ``u0, u1, ...`` / ``y0, y1, ...``).
+    """
     K = np.atleast_2d(np.asarray(K, dtype=float))
     p, m = K.shape
     return Plant(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0)), K,
@@ -218,7 +226,15 @@ def pade(delay_s: float, order: int = 2) -> Plant:
 
 
 def washout(Tw_s: float, gain: float = 1.0) -> Plant:
-    """Washout filter :math:`K s T_w / (1 + s T_w)` (``Tw_s`` in seconds, > 0)."""
+    """Washout filter :math:`K s T_w / (1 + s T_w)` (``Tw_s`` in seconds, > 0).
+
+    Parameters
+    ----------
+    Tw_s : float
+        :math:`T_w` (s, > 0).
+    gain : float
+        :math:`K`.
+    """
     if not (isinstance(Tw_s, (int, float)) and math.isfinite(Tw_s) and Tw_s > 0):
         raise ValueError(f"washout: Tw_s = {Tw_s!r}, must be a finite number > 0 s")
     # K s Tw/(1+s Tw) = K - K/(1 + s Tw):  x' = (u - x)/Tw, y = K (u - x)
@@ -231,6 +247,13 @@ def lowpass(fc_hz: float, order: int = 1) -> Plant:
 
     A fixed roll-off block: in series with a proper controller it makes the product
     strictly proper, its gain falling by ``20 N`` dB/decade above ``fc_hz``.
+
+    Parameters
+    ----------
+    fc_hz : float
+        Corner frequency :math:`f_c` (Hz, > 0).
+    order : int
+        :math:`N`, the number of first-order sections (>= 1).
     """
     if not (isinstance(fc_hz, (int, float)) and math.isfinite(fc_hz) and fc_hz > 0):
         raise ValueError(f"lowpass: fc_hz = {fc_hz!r}, must be a finite number > 0 Hz")
@@ -245,6 +268,11 @@ def lowpass(fc_hz: float, order: int = 1) -> Plant:
 
 def series(first: Plant, second: Plant) -> Plant:
     """Series connection ``second(first(u))``; the states of ``first`` come first.
+
+    Parameters
+    ----------
+    first, second : Plant
+        ``first``'s outputs drive ``second``'s inputs (as many of each).
 
     .. math::
 
@@ -310,7 +338,14 @@ def _indices(kind: str, wanted, names: tuple[str, ...]) -> list[int]:
 
 
 def select(plant: Plant, inputs=None, outputs=None) -> Plant:
-    """Sub-plant with the given inputs/outputs (names or indices, in that order)."""
+    """Sub-plant with the given inputs/outputs (names or indices, in that order).
+
+    Parameters
+    ----------
+    plant : Plant
+    inputs, outputs : sequence of str or int, optional
+        The inputs (columns of B, D) and outputs (rows of C, D) kept; ``None`` keeps all.
+    """
     iu = range(plant.n_inputs) if inputs is None else _indices("input", inputs, plant.input_names)
     iy = range(plant.n_outputs) if outputs is None else _indices("output", outputs, plant.output_names)
     iu, iy = list(iu), list(iy)
@@ -324,6 +359,12 @@ def zero_channels(plant: Plant, inputs=(), outputs=()) -> Plant:
 
     Models a lost signal, e.g. the wide-area measurement when communication
     fails: the controller then reads zero on that input.
+
+    Parameters
+    ----------
+    plant : Plant
+    inputs, outputs : sequence of str or int
+        Inputs (columns of B, D) and outputs (rows of C, D) zeroed, by name or index.
     """
     B, C, D = plant.B.copy(), plant.C.copy(), plant.D.copy()
     iu = _indices("input", inputs, plant.input_names)
@@ -394,6 +435,15 @@ def input_disturbance_plant(plant: Plant, y_weights, u_weight: float) -> Plant:
     lightly damped modes seen in ``y`` and, through :math:`\\rho`, the control effort.
     ``y_weights``: one weight per measurement (``W_y = diag``); a zero weight drops nothing
     (the row stays, zero).
+
+    Parameters
+    ----------
+    plant : Plant
+        :math:`G = (A, B, C, D)`, all inputs control inputs, all outputs measurements.
+    y_weights : array_like of float
+        :math:`W_y`, one weight per output of ``plant``.
+    u_weight : float
+        :math:`\\rho`, the weight of the control effort.
     """
     Wy = np.diag(np.asarray(y_weights, dtype=float).reshape(-1))
     if Wy.shape[0] != plant.n_outputs:
@@ -425,6 +475,15 @@ def with_output_filter(plant: Plant, filt: Plant, n_u: int) -> Plant:
 
     Designing ``K`` on the result and using ``series(K, filt)`` on ``plant``
     gives the same closed loop.
+
+    Parameters
+    ----------
+    plant : Plant
+        Generalised plant ``[w; u] -> [z; y]``.
+    filt : Plant
+        The fixed block ``v -> u`` (as many outputs as ``n_u``).
+    n_u : int
+        Number of control inputs (the last inputs of ``plant``).
     """
     if filt.n_outputs != n_u or not 0 < n_u <= plant.n_inputs:
         raise ValueError(f"with_output_filter: filter has {filt.n_outputs} outputs, need "
