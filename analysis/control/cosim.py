@@ -38,6 +38,7 @@ import numpy as np
 
 from analysis.control.sampled import discretize_controller
 from analysis.control.spec import LOOP
+from analysis.estimation.estimator import HOLT_ALPHA, HOLT_BETA
 from analysis.steady.devices import svc_input
 from analysis.steady.operating_point import OperatingPoint
 from cases.errors import BadInputError
@@ -93,8 +94,8 @@ class LoopConfig:
     seed: int = 0
     remote_lost_at: float | None = None
     remote_lost_mode: str = "hold"              # or "zero"
-    alpha: float = 0.8
-    beta: float = 0.1
+    alpha: float = HOLT_ALPHA                   # estimator (case C): Holt's parameters
+    beta: float = HOLT_BETA
     p0: float = 0.001 ** 2
     q: float = 0.001 ** 2
     lambda_max: float = np.inf

@@ -36,6 +36,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from analysis.estimation.estimator import HOLT_ALPHA, HOLT_BETA
 from analysis.estimation.pmu import MeasurementModel
 from cases.errors import BadInputError, NumericalFailure
 
@@ -62,8 +63,8 @@ class EstimatorConfig:
     r: np.ndarray
     p0: np.ndarray
     lambda_max: np.ndarray
-    alpha: float = 0.8
-    beta: float = 0.1
+    alpha: float = HOLT_ALPHA
+    beta: float = HOLT_BETA
     disturbance_count: int = 2
     disturbance_variance: float = 0.0
     block_size: int = 64

@@ -93,9 +93,14 @@ from analysis.estimation.pmu import MeasurementModel
 from cases.errors import BadInputError, NumericalFailure
 from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
-__all__ = ["wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init", "holt_predict", "StepResult",
-           "Estimate", "ekf_step", "BlindGuard", "DEFAULT_MAX_BLIND_FRAMES", "check_some_frame_observable",
-           "TrackingEstimator", "series_current_magnitude"]
+__all__ = ["HOLT_ALPHA", "HOLT_BETA", "wrap_angle_innovations", "physical_branch", "HoltMemory", "holt_init",
+           "holt_predict", "StepResult", "Estimate", "ekf_step", "BlindGuard", "DEFAULT_MAX_BLIND_FRAMES",
+           "check_some_frame_observable", "TrackingEstimator", "series_current_magnitude"]
+
+#: Holt's smoothing parameters that thesis Table 3.1 reports best (alpha = 0.8, beta = 0.1): the
+#: default of every caller that needs one (co-simulation, generated-code settings).
+HOLT_ALPHA = 0.8
+HOLT_BETA = 0.1
 
 log = logging.getLogger(__name__)
 
@@ -409,7 +414,8 @@ class TrackingEstimator:
         Initial estimate :math:`\\hat x_0` (eq. 3.13); observability is checked here and an
         unobservable PMU set raises :class:`~analysis.estimation.pmu.UnobservableError`.
     alpha, beta : float
-        Holt parameters in [0, 1] (Table 3.1 reports alpha = 0.8, beta = 0.1 best).
+        Holt parameters in [0, 1] (Table 3.1 reports alpha = 0.8, beta = 0.1 best:
+        :data:`HOLT_ALPHA`, :data:`HOLT_BETA`, the defaults where one is needed).
     P0, Q : float, (n,) or (n, n)
         Initial and process covariances (eqs. 3.14, 3.7); a scalar means scalar * I.
     R : float or (m,)
