@@ -10,19 +10,21 @@ import sys
 import time
 
 from analysis.control.design import design_tiso, residue_tiso
+from analysis.control.spec import DESIGN
+from analysis.studies.thesis import DESIGN_OPS
 from cases.catalog import load_case
 
 TARGET_S = 120.0
 
 if __name__ == "__main__":
-    zeta = float(sys.argv[1]) if len(sys.argv) > 1 else 0.12
-    zeta_lost = float(sys.argv[2]) if len(sys.argv) > 2 else 0.08
+    zeta = float(sys.argv[1]) if len(sys.argv) > 1 else DESIGN.zeta
+    zeta_lost = float(sys.argv[2]) if len(sys.argv) > 2 else None      # None: min(zeta, 0.08)
     case = load_case("ieee50")
     t = time.perf_counter()
-    base = residue_tiso(case, (1600, 1700, 1800))
+    base = residue_tiso(case, DESIGN_OPS)
     t_base = time.perf_counter() - t
     t = time.perf_counter()
-    r = design_tiso(case, (1600, 1700, 1800), zeta, zeta_lost=zeta_lost)
+    r = design_tiso(case, DESIGN_OPS, zeta, zeta_lost=zeta_lost)
     total = time.perf_counter() - t
     s = r.synthesis
     print(f"signals {r.signals}; stages (s): " + ", ".join(f"{k} {v:.1f}" for k, v in r.timing.items()))

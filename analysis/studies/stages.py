@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.control.spec import LOOP
 from analysis.studies.thesis import (
     ANGLE_SIGNAL,
     CASE_STUDY_SCENARIOS,
@@ -383,7 +384,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
             n = remote[0]
             time_plot(out / f"{sc}_remote_signal.png", runs["C"].t,
                       {"true": runs["C"].signals[f"{n}.true"], "estimated (before delay)":
-                       _undelay(runs["C"].signals[f"{n}.used"], runs["C"].config.delay_s, 0.01)},
+                       _undelay(runs["C"].signals[f"{n}.used"], runs["C"].config.delay_s, LOOP.ts)},
                       f"|{n}| (pu)", f"{sc}: wide-area signal, true and estimated")
         write_csv(out / f"{sc}_curves.csv", ["t"] + [f"{name}|{lab}" for name, c in ch.items() for lab in c],
                   zip(tr.t, *[v for c in ch.values() for v in c.values()]))
