@@ -209,7 +209,8 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                 *THESIS_TABLE_2_3[r["op_mw"]]] for r in rows])
     summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": tiso_local,
                               "method": meta.get("design", "LMI fixed-order"),
-                              "zeta_min": meta.get("zeta_min"), "zeta_min_remote_lost": meta.get("zeta_min_remote_lost"),
+                              "zeta_min": meta.get("zeta_min"),
+                              "zeta_min_remote_lost": meta.get("zeta_min_remote_lost"),
                               "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
     summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
