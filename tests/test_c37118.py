@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from analysis.estimation.c37118 import (CMD_CFG2, ConfigFrame, DataDecoder, FrameError, Framer, HeaderFrame,
                                         CommandFrame, PmuConfig, PmuData, Stat, TimeTag, UnsupportedFrame,
-                                        crc_ccitt, decode_frame, encode_command, encode_config, encode_data,
+                                        crc_ccitt, crc_ccitt_table, decode_frame, encode_command, encode_config, encode_data,
                                         encode_header)
 
 SOC = 1_700_000_000
@@ -35,8 +35,14 @@ def _data(n_ph=3, seed=0, stat=Stat.build()):
 # ------------------------------------------------------------------------------- CRC, time
 def test_crc_matches_the_published_ccitt_false_check_value():
     # CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): check value of "123456789" is 0x29B1
-    assert crc_ccitt(b"123456789") == 0x29B1
+    assert crc_ccitt(b"123456789") == crc_ccitt_table(b"123456789") == 0x29B1
     assert crc_ccitt(b"") == 0xFFFF
+
+
+@settings(max_examples=50, deadline=None, derandomize=True)
+@given(st.binary(max_size=300))
+def test_crc_fast_path_equals_the_table_algorithm(data):
+    assert crc_ccitt(data) == crc_ccitt_table(data)
 
 
 def test_time_tag_word_keeps_quality_and_leap_flags():

@@ -53,6 +53,7 @@ read, one frame over several reads, garbage between frames (resynchronised on th
 """
 from __future__ import annotations
 
+import binascii
 import math
 import struct
 from dataclasses import dataclass, field, replace
@@ -61,7 +62,7 @@ import numpy as np
 
 from cases.errors import BadInputError
 
-__all__ = ["crc_ccitt", "FrameError", "UnsupportedFrame", "Stat", "TimeTag", "PmuConfig",
+__all__ = ["crc_ccitt", "crc_ccitt_table", "FrameError", "UnsupportedFrame", "Stat", "TimeTag", "PmuConfig",
            "ConfigFrame", "PmuData", "DataFrame", "HeaderFrame", "CommandFrame", "encode_config",
            "encode_data", "encode_header", "encode_command", "decode_frame", "peek_header",
            "data_frame_size", "Framer", "DataDecoder", "FRAME_DATA", "FRAME_HEADER", "FRAME_CFG1",
@@ -94,7 +95,14 @@ def crc_ccitt(data: bytes, crc: int = 0xFFFF) -> int:
     """CRC-CCITT of C37.118.2 Annex B: polynomial 0x1021, initial 0xFFFF, MSB first, no XOR out.
 
     ``crc_ccitt(b"123456789") == 0x29B1`` (the published CRC-16/CCITT-FALSE check value).
+    Computed by ``binascii.crc_hqx`` (the same CRC, in C); :func:`crc_ccitt_table` is the
+    table-driven reference the tests compare it with.
     """
+    return binascii.crc_hqx(data, crc)
+
+
+def crc_ccitt_table(data: bytes, crc: int = 0xFFFF) -> int:
+    """Table-driven CRC-CCITT (Annex B's algorithm), the reference for :func:`crc_ccitt`."""
     tab = _CRC_TABLE
     for b in data:
         crc = ((crc << 8) & 0xFF00) ^ tab[(crc >> 8) ^ b]

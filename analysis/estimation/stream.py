@@ -27,9 +27,12 @@ datagram is one or more whole frames), cuts bytes into frames (:class:`~analysis
 checks each frame against the configuration in force (:class:`Ingest`) and hands each PMU's
 values to the aligner, keyed by the frame number ``k = round(t * rate)`` of the time tag ``t``.
 The aligner emits snapshots in order of ``k``: a snapshot leaves as soon as every PMU has
-reported, or when its deadline passes, ``offset + k * period_wall + wait`` (``offset`` the
-earliest arrival seen, ``period_wall = 1 / (rate * speed)``): then the PMUs missing are NaN in
-it, and a snapshot that no PMU reported is emitted empty (``predicted``).  A frame for a snapshot
+reported, when the PMUs missing from it have sent frames a wait window newer, or when the
+wait window has passed on the wall clock while no socket has data waiting (the rules are in
+:class:`Aligner`): then the PMUs missing are NaN in it, and a snapshot that no PMU reported is
+emitted empty (``predicted``); a stalled stream gives one predicted snapshot per frame period
+(``1 / (rate * speed)`` wall seconds) after the wait window, at most ``max_predicted`` in a
+row.  A frame for a snapshot
 already emitted is *late* (counted, dropped); a second frame of one PMU for one snapshot a
 *duplicate*; a time tag more than ``skew_tolerance`` frames off the grid is *skewed*.
 
@@ -42,6 +45,7 @@ without a byte.
 """
 from __future__ import annotations
 
+import cmath
 import heapq
 import logging
 import math
@@ -49,7 +53,6 @@ import selectors
 import socket
 import time
 from dataclasses import dataclass, field, replace
-from fractions import Fraction
 
 import numpy as np
 
@@ -162,9 +165,13 @@ class StreamLayout:
 
     def values_of(self, phasors: np.ndarray, k: int) -> np.ndarray:
         """Channel values of PMU ``k`` (order of ``channels_of[k]``) from its phasors."""
-        v = phasors[0]
-        cur = phasors[1:]
-        return np.concatenate([[np.angle(v), abs(v)], cur.real, cur.imag])
+        nc = phasors.size - 1
+        out = np.empty(2 + 2 * nc)
+        v = complex(phasors[0])
+        out[0], out[1] = cmath.phase(v), abs(v)
+        out[2:2 + nc] = phasors.real[1:]
+        out[2 + nc:] = phasors.imag[1:]
+        return out
 
 
 # ---------------------------------------------------------------------------------- faults
@@ -449,7 +456,7 @@ class _Stream:
     config: ConfigFrame
     decoder: DataDecoder
     slots: list          # per PMU block: layout slot or None (unknown / bad channels)
-    rate: Fraction
+    rate: int
 
 
 class Ingest:
@@ -502,7 +509,7 @@ class Ingest:
         if cfg.frames_per_second != lay.rate:
             self.error("config", cfg.idcode, f"stream {cfg.idcode}: DATA_RATE {cfg.data_rate}, the receiver "
                        f"aligns at {lay.rate} frames/s")
-        self.streams[cfg.idcode] = _Stream(cfg, DataDecoder(cfg), slots, Fraction(lay.rate))
+        self.streams[cfg.idcode] = _Stream(cfg, DataDecoder(cfg), slots, lay.rate)
 
     def frame(self, raw: bytes) -> list:
         kind = (raw[1] >> 4) & 7
@@ -535,12 +542,12 @@ class Ingest:
         time_tag, stats, phasors = st.decoder.decode_arrays(raw)
         self.frames["data"] += 1
         tb = st.config.time_base
-        ticks = time_tag.soc * tb + time_tag.fracsec
-        exact = Fraction(ticks) * st.rate / tb
-        key = round(exact)
-        if abs(exact - key) > self.skew_tolerance:
-            self.error("skew", idcode, f"stream {idcode}: time tag {float(Fraction(ticks, tb)):.6f} s is "
-                       f"{float(exact - key):+.3f} frames off the {self.layout.rate} frames/s grid")
+        ticks = time_tag.soc * tb + time_tag.fracsec           # exact integers: no float rounding
+        key = (2 * ticks * st.rate + tb) // (2 * tb)           # nearest frame number
+        off = ticks * st.rate - key * tb                        # in 1/tb frames
+        if abs(off) > self.skew_tolerance * tb:
+            self.error("skew", idcode, f"stream {idcode}: time tag {ticks / tb:.6f} s is {off / tb:+.3f} frames "
+                       f"off the {self.layout.rate} frames/s grid")
             return []
         out = []
         lay = self.layout
@@ -578,10 +585,8 @@ class Aligner:
 
     * as soon as every PMU has reported for it (complete);
     * when every PMU missing from it has moved on: it sent a frame at least
-      ``horizon = ceil(wait * rate * speed)`` frames newer, or it is silent (its newest frame is
-      more than ``dead = max(2 horizon, rate)`` frames older than the newest of any PMU, and it
-      has sent nothing for ``wait`` wall seconds); the
-      missing PMUs are NaN (partial), or the snapshot is predicted when none reported;
+      ``horizon = ceil(wait * rate * speed)`` frames newer (the missing PMUs are NaN: partial;
+      predicted when none reported);
 
     and, in :meth:`poll` (called by the receiver when no socket has data waiting, so a backlog
     in the socket buffers is never mistaken for a loss),
@@ -622,9 +627,7 @@ class Aligner:
         self.period = 1.0 / (layout.rate * speed) if math.isfinite(speed) else 0.0
         self.max_pending = max_pending
         self.horizon = max(1, math.ceil(wait * layout.rate * speed)) if math.isfinite(speed) else max_pending
-        self.dead = max(2 * self.horizon, layout.rate)
         self.seen = np.zeros(layout.n_pmus, np.int64)     # newest frame number per PMU
-        self.seen_at = np.zeros(layout.n_pmus)              # wall time of each PMU's last frame
         self.max_gap = max_gap if max_gap is not None else 10 * layout.rate
         self.max_predicted = max_predicted if max_predicted is not None else 5 * layout.rate
         self.errors = errors if errors is not None else {k: 0 for k in ERROR_KINDS}
@@ -650,7 +653,6 @@ class Aligner:
         if self.next_key is None:
             self.next_key = key
             self.seen[:] = key - 1
-            self.seen_at[:] = now
         if key < self.next_key:
             self._count("late", idc, f"PMU {idc}: frame {key} arrived after its snapshot left")
             return []
@@ -660,7 +662,6 @@ class Aligner:
             self.next_key = key
             self.last_key = None
             self.seen[:] = key - 1
-            self.seen_at[:] = now
             self.emitted["restarts"] += 1
         snap = self.pending.get(key)
         if snap is None:
@@ -675,7 +676,6 @@ class Aligner:
         self.last_key = key if self.last_key is None else max(self.last_key, key)
         if key > self.seen[slot]:
             self.seen[slot] = key
-        self.seen_at[slot] = now
         self.blind = 0
         while len(self.pending) > self.max_pending:
             self._count("overflow", idc, f"more than {self.max_pending} snapshots pending")
@@ -685,10 +685,10 @@ class Aligner:
             if head is not None and head.present.all():
                 out.append(self._pop("complete"))
                 continue
-            missing = slice(None) if head is None else ~head.present
-            seen, seen_at = self.seen[missing], self.seen_at[missing]
-            if np.all((seen >= self.next_key + self.horizon)
-                      | ((seen < self.last_key - self.dead) & (now - seen_at > self.wait))):
+            if key < self.next_key + self.horizon:      # nobody can have moved on past the head yet
+                break
+            seen = self.seen if head is None else self.seen[~head.present]
+            if np.all(seen >= self.next_key + self.horizon):
                 out.append(self._pop("moved_on"))
             else:
                 break
