@@ -25,110 +25,20 @@ output equals the standard's block diagram at three frequencies:
 """
 from __future__ import annotations
 
+import importlib.util
 import math
 import shutil
-from dataclasses import dataclass, field
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
+from devicekit import FREQS, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
 
 from cases.catalog import load_case
 from cases.errors import CaseDataError
 from cases.store import read_case
 from modelgen.build import build_system
-from modelgen.device import InitContext, SystemInfo
 from modelgen.devices import REGISTRY
-
-FREQS = (0.3, 2.0, 15.0)        # rad/s
-INFO = SystemInfo(base_mva=100.0, frequency_hz=60.0)
-
-
-@dataclass
-class Setup:
-    """A device instance at an operating point: data columns, the context, what to test."""
-
-    data: dict
-    v: complex = 1.0 + 0j
-    s: complex = 0j
-    inputs: dict = field(default_factory=dict)     # input values the context gives (others 0)
-    required: dict = field(default_factory=dict)   # values its takers need at its ports
-
-
-def _instance(name: str, setup: Setup):
-    """(model, p dict, p vector, x0, y0, w0) at the equilibrium its ``initialize`` gives."""
-    model = REGISTRY.get(name)
-    data = {k: np.array([float(v)]) for k, v in setup.data.items()}
-    p = model.parameters_from(data, 1, INFO)
-    inputs = model.names("inputs")
-    w = {n: np.array([setup.inputs.get(n, 0.0)]) for n in inputs}
-    if "Vre" in w:
-        w["Vre"], w["Vim"] = np.array([setup.v.real]), np.array([setup.v.imag])
-    ports = {port: np.array([setup.required.get(port, np.nan)]) for port in model.gives}
-    ctx = InitContext(labels=["X1"], bus=np.array([1]), v=np.array([setup.v]), s=np.array([setup.s]),
-                      inputs=w, known={n: np.array([n in setup.inputs or n in ("Vre", "Vim")]) for n in inputs},
-                      required=ports)
-    res = model.initialize(p, ctx)
-    p.update({k: np.asarray(v, float) for k, v in res.parameters.items()})
-    vals = {**{k: float(np.asarray(v).reshape(-1)[0]) for k, v in res.values.items()}}
-    x0 = np.array([vals[n] for n in model.names("states")])
-    y0 = np.array([vals[n] for n in model.names("algebraics")])
-    w0 = np.array([vals.get(n, float(w[n][0])) for n in inputs])
-    pvec = np.array([float(np.asarray(p[q.name]).reshape(-1)[0]) for q in model.parameters])
-    return model, p, pvec, x0, y0, w0
-
-
-def _functions(model):
-    (xs, ys, ws, ps, fs), (x, y, w, p, f) = model.symbols()
-    rhs, res, inj = model.equations(x, y, w, p, f)
-    F = ca.vertcat(*[rhs[n] for n in model.names("states")], *[res[n] for n in model.names("algebraics")])
-    inj = ca.vertcat(*(inj if inj is not None else (ca.SX(0), ca.SX(0))))
-    zs = ca.vertcat(xs, ys)
-    out = ca.Function("f", [xs, ys, ws, ps, fs], [F, ca.jacobian(F, zs), ca.jacobian(F, ws), inj,
-                                                  ca.jacobian(inj, zs), ca.jacobian(inj, ws)])
-    mass = model.mass(p)
-    m = ca.Function("m", [ps], [ca.vertcat(*[ca.SX(mass[n]) for n in model.names("states")])])
-    return out, m
-
-
-def _evaluate(model, pvec, x0, y0, w0):
-    f, m = _functions(model)
-    flags = np.zeros(len(model.limited_states))
-    F, Jz, Jw, I, Iz, Iw = (np.asarray(a, float) for a in f(x0, y0, w0, pvec, flags))
-    mass = np.concatenate([np.asarray(m(pvec), float).reshape(-1), np.zeros(len(y0))])
-    return F.reshape(-1), Jz, Jw, I.reshape(-1), Iz, Iw, mass
-
-
-def transfer(model, pvec, x0, y0, w0, direction: dict, output: str, s: complex, hold=()) -> complex:
-    """Linearized response of ``output`` (own variable, or ``inj_re``/``inj_im``) to the input
-    direction ``direction`` (input name -> weight) at ``s``; ``hold`` states are held constant."""
-    _, Jz, Jw, _, Iz, Iw, mass = _evaluate(model, pvec, x0, y0, w0)
-    own = list(model.names("states") + model.names("algebraics"))
-    keep = [k for k, n in enumerate(own) if n not in hold]
-    dw = np.zeros(len(w0))
-    for name, weight in direction.items():
-        dw[list(model.names("inputs")).index(name)] = weight
-    A = s * np.diag(mass)[np.ix_(keep, keep)] - Jz[np.ix_(keep, keep)]
-    dz = np.linalg.solve(A, Jw[keep] @ dw) if keep else np.zeros(0)
-    if output in ("inj_re", "inj_im"):
-        row = 0 if output == "inj_re" else 1
-        return complex(Iz[row, keep] @ dz + Iw[row] @ dw)
-    return complex(dz[keep.index(own.index(output))])
-
-
-def lag(T, s):
-    return 1.0 / (1.0 + s * T)
-
-
-def lead_lag(Ta, Tb, s):
-    return (1.0 + s * Ta) / (1.0 + s * Tb)
-
-
-def _magnitude_direction(v: complex) -> dict:
-    """Input direction that changes |V| by 1 at constant angle."""
-    return {"Vre": v.real / abs(v), "Vim": v.imag / abs(v)}
-
 
 V_T = 1.02 * np.exp(0.3j)
 AC4A = {"TR": 0.02, "TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64, "VRmin": -4.53,
@@ -157,22 +67,39 @@ SETUPS = {
 }
 
 
+def _all_setups() -> dict:
+    """``SETUPS`` of this file and of every other ``tests/test_devices_*.py`` (one per model family)."""
+    out = dict(SETUPS)
+    for path in sorted(Path(__file__).parent.glob("test_devices_*.py")):
+        spec = importlib.util.spec_from_file_location(f"_devices_{path.stem}", path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        clash = set(out) & set(mod.SETUPS)
+        assert not clash, f"{path.name}: models {sorted(clash)} already have a setup elsewhere"
+        out.update(mod.SETUPS)
+    return out
+
+
+ALL_SETUPS = _all_setups()
+
+
 def test_every_model_is_covered():
-    assert set(SETUPS) == {m.name for m in REGISTRY.models()}, "add a closed-form test for the new model"
+    assert set(ALL_SETUPS) == {m.name for m in REGISTRY.models()}, \
+        "add a closed-form test for the new model (SETUPS in its tests/test_devices_<family>.py)"
 
 
-@pytest.mark.parametrize("name", sorted(SETUPS))
+@pytest.mark.parametrize("name", sorted(ALL_SETUPS))
 def test_initialize_is_an_equilibrium(name):
-    model, _, pvec, x0, y0, w0 = _instance(name, SETUPS[name])
-    F = _evaluate(model, pvec, x0, y0, w0)[0]
+    model, _, pvec, x0, y0, w0 = instance(name, ALL_SETUPS[name])
+    F = evaluate(model, pvec, x0, y0, w0)[0]
     assert np.max(np.abs(F), initial=0.0) < 1e-10
 
 
-@pytest.mark.parametrize("name", sorted(SETUPS))
+@pytest.mark.parametrize("name", sorted(ALL_SETUPS))
 def test_initialize_meets_its_takers(name):
     """A model that gives a port takes the value its takers need there (E_fd, T_m)."""
-    setup = SETUPS[name]
-    model, _, _, x0, y0, _ = _instance(name, setup)
+    setup = ALL_SETUPS[name]
+    model, _, _, x0, y0, _ = instance(name, setup)
     own = dict(zip(model.names("states") + model.names("algebraics"), np.concatenate([x0, y0])))
     for port, value in setup.required.items():
         assert own[model.gives[port]] == pytest.approx(value, abs=1e-14)
@@ -181,8 +108,8 @@ def test_initialize_meets_its_takers(name):
 @pytest.mark.parametrize("w", FREQS)
 def test_ac4a_voltage_to_field(w):
     s, d = 1j * w, AC4A
-    inst = _instance("ac4a", SETUPS["ac4a"])
-    got = transfer(inst[0], *inst[2:], _magnitude_direction(V_T), "VR", s)
+    inst = instance("ac4a", SETUPS["ac4a"])
+    got = transfer(inst[0], *inst[2:], magnitude_direction(V_T), "VR", s)
     want = -lag(d["TR"], s) * lead_lag(d["TC"], d["TB"], s) * d["KA"] * lag(d["TA"], s)
     assert got == pytest.approx(want, rel=1e-10)
     got_vs = transfer(inst[0], *inst[2:], {"Vs": 1.0}, "VR", s)
@@ -192,8 +119,8 @@ def test_ac4a_voltage_to_field(w):
 @pytest.mark.parametrize("w", FREQS)
 def test_sexs_voltage_to_field(w):
     s, d = 1j * w, SEXS
-    inst = _instance("sexs", SETUPS["sexs"])
-    got = transfer(inst[0], *inst[2:], _magnitude_direction(V_T), "Efd", s)
+    inst = instance("sexs", SETUPS["sexs"])
+    got = transfer(inst[0], *inst[2:], magnitude_direction(V_T), "Efd", s)
     want = -lead_lag(d["TA_TB"] * d["TB"], d["TB"], s) * d["K"] * lag(d["TE"], s)
     assert got == pytest.approx(want, rel=1e-10)
     assert transfer(inst[0], *inst[2:], {"Vref": 1.0}, "Efd", s) == pytest.approx(-want, rel=1e-10)
@@ -202,7 +129,7 @@ def test_sexs_voltage_to_field(w):
 @pytest.mark.parametrize("w", FREQS)
 def test_pss1a_speed_to_output(w):
     s, d = 1j * w, PSS1A
-    inst = _instance("pss1a", SETUPS["pss1a"])
+    inst = instance("pss1a", SETUPS["pss1a"])
     got = transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s)
     want = d["KS"] * s * d["TW"] * lag(d["TW"], s) * lead_lag(d["T1"], d["T2"], s) * lead_lag(d["T3"], d["T4"], s)
     assert got == pytest.approx(want, rel=1e-10)
@@ -211,7 +138,7 @@ def test_pss1a_speed_to_output(w):
 @pytest.mark.parametrize("w", FREQS)
 def test_tgov1_speed_to_torque(w):
     s, d = 1j * w, TGOV1
-    inst = _instance("tgov1", SETUPS["tgov1"])
+    inst = instance("tgov1", SETUPS["tgov1"])
     got = transfer(inst[0], *inst[2:], {"omega": 1.0}, "Tm", s)
     want = -(1 / d["R"]) * lag(d["T1"], s) * lead_lag(d["T2"], d["T3"], s) - d["Dt"]
     assert got == pytest.approx(want, rel=1e-10)
@@ -222,18 +149,18 @@ def test_tgov1_speed_to_torque(w):
 @pytest.mark.parametrize("w", FREQS)
 def test_svc_supplementary_to_susceptance(w):
     s, d = 1j * w, SVC
-    inst = _instance("svc_type1", SETUPS["svc_type1"])
+    inst = instance("svc_type1", SETUPS["svc_type1"])
     got = transfer(inst[0], *inst[2:], {"Vsup": 1.0}, "BL", s)
     want = d["K"] * lead_lag(d["T1"], d["T3"], s) * lead_lag(d["T2"], d["T4"], s) * lag(d["T5"], s)
     assert got == pytest.approx(want, rel=1e-10)
-    assert transfer(inst[0], *inst[2:], _magnitude_direction(V_T), "BL", s) == pytest.approx(-want, rel=1e-10)
+    assert transfer(inst[0], *inst[2:], magnitude_direction(V_T), "BL", s) == pytest.approx(-want, rel=1e-10)
 
 
 @pytest.mark.parametrize("w", FREQS)
 def test_classical_machine_on_infinite_bus(w):
     s, d = 1j * w, CLASSICAL
     setup = SETUPS["classical"]
-    model, p, pvec, x0, y0, w0 = _instance("classical", setup)
+    model, p, pvec, x0, y0, w0 = instance("classical", setup)
     delta, E = x0[1], float(p["E"][0])
     ks = E * abs(setup.v) * math.cos(delta - np.angle(setup.v)) / d["xd1"]
     got = transfer(model, pvec, x0, y0, w0, {"Tm": 1.0}, "omega", s)
@@ -244,7 +171,7 @@ def test_classical_machine_on_infinite_bus(w):
 @pytest.mark.parametrize("w", FREQS)
 def test_two_axis_field_to_transient_voltage(w):
     s, d = 1j * w, TWO_AXIS
-    inst = _instance("two_axis", SETUPS["two_axis"])
+    inst = instance("two_axis", SETUPS["two_axis"])
     got = transfer(inst[0], *inst[2:], {"Efd": 1.0}, "Eq1", s, hold=("omega", "delta"))
     ratio = d["xd1"] / d["xd"]
     assert got == pytest.approx(ratio / (1 + s * d["Td10"] * ratio), rel=1e-10)
@@ -254,7 +181,7 @@ def test_two_axis_field_to_transient_voltage(w):
 def test_two_axis_electromechanical_with_fluxes_held(w):
     s, d = 1j * w, TWO_AXIS
     setup = SETUPS["two_axis"]
-    model, p, pvec, x0, y0, w0 = _instance("two_axis", setup)
+    model, p, pvec, x0, y0, w0 = instance("two_axis", setup)
     _, delta, Eq1, Ed1 = x0
     V, th = abs(setup.v), np.angle(setup.v)
     vd, vq = V * math.sin(delta - th), V * math.cos(delta - th)
@@ -268,7 +195,7 @@ def test_two_axis_electromechanical_with_fluxes_held(w):
 @pytest.mark.parametrize("w", FREQS)
 def test_constant_impedance_load(w):
     setup = SETUPS["zload"]
-    model, p, pvec, x0, y0, w0 = _instance("zload", setup)
+    model, p, pvec, x0, y0, w0 = instance("zload", setup)
     y = -np.conj(setup.s) / abs(setup.v) ** 2          # draws P + jQ at V
     assert (float(p["G"][0]), float(p["B"][0])) == pytest.approx((y.real, y.imag), rel=1e-14)
     s = 1j * w
@@ -280,8 +207,8 @@ def test_constant_impedance_load(w):
 
 def test_infinite_bus_holds_its_voltage():
     setup = SETUPS["infinite_bus"]
-    model, p, pvec, x0, y0, w0 = _instance("infinite_bus", setup)
-    F, Jz, Jw, I, Iz, Iw, _ = _evaluate(model, pvec, x0, y0, w0)
+    model, p, pvec, x0, y0, w0 = instance("infinite_bus", setup)
+    F, Jz, Jw, I, Iz, Iw, _ = evaluate(model, pvec, x0, y0, w0)
     assert complex(float(p["Ere"][0]), float(p["Eim"][0])) == pytest.approx(setup.v, abs=1e-15)
     np.testing.assert_allclose(Jw, np.eye(2))          # 0 = V - E
     np.testing.assert_allclose(Iz, np.eye(2))          # I is its own algebraic current
@@ -383,4 +310,4 @@ def test_sexs_outside_its_limits_is_refused():
     from modelgen.device import DeviceInitError
     setup = Setup(SEXS, v=V_T, required={"Efd": 6.0})
     with pytest.raises(DeviceInitError, match=r"SEXS X1: the operating point needs E_fd = 6\.0000 pu"):
-        _instance("sexs", setup)
+        instance("sexs", setup)
