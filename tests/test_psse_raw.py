@@ -331,8 +331,9 @@ def test_bad_records_name_file_line_record_field(tmp_path, lineno, new, match):
 
 
 @pytest.mark.parametrize("rev, match", [
-    ("35", r"line 1: PSS/E revision REV = 35 is not supported: this reader reads revisions 32, 33"),
-    ("34", r"REV = 34 is not supported"), ("31", r"REV = 31 is not supported.*older"),
+    ("34", r"line 1: PSS/E revision REV = 34 is not supported: this reader reads revisions 32, 33, 35; the "
+           r"revision-34 layouts .* PSS/E can save the case as v33 or v35"),
+    ("36", r"REV = 36 is not supported.*newer"), ("31", r"REV = 31 is not supported.*older"),
     ("", r"line 1: case identification record: field REV \(field 3\) is missing"),
     ("x", r"field REV \(field 3\) = 'x' is not an integer")])
 def test_unsupported_or_unknown_revision(tmp_path, rev, match):
@@ -341,10 +342,101 @@ def test_unsupported_or_unknown_revision(tmp_path, rev, match):
         read_raw(_write(tmp_path, _replace_line(V33, 1, first)))
 
 
-def test_v35_header_comments_are_read_and_the_version_refused(tmp_path):
-    text = "@!IC,SBASE,REV,XFRRAT,NXFRAT,BASFRQ\n0, 100.0, 35, 0, 0, 60.0\n" + V33.split("\n", 1)[1]
-    with pytest.raises(CaseDataError, match=r"line 2: PSS/E revision REV = 35 is not supported"):
+def test_header_comments_are_skipped_before_the_version_is_read(tmp_path):
+    text = "@!IC,SBASE,REV,XFRRAT,NXFRAT,BASFRQ\n0, 100.0, 34, 0, 0, 60.0\n" + V33.split("\n", 1)[1]
+    with pytest.raises(CaseDataError, match=r"line 2: PSS/E revision REV = 34 is not supported"):
         read_raw(_write(tmp_path, text))
+
+
+# A revision-35 case written by hand from the POM v35 record layouts (the field lists as
+# powsybl's PSS/E reader, psse-model/.../pf/io/*Data.java, reads them): '@!' column headers,
+# system-wide data, 12 ratings, NREG/BASLOD, NODE, ZCOD, switched-shunt ID and block status,
+# a multi-line impedance correction table, a system switching device and a substation block.
+V35 = """\
+@!IC,SBASE,REV,XFRRAT,NXFRAT,BASFRQ
+ 0, 100.00, 35, 0, 1, 60.00 / a v35 test case
+TITLE 35
+
+GENERAL, THRSHZ=0.0001, PQBRAK=0.7, BLOWUP=5.0
+0 / END OF SYSTEM-WIDE DATA, BEGIN BUS DATA
+@!   I,'NAME',        BASKV, IDE,AREA,ZONE,OWNER, VM,        VA,    NVHI,   NVLO,   EVHI,   EVLO
+    1,'B1', 230.0, 3, 1, 1, 1, 1.02, 0.0, 1.1, 0.9, 1.1, 0.9
+    2,'B2', 230.0, 1, 1, 1, 1, 1.01, -2.0
+    3,'B3',  13.8, 2
+0 / END OF BUS DATA, BEGIN LOAD DATA
+    2,'1', 1, 1, 1, 50.0, 10.0, 5.0, 1.0, 2.0, -1.0, 1, 1, 0, 3.0, 0.5, 1, 'COM'
+0 / END OF LOAD DATA, BEGIN FIXED SHUNT DATA
+0 / END OF FIXED SHUNT DATA, BEGIN GENERATOR DATA
+    3,'1', 40.0, 5.0, 30.0, -30.0, 1.01, 2, 7, 60.0, 0.0, 0.2, 0.0, 0.0, 1.0, 1, 100.0, 50.0, 0.0, 1, 1, 1.0
+0 / END OF GENERATOR DATA, BEGIN BRANCH DATA
+    1, 2,'1', 0.01, 0.1, 0.02, 'LINE 1-2', 100.0, 110.0, 120.0, 0, 0, 0, 0, 0, 0, 0, 0, 130.0, 0.0, 0.01
+0 / END OF BRANCH DATA, BEGIN SYSTEM SWITCHING DEVICE DATA
+    1, 2,'S1', 0.0001, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 2, 'BREAKER'
+0 / END OF SYSTEM SWITCHING DEVICE DATA, BEGIN TRANSFORMER DATA
+    2, 3, 0,'1', 1, 1, 1, 0.0, 0.0, 2, 'T23', 1, 1, 1.0
+0.002, 0.08, 100.0
+1.03, 0.0, 0.0, 90.0, 95.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 99.0, 1, 3, 7, 1.1, 0.9, 1.05, 0.95, 17, 0, 0.0, 0.0, 0.0
+1.0, 0.0
+    1, 2, 3,'3W', 1, 1, 1, 0.0, 0.0, 2, 'T3W', 1, 1, 1.0, 0, 1.0, 0, 1.0, 0, 1.0, 'YNyn0d1', 1
+0.01, 0.1, 100.0, 0.02, 0.2, 100.0, 0.03, 0.3, 100.0, 1.0, 0.0
+1.01, 0.0, 0.0, 80.0
+1.0, 0.0, 0.0, 70.0
+0.99
+0 / END OF TRANSFORMER DATA, BEGIN AREA DATA
+    1, 1, 0.0, 10.0, 'A1'
+0 / END OF AREA DATA, BEGIN TWO-TERMINAL DC DATA
+0 / END OF TWO-TERMINAL DC DATA, BEGIN VOLTAGE SOURCE CONVERTER DATA
+0 / END OF VOLTAGE SOURCE CONVERTER DATA, BEGIN IMPEDANCE CORRECTION DATA
+    1, -30.0, 1.1, 0.1, -24.0, 1.09, 0.0, 0.0, 1.0, 0.0, 6.0, 1.0, 0.0, 12.0, 1.0, 0.0, 18.0, 1.0, 0.0
+       24.0, 1.09, 0.0, 30.0, 1.1, 0.0, 0.0, 0.0, 0.0
+0 / END OF IMPEDANCE CORRECTION DATA, BEGIN MULTI-TERMINAL DC DATA
+0 / END OF MULTI-TERMINAL DC DATA, BEGIN MULTI-SECTION LINE DATA
+0 / END OF MULTI-SECTION LINE DATA, BEGIN ZONE DATA
+0 / END OF ZONE DATA, BEGIN INTER-AREA TRANSFER DATA
+0 / END OF INTER-AREA TRANSFER DATA, BEGIN OWNER DATA
+0 / END OF OWNER DATA, BEGIN FACTS CONTROL DEVICE DATA
+0 / END OF FACTS CONTROL DEVICE DATA, BEGIN SWITCHED SHUNT DATA
+    2,'SH', 1, 0, 1, 1.05, 0.95, 0, 0, 100.0, '', 20.0, 1, 2, 10.0, 0, 1, 5.0
+0 / END OF SWITCHED SHUNT DATA, BEGIN GNE DEVICE DATA
+0 / END OF GNE DEVICE DATA, BEGIN INDUCTION MACHINE DATA
+0 / END OF INDUCTION MACHINE DATA, BEGIN SUBSTATION DATA
+    1,'STATION 1', 0.0, 0.0, 0.1
+    1,'N1', 1, 1, 1.0, 0.0
+    2,'N2', 1, 1, 1.0, 0.0
+0 / END OF SUBSTATION NODE DATA, BEGIN SUBSTATION SWITCHING DEVICE DATA
+    1, 2,'1','SW', 2, 1, 1, 0.0, 0.0, 0.0, 0.0
+0 / END OF SUBSTATION SWITCHING DEVICE DATA, BEGIN SUBSTATION EQUIPMENT TERMINAL DATA
+    1, 1,'B', 2,'1'
+0 / END OF SUBSTATION EQUIPMENT TERMINAL DATA
+0 / END OF SUBSTATION DATA
+Q
+"""
+
+
+def test_v35_snippet(tmp_path):
+    raw = read_raw(_write(tmp_path, V35))
+    assert (raw.case.REV, raw.case.line, raw.case.title1) == (35, 2, "TITLE 35")
+    assert raw.system_wide == ("GENERAL, THRSHZ=0.0001, PQBRAK=0.7, BLOWUP=5.0",)
+    assert [b.line for b in raw.buses] == [8, 9, 10]                      # the '@!' line is skipped
+    (ld,) = raw.loads
+    assert (ld.PL, ld.IP, ld.YQ, ld.INTRPT, ld.DGENP, ld.DGENQ, ld.DGENM, ld.LOADTYPE) == \
+        (50.0, 5.0, -1.0, 0, 3.0, 0.5, 1, "COM")
+    (g,) = raw.generators
+    assert (g.IREG, g.NREG, g.MBASE, g.ZX, g.PT, g.PB, g.BASLOD, g.O1) == (2, 7, 60.0, 0.2, 50.0, 0.0, 1, 1)
+    (br,) = raw.branches
+    assert (br.NAME, br.RATE1, br.RATE3, br.RATE12, br.GI, br.BI, br.RATEA) == \
+        ("LINE 1-2", 100.0, 120.0, 130.0, 0.0, 0.01, 0.0)               # v35 fills RATE1-RATE12
+    t2, t3 = raw.transformers
+    assert (t2.WINDV1, t2.RATE1_1, t2.RATE1_2, t2.RATE1_12, t2.COD1, t2.CONT1, t2.NODE1, t2.RMA1, t2.NTP1) == \
+        (1.03, 90.0, 95.0, 99.0, 1, 3, 7, 1.1, 17)
+    assert (t3.K, t3.VECGRP, t3.ZCOD, t3.X2_3, t3.RATE1_1, t3.RATE2_1, t3.WINDV3) == (3, "YNyn0d1", 1, 0.2, 80.0,
+                                                                                    70.0, 0.99)
+    (ss,) = raw.switched_shunts
+    assert (ss.ID, ss.SWREG, ss.NREG, ss.BINIT, ss.S1, ss.N1, ss.B1, ss.S2, ss.N2, ss.B2, ss.S3) == \
+        ("SH", 0, 0, 20.0, 1, 2, 10.0, 0, 1, 5.0, 1)
+    assert [(u.section, u.spans) for u in raw.unsupported] == [
+        ("system switching device", ((19, 19),)), ("impedance correction table", ((35, 36),)),
+        ("substation", ((48, 55),))]
 
 
 def test_truncated_files(tmp_path):
@@ -440,3 +532,25 @@ def test_fuzz_deleted_or_repeated_line_gives_only_case_data_errors(lineno, how):
     else:
         lines.insert(lineno, lines[lineno - 1])
     _only_case_data_errors("\n".join(lines) + "\n")
+
+
+_LINES_35 = V35.splitlines()
+
+
+@settings(derandomize=True, max_examples=80, deadline=None)
+@given(st.integers(1, len(_LINES_35)), st.integers(0, 30), st.sampled_from(["drop", "garbage", "delete", "dup"]))
+def test_fuzz_v35_gives_only_case_data_errors(lineno, k, how):
+    lines = list(_LINES_35)
+    fields = lines[lineno - 1].split(",")
+    k = min(k, len(fields) - 1)
+    if how == "drop":
+        lines[lineno - 1] = ",".join(fields[:k])
+    elif how == "garbage":
+        fields[k] = "x"
+        lines[lineno - 1] = ",".join(fields)
+    elif how == "delete":
+        del lines[lineno - 1]
+    else:
+        lines.insert(lineno, lines[lineno - 1])
+    _only_case_data_errors("\n".join(lines) + "\n")
+

@@ -1,4 +1,4 @@
-"""PSS/E RAW power-flow files (revisions 32 and 33) read into record tables.
+"""PSS/E RAW power-flow files (revisions 32, 33 and 35) read into record tables.
 
 :func:`read_raw` parses a RAW file into a :class:`RawData`: one tuple of small frozen
 records per data category, every field PSS/E gives kept under the name the PSS/E
@@ -39,9 +39,23 @@ switched shunt      ``I, MODSW, ADJM, STAT, VSWHI, VSWLO, SWREM, RMPCT, 'RMIDNT'
                     N1, B1, ..., N8, B8``
 ==================  ======================================================================
 
+Revision 35 (POM v35; the field lists checked against powsybl's PSS/E reader,
+``psse/psse-model/src/main/java/com/powsybl/psse/model/pf/io``): ``@!`` column-header
+lines, a system-wide data section before the buses (kept as text in
+:attr:`RawData.system_wide`), loads with ``DGENP, DGENQ, DGENM, LOADTYPE``, generators
+with ``NREG`` after IREG and ``BASLOD`` after PB, branches with ``'NAME'`` and
+``RATE1 ... RATE12`` (instead of RATEA-RATEC), system switching devices after the branches,
+transformer windings with ``RATEn_1 ... RATEn_12`` and ``NODEn`` (after CONTn) and a
+three-winding ``ZCOD``, switched shunts with ``ID``, ``SWREG, NREG`` (for SWREM) and a
+status ``Sk`` per block, multi-line impedance correction tables and a substation section.
+Each record class holds the union of the revisions' fields; a field a revision lacks
+keeps its default.  Revision 34 is refused (its layouts sit between v33 and v35 and the
+sources disagree on them; PSS/E saves a case in v33 or v35 on request).
+
 The other categories (two-terminal DC, VSC DC, impedance correction tables,
 multi-terminal DC, multi-section lines, inter-area transfers, FACTS devices, GNE
-devices, induction machines) are not parsed field by field: their records are
+devices, induction machines; v35: system switching devices, substations) are not parsed
+field by field: their records are
 counted, with their line spans, in :attr:`RawData.unsupported`, so that a converter can
 list them by type and count instead of dropping them silently.
 
@@ -53,9 +67,8 @@ DATA``), ``Q`` ends the data, missing trailing fields take the POM defaults (a l
 AREA/ZONE/OWNER those of its bus, a generator's MBASE the system SBASE, a CW = 2
 transformer's WINDV the bus base voltage ...).  Blank lines and ``@!`` comment lines
 between records are skipped; a blank continuation line of a multi-line record (a
-transformer's line 4, say) is a line whose fields all take their defaults.  Revisions 34
-and 35 (12 ratings per branch, NREG/NODE fields, system-wide data sections) are detected
-from REV and refused with a message.
+transformer's line 4, say) is a line whose fields all take their defaults.  Other
+revisions than 32, 33 and 35 are detected from REV and refused with a message.
 
 Every error is a :class:`~cases.errors.CaseDataError` naming the file, the line, the
 record type and the field, e.g. ``npcc.raw line 153: generator record: field MBASE =
@@ -78,7 +91,7 @@ __all__ = ["read_raw", "parse_raw", "RawData", "CaseId", "Unsupported", "SUPPORT
            "SwitchedShunt", "column", "columns", "split_fields"]
 
 #: RAW revisions (the REV field of the first record) this reader parses.
-SUPPORTED_REVISIONS = (32, 33)
+SUPPORTED_REVISIONS = (32, 33, 35)
 
 _REQ = object()  # marks a required field (no documented default)
 
@@ -215,6 +228,37 @@ _SWITCHED_SHUNT = ([("I", "i", _REQ), ("MODSW", "i", 1), ("ADJM", "i", 0), ("STA
                     ("RMIDNT", "s", ""), ("BINIT", "f", 0.0)]
                    + [f for k in range(1, 9) for f in ((f"N{k}", "i", 0), (f"B{k}", "f", 0.0))])
 
+# revision 35 (POM v35; field lists as powsybl's PSS/E reader reads them): NREG, BASLOD,
+# 12 ratings per branch and winding, NODE, ZCOD, switched-shunt ID and block status S
+_LOAD_35 = _LOAD + [("DGENP", "f", 0.0), ("DGENQ", "f", 0.0), ("DGENM", "i", 0), ("LOADTYPE", "s", "")]
+_GENERATOR_35 = _GENERATOR[:8] + [("NREG", "i", 0)] + _GENERATOR[8:18] + [("BASLOD", "i", 0)] + _GENERATOR[18:]
+_RATES = [(f"RATE{k}", "f", 0.0) for k in range(1, 13)]
+_BRANCH_35 = _BRANCH[:6] + [("NAME", "s", "")] + _RATES + _BRANCH[9:]
+_XF_LINE1_35 = _XF_LINE1 + [("ZCOD", "i", 0)]
+
+
+def _winding_35(n: int, bus_key: str):
+    w = _winding(n, bus_key)
+    return w[:3] + [(f"RATE{n}_{k}", "f", 0.0) for k in range(1, 13)] + w[6:8] + [(f"NODE{n}", "i", 0)] + w[8:]
+
+
+_XF_W1_35, _XF_W2_35, _XF_W3_35 = _winding_35(1, "I"), _winding_35(2, "J"), _winding_35(3, "K")
+_SWITCHED_SHUNT_35 = (_SWITCHED_SHUNT[:1] + [("ID", "s", "1")] + _SWITCHED_SHUNT[1:6]
+                      + [("SWREG", "i", 0), ("NREG", "i", 0)] + _SWITCHED_SHUNT[7:10]
+                      + [f for k in range(1, 9) for f in ((f"S{k}", "i", 1), (f"N{k}", "i", 0), (f"B{k}", "f", 0.0))])
+
+
+def _union(*specs):
+    """The fields of several revisions' layouts of one record, each once (first spec's order first)."""
+    seen, out = set(), []
+    for spec in specs:
+        for f in spec:
+            if f[0] not in seen:
+                seen.add(f[0])
+                out.append(f)
+    return out
+
+
 def _record_class(name: str, spec, doc: str):
     cls = make_dataclass(name, [(f, {"i": int, "f": float, "s": str}[k]) for f, k, _ in spec]
                          + [("line", int)], frozen=True, slots=True)
@@ -224,20 +268,23 @@ def _record_class(name: str, spec, doc: str):
     return cls
 
 
+_V35 = ("  Fields a revision does not have keep their defaults: v32/v33 records fill RATEA-RATEC, "
+        "v35 records RATE1-RATE12 (and SWREG for SWREM).")
+_XF_ALL = _union(_XF_LINE1_35 + _XF_LINE2_3W + _XF_W1 + _XF_W2 + _XF_W3, _XF_W1_35 + _XF_W2_35 + _XF_W3_35)
 Bus = _record_class("Bus", _BUS, "One bus data record.")
-Load = _record_class("Load", _LOAD, "One load data record (P, I and Z parts kept apart).")
+Load = _record_class("Load", _LOAD_35, "One load data record (P, I and Z parts kept apart)." + _V35)
 FixedShunt = _record_class("FixedShunt", _FIXED_SHUNT, "One fixed shunt data record.")
-Generator = _record_class("Generator", _GENERATOR, "One generator data record.")
-Branch = _record_class("Branch", _BRANCH, "One non-transformer branch data record.")
-Transformer = _record_class("Transformer", _XF_LINE1 + _XF_LINE2_3W + _XF_W1 + _XF_W2 + _XF_W3,
+Generator = _record_class("Generator", _GENERATOR_35, "One generator data record." + _V35)
+Branch = _record_class("Branch", _union(_BRANCH, _BRANCH_35), "One non-transformer branch data record." + _V35)
+Transformer = _record_class("Transformer", _XF_ALL,
                             "One two- or three-winding transformer data record (K = 0: two-winding; "
                             "the winding 2 fields beyond WINDV2, NOMV2 and all winding 3 and "
-                            "three-winding line 2 fields then keep their defaults).")
+                            "three-winding line 2 fields then keep their defaults)." + _V35)
 Area = _record_class("Area", _AREA, "One area interchange data record.")
 Zone = _record_class("Zone", _ZONE, "One zone data record.")
 Owner = _record_class("Owner", _OWNER, "One owner data record.")
-SwitchedShunt = _record_class("SwitchedShunt", _SWITCHED_SHUNT,
-                              "One switched shunt data record (BINIT and the blocks N1, B1 ... N8, B8).")
+SwitchedShunt = _record_class("SwitchedShunt", _union(_SWITCHED_SHUNT, _SWITCHED_SHUNT_35),
+                              "One switched shunt data record (BINIT and the blocks N1, B1 ... N8, B8)." + _V35)
 
 
 @dataclass(frozen=True)
@@ -291,6 +338,7 @@ class RawData:
     owners: tuple
     switched_shunts: tuple
     unsupported: tuple[Unsupported, ...]
+    system_wide: tuple[str, ...] = ()   #: v35 system-wide data lines, as text
 
     @property
     def two_winding(self) -> tuple:
@@ -334,13 +382,43 @@ _SECTIONS_V32 = [
     ("multi_section", "multi-section line"), ("zones", "zone"), ("inter_area", "inter-area transfer"),
     ("owners", "owner"), ("facts", "FACTS device"), ("switched_shunts", "switched shunt"),
     ("gne", "GNE device")]
-_SECTIONS = {32: _SECTIONS_V32, 33: _SECTIONS_V32 + [("induction_machines", "induction machine")]}
-_SIMPLE = {"buses": (_BUS, Bus), "loads": (_LOAD, Load), "fixed_shunts": (_FIXED_SHUNT, FixedShunt),
-           "generators": (_GENERATOR, Generator), "branches": (_BRANCH, Branch), "areas": (_AREA, Area),
-           "zones": (_ZONE, Zone), "owners": (_OWNER, Owner), "switched_shunts": (_SWITCHED_SHUNT, SwitchedShunt)}
-# lines per record of the unsupported categories with a fixed layout (POM v32/v33)
-_FIXED_LINES = {"two_terminal_dc": 3, "vsc_dc": 3, "impedance_correction": 1, "multi_section": 1,
-                "inter_area": 1, "facts": 1, "induction_machines": 1}
+_SECTIONS_V33 = _SECTIONS_V32 + [("induction_machines", "induction machine")]
+_SECTIONS_V35 = (_SECTIONS_V33[:5] + [("switching_devices", "system switching device")] + _SECTIONS_V33[5:]
+                 + [("substations", "substation")])
+_SECTIONS = {32: _SECTIONS_V32, 33: _SECTIONS_V33, 35: _SECTIONS_V35}
+_SIMPLE_V33 = {"buses": (_BUS, Bus), "loads": (_LOAD, Load), "fixed_shunts": (_FIXED_SHUNT, FixedShunt),
+               "generators": (_GENERATOR, Generator), "branches": (_BRANCH, Branch), "areas": (_AREA, Area),
+               "zones": (_ZONE, Zone), "owners": (_OWNER, Owner),
+               "switched_shunts": (_SWITCHED_SHUNT, SwitchedShunt)}
+_SIMPLE = {32: _SIMPLE_V33, 33: _SIMPLE_V33,
+           35: {**_SIMPLE_V33, "loads": (_LOAD_35, Load), "generators": (_GENERATOR_35, Generator),
+                "branches": (_BRANCH_35, Branch), "switched_shunts": (_SWITCHED_SHUNT_35, SwitchedShunt)}}
+# transformer lines by revision: line 1, line 2 (2W, 3W), windings 1-3, winding 2 of a 2W
+_XF_LAYOUT = {32: (_XF_LINE1, _XF_LINE2_2W, _XF_LINE2_3W, _XF_W1, _XF_W2, _XF_W3, _XF_W2_2W),
+              33: (_XF_LINE1, _XF_LINE2_2W, _XF_LINE2_3W, _XF_W1, _XF_W2, _XF_W3, _XF_W2_2W),
+              35: (_XF_LINE1_35, _XF_LINE2_2W, _XF_LINE2_3W, _XF_W1_35, _XF_W2_35, _XF_W3_35, _XF_W2_35[:2])}
+_UNION = {Load: _LOAD_35, Generator: _GENERATOR_35, Branch: _union(_BRANCH, _BRANCH_35),
+          SwitchedShunt: _union(_SWITCHED_SHUNT, _SWITCHED_SHUNT_35), Transformer: _XF_ALL}
+# lines per record of the unsupported categories with a fixed layout (POM v32, v33, v35)
+_FIXED_LINES = {"two_terminal_dc": 3, "vsc_dc": 3, "multi_section": 1, "inter_area": 1, "facts": 1,
+                "induction_machines": 1, "switching_devices": 1}
+
+
+_MISSING: dict = {}
+
+
+def _complete(rec, cls, ctx, key=None):
+    """Fill the fields of ``cls`` a revision's layout lacks with their defaults.
+
+    The fields to fill are found once per (class, revision, layout ``key``) and cached.
+    """
+    k = (cls, ctx.rev, key)
+    missing = _MISSING.get(k)
+    if missing is None:
+        missing = _MISSING[k] = [f for f in _UNION.get(cls, ()) if f[0] not in rec]
+    for name, _kind, default in missing:
+        rec[name] = 0 if default is _REQ else default(rec, ctx) if callable(default) else default
+    return rec
 
 
 class _Ctx:
@@ -463,7 +541,8 @@ def _is_end(toks):
 def _continuation(ctx, src, first_line, rtype, k, n):
     got = src.next(blank_ok=True)
     if got is None:
-        raise _error(ctx.path, first_line, f"{rtype} record begun here needs {n} lines; the file ends "
+        need = f"{n} lines" if isinstance(n, int) else n
+        raise _error(ctx.path, first_line, f"{rtype} record begun here needs {need}; the file ends "
                                            f"after line {k}")
     lineno, text = got
     return lineno, _tokens(ctx, lineno, text, rtype)
@@ -471,23 +550,22 @@ def _continuation(ctx, src, first_line, rtype, k, n):
 
 def _transformer(ctx, src, lineno, toks):
     rtype = "transformer"
-    rec = _fields(toks, _XF_LINE1, {}, ctx, lineno, rtype)
+    line1, line2_2w, line2_3w, w1, w2, w3, w2_2w = _XF_LAYOUT[ctx.rev]
+    rec = _fields(toks, line1, {}, ctx, lineno, rtype)
     three = rec["K"] != 0
     n = 5 if three else 4
     ln, t = _continuation(ctx, src, lineno, rtype, lineno, n)
-    _fields(t, _XF_LINE2_3W if three else _XF_LINE2_2W, rec, ctx, ln, rtype + " (line 2)")
+    _fields(t, line2_3w if three else line2_2w, rec, ctx, ln, rtype + " (line 2)")
     ln, t = _continuation(ctx, src, lineno, rtype, ln, n)
-    _fields(t, _XF_W1, rec, ctx, ln, rtype + " (line 3)")
+    _fields(t, w1, rec, ctx, ln, rtype + " (line 3)")
     ln, t = _continuation(ctx, src, lineno, rtype, ln, n)
     if three:
-        _fields(t, _XF_W2, rec, ctx, ln, rtype + " (line 4)")
+        _fields(t, w2, rec, ctx, ln, rtype + " (line 4)")
         ln, t = _continuation(ctx, src, lineno, rtype, ln, n)
-        _fields(t, _XF_W3, rec, ctx, ln, rtype + " (line 5)")
+        _fields(t, w3, rec, ctx, ln, rtype + " (line 5)")
     else:
-        _fields(t, _XF_W2_2W, rec, ctx, ln, rtype + " (line 4)")
-        for name, _kind, default in _XF_LINE2_3W[3:] + _XF_W2[2:] + _XF_W3:   # absent in a 2W record
-            rec[name] = 0.0 if default is _REQ else default(rec, ctx) if callable(default) else default
-    return Transformer(**rec, line=lineno)
+        _fields(t, w2_2w, rec, ctx, ln, rtype + " (line 4)")
+    return Transformer(**_complete(rec, Transformer, ctx, three), line=lineno)
 
 
 def _skip_record(ctx, src, key, rtype, lineno, toks):
@@ -501,6 +579,24 @@ def _skip_record(ctx, src, key, rtype, lineno, toks):
 
     if key in _FIXED_LINES:
         extra = _FIXED_LINES[key] - 1
+    elif key == "impedance_correction":
+        if ctx.rev < 35:
+            extra = 0
+        else:   # v35: I, T1, Re(F1), Im(F1), ... over lines; the last line ends with 0.0, 0.0, 0.0
+            last, t = lineno, toks
+            while not (len(t) >= 3 and all(_number(x, "f") == 0 for x in t[-3:] if x is not None)
+                       and None not in t[-3:]):
+                last, t = _continuation(ctx, src, lineno, rtype, last, "its 0.0, 0.0, 0.0 end and more")
+            return last
+    elif key == "substations":   # v35: a substation line, then its node, switching device and terminal
+        last = lineno            # records, each group ended by a 0 record
+        for _group in range(3):
+            while True:
+                last, t = _continuation(ctx, src, lineno, rtype, last, "its node, switching device and terminal "
+                                                                       "groups and more")
+                if _is_end(t) == "section":
+                    break
+        return last
     elif key == "multi_terminal_dc":   # I, NCONV, NDCBS, NDCLN, ... then one line per item
         extra = need_int(1, "NCONV") + need_int(2, "NDCBS") + need_int(3, "NDCLN")
     else:   # GNE: 'NAME', 'MODEL', NTERM, BUS1..BUSn, NREAL, NINTG, NCHAR, STATUS, OWNER, NMET, then
@@ -533,8 +629,9 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
                                        f"the PSS/E revision cannot be told (this reader reads "
                                        f"REV = {', '.join(map(str, SUPPORTED_REVISIONS))})")
     if rev not in SUPPORTED_REVISIONS:
-        why = ("its record layouts (12 branch ratings, NREG/NODE fields, system-wide data) are not "
-               "implemented" if rev > 33 else "older layouts are not implemented")
+        why = {34: "the revision-34 layouts (between v33 and v35: 12 ratings, NREG, system switching "
+                   "devices) are not implemented; PSS/E can save the case as v33 or v35"}.get(
+            rev, "newer layouts are not implemented" if rev > 35 else "older layouts are not implemented")
         raise _error(path, first_line, f"PSS/E revision REV = {rev} is not supported: this reader reads "
                                        f"revisions {', '.join(map(str, SUPPORTED_REVISIONS))}; {why}")
     spec = [("IC", "i", 0), ("SBASE", "f", 100.0), ("REV", "i", rev), ("XFRRAT", "i", 0),
@@ -554,15 +651,28 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
     sections = _SECTIONS[rev]
     ended = False        # Q seen
     done = 0             # sections terminated
+    optional_from = [k for k, _ in sections].index("gne") + 1   # the sections after GNE may be absent
+    system_wide = []
+    if rev >= 35:        # system-wide data (solution parameters, rating set names): kept as text
+        while True:
+            got = src.next()
+            if got is None:
+                raise _error(path, len(lines), "the file ends inside the system-wide data; is it truncated?")
+            end = _is_end(_tokens(ctx, got[0], got[1], "system-wide data"))
+            if end is not None:
+                ended = end == "file"
+                break
+            system_wide.append(got[1].strip())
+    simples = _SIMPLE[rev]
     for key, rtype in sections:
         if ended:
             break
-        simple = _SIMPLE.get(key)
+        simple = simples.get(key)
         spans = []
         while True:
             got = src.next()
             if got is None:
-                if done >= len(_SECTIONS_V32):   # v33: the induction machine section may be absent
+                if done >= optional_from:
                     ended = True
                     break
                 raise _error(path, len(lines), f"the file ends inside the {rtype} data (no '0 /' record ends "
@@ -581,7 +691,7 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
             elif simple is not None:
                 fspec, cls = simple
                 rec = _fields(toks, fspec, {}, ctx, lineno, rtype)
-                obj = cls(**rec, line=lineno)
+                obj = cls(**(_complete(rec, cls, ctx) if cls in _UNION else rec), line=lineno)
                 if key == "buses":
                     prev = ctx.buses.get(obj.I)
                     if prev is not None:
@@ -597,13 +707,14 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
                    fixed_shunts=tuple(tables["fixed_shunts"]), generators=tuple(tables["generators"]),
                    branches=tuple(tables["branches"]), transformers=tuple(tables["transformers"]),
                    areas=tuple(tables["areas"]), zones=tuple(tables["zones"]), owners=tuple(tables["owners"]),
-                   switched_shunts=tuple(tables["switched_shunts"]), unsupported=tuple(unsupported))
+                   switched_shunts=tuple(tables["switched_shunts"]), unsupported=tuple(unsupported),
+                   system_wide=tuple(system_wide))
     _validate(data, ctx.buses)
     return data
 
 
 def read_raw(path: str | Path) -> RawData:
-    """Read a PSS/E RAW file (revision 32 or 33) into a :class:`RawData`.
+    """Read a PSS/E RAW file (revision 32, 33 or 35) into a :class:`RawData`.
 
     The file is read through :func:`cases.files.read_user_text` (a regular file, at most
     200 MiB, UTF-8 text).  After parsing, the references are checked: bus numbers
