@@ -14,6 +14,10 @@ becomes algebraic (``0 = rhs``) for it without any division.
   status is a flag per instance (-1 at the lower limit, 0 free, +1 at the upper),
   set and released by the integrator between steps (see ``limiter_update``).
 * windup limiter: a plain clamp of an output, :math:`\\min(\\max(v, lo), hi)`.
+* quadratic saturation as PSS/E models it (machines: S(1.0), S(1.2) of the air-gap flux;
+  exciters: S_E at two field voltages E_1, E_2): :math:`S(x) = B\\,(x - A)^2 / x` for
+  :math:`x > A`, else 0, with A and B fitted through the two given points
+  (:func:`quadratic_saturation_coefficients`).
 """
 from __future__ import annotations
 
@@ -21,7 +25,8 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["lag_rhs", "washout_output", "lead_lag_output", "lead_lag_ratio", "clamp",
-           "nonwindup_lag_residual", "limiter_update"]
+           "nonwindup_lag_residual", "limiter_update", "quadratic_saturation",
+           "quadratic_saturation_coefficients"]
 
 
 def lag_rhs(x, u, K=1.0):
@@ -87,3 +92,30 @@ def limiter_update(x: np.ndarray, rhs: np.ndarray, flag: np.ndarray, lo: np.ndar
     x[under] = lo[under]
     changed = bool(np.any(release | over | under))
     return flag, x, changed
+
+
+def quadratic_saturation_coefficients(x1, s1, x2, s2) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of :math:`S(x) = B (x - A)^2 / x` through :math:`S(x_1) = s_1`, :math:`S(x_2) = s_2`.
+
+    Vectorized over instances.  ``s1 = s2 = 0`` means no saturation (``A = 0``, ``B = 0``).
+    Requires ``0 < x1 < x2`` and ``0 < s1 < s2 * x2 / x1`` (so that :math:`A < x_1`), else
+    :class:`ValueError` naming the rule; the caller names the device.
+
+    With :math:`r = \\sqrt{s_2 x_2 / (s_1 x_1)}`: :math:`A = (x_2 - r x_1)/(1 - r)`,
+    :math:`B = s_1 x_1 / (x_1 - A)^2` (PSS/E's machine saturation with x = 1.0, 1.2 pu).
+    """
+    x1, s1, x2, s2 = (np.asarray(a, float) for a in (x1, s1, x2, s2))
+    none = (s1 == 0) & (s2 == 0)
+    if np.any(~none & ~((x1 > 0) & (x2 > x1) & (s1 > 0) & (s2 * x2 > s1 * x1))):
+        raise ValueError("quadratic saturation needs 0 < x1 < x2 and 0 < s1 x1 < s2 x2 (or s1 = s2 = 0)")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.sqrt(np.where(none, 4.0, s2 * x2 / np.where(none, 1.0, s1 * x1)))
+        A = np.where(none, 0.0, (x2 - r * x1) / (1.0 - r))
+        B = np.where(none, 0.0, s1 * x1 / (x1 - A) ** 2)
+    return A, B
+
+
+def quadratic_saturation(x, A, B):
+    """:math:`S(x) = B (x - A)^2 / x` for :math:`x > A`, else 0 (CasADi; ``x > 0`` where it matters)."""
+    return ca.if_else(x > A, B * (x - A) ** 2 / ca.fmax(x, 1e-6), 0.0)
+
