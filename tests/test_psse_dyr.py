@@ -63,8 +63,12 @@ def test_attachments_on_the_shared_cases(name):
     if name == "psse/IEEE_39_bus.dyr":                  # IEEEST without exciter: warnings, not errors
         assert len(att.warnings) == 10
         assert "stabilizer IEEEST at bus 30 ID '1' has no exciter" in att.warnings[0].message
+    elif name == "psse/ACTIVSg2000_dynamics.dyr":       # 544 generators, 435 machine models
+        (w,) = att.warnings
+        assert len(att.unmodelled) == 109 == 544 - 435
+        assert re.search(r"ACTIVSg2000\.RAW: 109 generators \(98 in service, 9364\.4 MW\) have no model in", w.message)
     else:
-        assert att.warnings == ()
+        assert att.warnings == () and att.unmodelled == ()
 
 
 @needs_data("andes", "kundur_full.dyr")
@@ -175,7 +179,8 @@ def test_attachments_report_missing_generators_and_orphan_controls(tmp_path):
     assert any(re.search(r"case\.dyr line 9: IEEEST \(line 9\) refer to generator ID '1' at bus 3, which the RAW "
                          r"does not have: bus 3 is at case\.raw line 6, it has no generator", e) for e in errors)
     assert any("IEEEST (line 9) at bus 3 ID '1' have no machine model" in e for e in errors)
-    assert [i.lines for i in att.warnings] == [(9,)]   # and no exciter: a warning
+    assert [i.lines for i in att.warnings] == [(9,), (13,)]   # no exciter; and RAW gen (4, '9') has no model
+    assert [(g.I, g.ID) for g in att.unmodelled] == [(4, "9")]
     # a second exciter at a machine
     att2 = attachments(parse_dyr(DYR + "  1 'EXST1' 1 0 1 -1 0 0 100 0.1 5 -5 0 0 1 /\n", "case.dyr"), raw)
     assert any("EXST1 at bus 1 ID '1' is a second exciter of this generator (the first: SEXS at line 4)"

@@ -333,6 +333,8 @@ class Attachments:
     """Per generator (bus, ID) its models, and the issues found."""
     machines: dict
     issues: tuple[Issue, ...]
+    unmodelled: tuple = ()   #: the RAW generator records no DYR record names
+
 
     @property
     def errors(self) -> tuple[Issue, ...]:
@@ -364,7 +366,8 @@ def attachments(dyr: DyrData, raw) -> Attachments:
         control without a machine model, for two models of one family at one generator,
         for a remote bus (a stabilizer's BUSR/REMBUS, IEEEG1's JBUS) the RAW lacks;
         a warning for a stabilizer without an exciter (the stabilizer then has no input
-        to act on; PSS/E accepts it, ANDES issue #380 fails on it).
+        to act on; PSS/E accepts it, ANDES issue #380 fails on it), and one warning
+        listing the RAW generators no DYR record names (also in ``unmodelled``).
     """
     gens = {(g.I, g.ID.strip()): g for g in raw.generators}
     buses = {b.I: b for b in raw.buses}
@@ -425,4 +428,12 @@ def attachments(dyr: DyrData, raw) -> Attachments:
             st = slots["stabilizer"]
             issues.append(Issue("warning", f"{dyr.path} line {st.line}: stabilizer {st.model} at bus {bus} ID "
                                            f"'{ident}' has no exciter to act on", (st.line,)))
-    return Attachments(machines, tuple(issues))
+    unmodelled = tuple(g for g in raw.generators if (g.I, g.ID.strip()) not in groups)
+    if unmodelled:
+        on = [g for g in unmodelled if g.STAT]
+        shown = ", ".join(f"bus {g.I} ID '{g.ID}' (line {g.line})" for g in unmodelled[:5])
+        more = f", ... ({len(unmodelled) - 5} more)" if len(unmodelled) > 5 else ""
+        issues.append(Issue("warning", f"{raw.path}: {len(unmodelled)} generators ({len(on)} in service, "
+                                       f"{sum(g.PG for g in on):.1f} MW) have no model in {dyr.path}: "
+                                       f"{shown}{more}", tuple(g.line for g in unmodelled)))
+    return Attachments(machines, tuple(issues), unmodelled)
