@@ -102,12 +102,34 @@ def test_counts_match_andes(name):
 
 if importlib.util.find_spec("andes") is not None:   # a test-only reference, not in the [test] extra yet
     @pytest.mark.slow
-    @pytest.mark.parametrize("name", _with_data(("andes/ieee14.raw",), ("andes/npcc.raw",)))
-    def test_counts_match_live_andes(name):
+    @pytest.mark.parametrize("name", _with_data(("andes/ieee14.raw",), ("andes/npcc.raw",), ("andes/wecc.raw",)))
+    def test_counts_and_values_match_live_andes(name):
+        """ANDES's own PSS/E reader (an independent implementation) on the same file: counts, and
+        bus voltages, loads, generators and branch impedances field by field."""
         import andes
+        import numpy as np
         ss = andes.load(str(SHARED_DATA / name), setup=False, no_output=True, default_config=True)
+        raw = read_raw(SHARED_DATA / name)
         live = (ss.Bus.n, ss.PQ.n, ss.PV.n + ss.Slack.n, ss.Shunt.n, ss.Line.n, ss.Area.n)
-        assert live == ANDES_COUNTS[name] == _andes_view(read_raw(SHARED_DATA / name))
+        assert live == ANDES_COUNTS[name] == _andes_view(raw)
+        sb = raw.case.SBASE
+        a = {k: np.asarray(v) for k, v in dict(
+            bus=ss.Bus.idx.v, v0=ss.Bus.v0.v, a0=ss.Bus.a0.v, pq_bus=ss.PQ.bus.v, p0=ss.PQ.p0.v, q0=ss.PQ.q0.v,
+            bus1=ss.Line.bus1.v, bus2=ss.Line.bus2.v, r=ss.Line.r.v, x=ss.Line.x.v, b=ss.Line.b.v).items()}
+        np.testing.assert_array_equal(a["bus"], column(raw.buses, "I"))
+        np.testing.assert_allclose(a["v0"], column(raw.buses, "VM"), rtol=1e-12)
+        np.testing.assert_allclose(a["a0"], np.deg2rad(column(raw.buses, "VA")), rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(a["pq_bus"], column(raw.loads, "I"))
+        np.testing.assert_allclose(a["p0"], column(raw.loads, "PL") / sb, rtol=1e-12)
+        np.testing.assert_allclose(a["q0"], column(raw.loads, "QL") / sb, rtol=1e-12)
+        nb = len(raw.branches)
+        np.testing.assert_array_equal(a["bus1"][:nb], column(raw.branches, "I"))
+        np.testing.assert_array_equal(a["bus2"][:nb], column(raw.branches, "J"))
+        for ours, theirs in (("R", "r"), ("X", "x"), ("B", "b")):
+            np.testing.assert_allclose(a[theirs][:nb], column(raw.branches, ours), rtol=1e-12)
+        pv, sl = ss.PV, ss.Slack
+        gens = sorted(zip([*pv.bus.v, *sl.bus.v], [*pv.p0.v, *sl.p0.v], [*pv.Sn.v, *sl.Sn.v]))
+        assert gens == pytest.approx(sorted((g.I, g.PG / sb, g.MBASE) for g in raw.generators), rel=1e-12)
 
 
 @needs_data("psse", "ACTIVSg2000.RAW")
