@@ -102,7 +102,8 @@ def test_counts_match_andes(name):
 
 if importlib.util.find_spec("andes") is not None:   # a test-only reference, not in the [test] extra yet
     @pytest.mark.slow
-    @pytest.mark.parametrize("name", _with_data(("andes/ieee14.raw",), ("andes/npcc.raw",), ("andes/wecc.raw",)))
+    @pytest.mark.parametrize("name", _with_data(("andes/ieee14.raw",), ("andes/npcc.raw",), ("andes/wecc.raw",),
+                                                ("psse/IEEE_39_bus.RAW",), ("psse/Hawaii40_20231026.RAW",)))
     def test_counts_and_values_match_live_andes(name):
         """ANDES's own PSS/E reader (an independent implementation) on the same file: counts, and
         bus voltages, loads, generators and branch impedances field by field."""
