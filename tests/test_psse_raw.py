@@ -106,7 +106,7 @@ if importlib.util.find_spec("andes") is not None:   # a test-only reference, not
                                                 ("psse/IEEE_39_bus.RAW",), ("psse/Hawaii40_20231026.RAW",)))
     def test_counts_and_values_match_live_andes(name):
         """ANDES's own PSS/E reader (an independent implementation) on the same file: counts, and
-        bus voltages, loads, generators and branch impedances field by field."""
+        bus voltages, loads, generators, branch and transformer impedances and taps field by field."""
         import andes
         import numpy as np
         ss = andes.load(str(SHARED_DATA / name), setup=False, no_output=True, default_config=True)
@@ -128,6 +128,13 @@ if importlib.util.find_spec("andes") is not None:   # a test-only reference, not
         np.testing.assert_array_equal(a["bus2"][:nb], column(raw.branches, "J"))
         for ours, theirs in (("R", "r"), ("X", "x"), ("B", "b")):
             np.testing.assert_allclose(a[theirs][:nb], column(raw.branches, ours), rtol=1e-12)
+        t = raw.transformers     # ANDES's Line entries after the branches; these files have CW = CZ = 1
+        assert {(x.CW, x.CZ) for x in t} == {(1, 1)}
+        line = {k: np.asarray(getattr(ss.Line, k).v)[nb:] for k in ("r", "x", "tap", "phi")}
+        np.testing.assert_allclose(line["r"], column(t, "R1_2"), rtol=1e-12)
+        np.testing.assert_allclose(line["x"], column(t, "X1_2"), rtol=1e-12)
+        np.testing.assert_allclose(line["tap"], column(t, "WINDV1") / column(t, "WINDV2"), rtol=1e-12)
+        np.testing.assert_allclose(line["phi"], np.deg2rad(column(t, "ANG1")), rtol=1e-12, atol=1e-15)
         pv, sl = ss.PV, ss.Slack
         gens = sorted(zip([*pv.bus.v, *sl.bus.v], [*pv.p0.v, *sl.p0.v], [*pv.Sn.v, *sl.Sn.v]))
         assert gens == pytest.approx(sorted((g.I, g.PG / sb, g.MBASE) for g in raw.generators), rel=1e-12)
