@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import ast
 import json
-import logging
 import re
 import subprocess
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -69,8 +69,8 @@ def test_pf_equals_pandapower(capsys, name, op, request):
     res = json.loads(out)
     if op:
         case, _ = dispatch_sweep(case, op)
-    logging.getLogger("pandapower").setLevel(logging.ERROR)
-    with _quiet():
+    with warnings.catch_warnings():                 # pandas FutureWarnings from inside pandapower
+        warnings.simplefilter("ignore", FutureWarning)
         net = from_ppc(_to_ppc(case), f_hz=case.frequency_hz, validate_conversion=False)
         pp.runpp(net, tolerance_mva=1e-9, max_iteration=30, init="dc")
     buses = res["buses"]
@@ -83,19 +83,6 @@ def test_pf_equals_pandapower(capsys, name, op, request):
     slack = int(np.flatnonzero(np.asarray(case.buses["kind"]) == 1)[0])
     assert buses[slack]["p_gen"] * case.base_mva == pytest.approx(float(net.res_ext_grid.p_mw.iloc[0]), abs=1e-5)
     assert res["max_mismatch"] < 1e-8
-
-
-class _quiet:
-    """pandas' FutureWarnings from inside pandapower's converter are not ours to see."""
-
-    def __enter__(self):
-        import warnings
-        self._w = warnings.catch_warnings()
-        self._w.__enter__()
-        warnings.simplefilter("ignore", FutureWarning)
-
-    def __exit__(self, *exc):
-        return self._w.__exit__(*exc)
 
 
 # ------------------------------------------------------------------ signals
