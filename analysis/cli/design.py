@@ -129,7 +129,8 @@ def three_way_table(cont: list[dict], sampled: list[dict], nonlinear: list[dict]
 def register(sub) -> None:
     sp = sub.add_parser("signals", help="rank stabilizing signals by modal residue (Table 2.2)")
     add_case_args(sp)
-    sp.add_argument("--mode-hz", type=bounded_float(0.0, 50.0, unit="Hz"), help="critical mode frequency (default: found automatically)")
+    sp.add_argument("--mode-hz", type=bounded_float(0.0, 50.0, unit="Hz"),
+                    help="critical mode frequency (default: found automatically)")
     sp.add_argument("--limit", type=positive_int, default=8, help="remote rows shown")
     sp.add_argument("--extra", action="append", help="also rank this signal, e.g. th93+th110-th137-th140")
     sp.set_defaults(func=cmd_signals)

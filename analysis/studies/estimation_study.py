@@ -400,7 +400,8 @@ def plot_lambda_runs(path, lam_runs: dict, n_runs: int, threshold: float = 2.0) 
     ax = fig.subplots()
     for (q, lam), mk in zip(lam_runs.items(), ("o", "s", "^")):
         hit = np.mean(np.abs(lam) > threshold)
-        ax.plot(np.arange(1, lam.size + 1), lam, mk, ms=2.5, label=f"Q = {q:g} I: detected in {100 * hit:.1f} % of runs")
+        ax.plot(np.arange(1, lam.size + 1), lam, mk, ms=2.5,
+                label=f"Q = {q:g} I: detected in {100 * hit:.1f} % of runs")
     ax.axhline(threshold, color="k", ls="--", lw=1, label=f"lambda_max = {threshold:g}")
     ax.set_xlabel("Monte Carlo run")
     ax.set_ylabel("normalised innovation lambda (eq. 3.22)")
@@ -437,9 +438,12 @@ def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None)
                    "mape_k_peak": float(py.mape_k.max()), "mae_k_peak": float(py.mae_k.max()),
                    "step_ms_python_median": 1e3 * float(np.median(py.step_s)),
                    "step_ms_c_median": 1e3 * float(np.median(c.step_s)),
-                   "pre_fault": {"mape_percent": float(py.mape_k[t < 5].mean()), "mae_rad": float(py.mae_k[t < 5].mean())},
-                   "post_6s": {"mape_percent": float(py.mape_k[t > 6].mean()), "mae_rad": float(py.mae_k[t > 6].mean())},
-                   "fault_bus7_v_hat_during_fault": [float(py.x_hat[fault, nb + i7].min()), float(py.x_hat[fault, nb + i7].max())]}
+                   "pre_fault": {"mape_percent": float(py.mape_k[t < 5].mean()),
+                                 "mae_rad": float(py.mae_k[t < 5].mean())},
+                   "post_6s": {"mape_percent": float(py.mape_k[t > 6].mean()),
+                               "mae_rad": float(py.mae_k[t > 6].mean())},
+                   "fault_bus7_v_hat_during_fault": [float(py.x_hat[fault, nb + i7].min()),
+                                                     float(py.x_hat[fault, nb + i7].max())]}
     # variants: fast mode (H checked every step), bad-data logic on every channel
     fast = run_estimation(model, t, v, engine="c", mode="fast", jacobian_check_every=1, **kw)
     res["fast_check_every_1"] = {"mape_percent": fast.mape, "mae_rad": fast.mae,
@@ -448,8 +452,9 @@ def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None)
     for lm, dv in ((3.0, 0.0), (3.0, 1e-2)):
         r = run_estimation(model, t, v, engine="c", lambda_max=lm, disturbance_variance=dv, **kw)
         res["bdd_all_channels"][f"lambda_max={lm:g}, disturbance_variance={dv:g}"] = {
-            "mape_percent": r.mape, "mae_rad": r.mae, "flagged": int(r.flagged.sum()), "replaced": int(r.replaced.sum()),
-            "disturbance_steps": int(r.disturbance.sum()), "first_disturbance_t": float(t[r.disturbance][0]) if r.disturbance.any() else None,
+            "mape_percent": r.mape, "mae_rad": r.mae, "flagged": int(r.flagged.sum()),
+            "replaced": int(r.replaced.sum()), "disturbance_steps": int(r.disturbance.sum()),
+            "first_disturbance_t": float(t[r.disturbance][0]) if r.disturbance.any() else None,
             "theta7_lambda_at_5.01": float(r.lam[int(np.argmin(np.abs(t - 5.01))), model.channel_index("theta@7")])}
     _plot(out / "est_mape_k.png", t, [(py.mape_k, "MAPE(k)", "-")], ylabel="MAPE(k) (%)", logy=True,
           title="ieee50, fault at bus 7 (5 s): MAPE(k) of the bus-voltage magnitudes (eq. 3.25)")
@@ -512,7 +517,7 @@ def main(argv=None) -> int:
     text = json.dumps(res, indent=1, default=float)
     if args.json:
         Path(args.json).write_text(text)
-    print(text)                                             # CLI entry point, not library code
+    print(text)  # noqa: T201 -- the study's command-line entry point, not library code
     return 0
 
 
