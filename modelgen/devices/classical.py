@@ -7,7 +7,9 @@ the q axis, :math:`E'\\angle\\delta = V + j x'_d I` (A.30); :math:`r_a` is negle
     2H\\,\\dot{\\Delta\\omega} = T_m - T_e - K_D\\Delta\\omega,\\qquad
     \\dot\\delta = \\omega_0\\Delta\\omega,\\qquad T_e = E' i_q
 
-with :math:`i_d = (E' - v_q)/x'_d`, :math:`i_q = v_d/x'_d` (machine base).
+with :math:`i_d = (E' - v_q)/x'_d`, :math:`i_q = v_d/x'_d` (machine base).  Port ``Pe`` (an
+algebraic variable, for a stabilizer to take): the terminal electrical power
+:math:`P_e = v_d i_d + v_q i_q`, machine base (equal to :math:`T_e` as r_a = 0).
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ class ClassicalMachine(DeviceModel):
         Variable("omega", "pu", "rotor speed deviation from synchronous"),
         Variable("delta", "rad", "rotor angle of the internal voltage"),
     )
+    algebraics = (Variable("Pe", "pu mach", "electrical power at the terminals (machine base)"),)
     inputs = (
         Variable("Vre", "pu", "terminal voltage, D component"),
         Variable("Vim", "pu", "terminal voltage, Q component"),
@@ -53,7 +56,7 @@ class ClassicalMachine(DeviceModel):
         Parameter("D", "pu mach", "machine", "K_D", "damping coefficient (pu torque / pu speed)", lo=0,
                   default=0.0),
     )
-    gives = {"omega": "omega", "delta": "delta"}
+    gives = {"omega": "omega", "delta": "delta", "Pe": "Pe"}
     takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Tm": from_port(Role.GOVERNOR, "Tm")}
 
     @classmethod
@@ -68,7 +71,7 @@ class ClassicalMachine(DeviceModel):
         Te = p["E"] * iq                                                                  # (A.31)
         rhs = {"omega": w["Tm"] - Te - p["D"] * x["omega"], "delta": p["omega0"] * x["omega"]}
         i_re, i_im = machine_to_network(id_, iq, x["delta"])
-        return rhs, {}, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
+        return rhs, {"Pe": vd * id_ + vq * iq - y["Pe"]}, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
 
     @classmethod
     def parameters_from(cls, data, n, info):
@@ -82,5 +85,6 @@ class ClassicalMachine(DeviceModel):
         v = ctx.v
         i_m = np.conj(ctx.s / v) / p["s_ratio"]
         e = v + 1j * p["xd1"] * i_m
-        return InitResult({"omega": np.zeros(len(v)), "delta": np.angle(e), "Tm": (e * np.conj(i_m)).real},
+        pe = (e * np.conj(i_m)).real
+        return InitResult({"omega": np.zeros(len(v)), "delta": np.angle(e), "Pe": pe, "Tm": pe},
                           {"E": np.abs(e)})

@@ -11,6 +11,16 @@ States (machine base): speed deviation :math:`\\Delta\\omega` (pu), rotor angle
     T_e &= E'_d i_d + E'_q i_q - (x'_d - x'_q) i_d i_q                          && (A.5)\\\\
     v_d &= -r_a i_d + x'_q i_q + E'_d,\\quad v_q = -r_a i_q - x'_d i_d + E'_q    && (A.6, A.7)
 
+Ports: ``omega``, ``delta`` (states), ``Pe`` and ``XadIfd`` (algebraic variables, so that an
+exciter or stabilizer can take them):
+
+.. math::
+    P_e &= v_d i_d + v_q i_q \\qquad\\text{(terminal electrical power, machine base)}\\\\
+    X_{ad}I_{fd} &= E'_q + (x_d - x'_d)\\,i_d \\qquad\\text{(field current, in the exciter's
+    per unit: 1 pu is the field current of 1 pu air-gap voltage on the air-gap line)}
+
+(without saturation the steady-state field current equals E_fd).
+
 Assumptions: no saturation, no subtransient circuits, stator transients and speed
 voltage variations neglected (T_e taken equal to air-gap power).  Impedances,
 H and K_D on the machine base; the injected current is converted to the system
@@ -50,6 +60,10 @@ class TwoAxisMachine(DeviceModel):
         Variable("Eq1", "pu", "q-axis transient voltage E'_q"),
         Variable("Ed1", "pu", "d-axis transient voltage E'_d"),
     )
+    algebraics = (
+        Variable("Pe", "pu mach", "electrical power at the terminals (machine base)"),
+        Variable("XadIfd", "pu", "field current X_ad I_fd (exciter per unit)"),
+    )
     inputs = (
         Variable("Vre", "pu", "terminal voltage, D component"),
         Variable("Vim", "pu", "terminal voltage, Q component"),
@@ -84,7 +98,7 @@ class TwoAxisMachine(DeviceModel):
         Parameter("D", "pu mach", "machine", "K_D", "damping coefficient (pu torque / pu speed)", lo=0,
                   default=0.0),
     )
-    gives = {"omega": "omega", "delta": "delta"}
+    gives = {"omega": "omega", "delta": "delta", "Pe": "Pe", "XadIfd": "XadIfd"}
     takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Efd": from_port(Role.EXCITER, "Efd"),
              "Tm": from_port(Role.GOVERNOR, "Tm")}
 
@@ -103,8 +117,10 @@ class TwoAxisMachine(DeviceModel):
             "Eq1": -x["Eq1"] - (p["xd"] - p["xd1"]) * id_ + w["Efd"],                    # (A.3)
             "Ed1": -x["Ed1"] + (p["xq"] - p["xq1"]) * iq,                                # (A.4)
         }
+        res = {"Pe": vd * id_ + vq * iq - y["Pe"],
+               "XadIfd": x["Eq1"] + (p["xd"] - p["xd1"]) * id_ - y["XadIfd"]}
         i_re, i_im = machine_to_network(id_, iq, x["delta"])
-        return rhs, {}, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
+        return rhs, res, (p["s_ratio"] * i_re, p["s_ratio"] * i_im)
 
     @classmethod
     def parameters_from(cls, data, n, info):
@@ -129,4 +145,4 @@ class TwoAxisMachine(DeviceModel):
         Efd = Eq1 + (p["xd"] - p["xd1"]) * id_
         Te = Ed1 * id_ + Eq1 * iq - (p["xd1"] - p["xq1"]) * id_ * iq
         return InitResult({"omega": np.zeros_like(delta), "delta": delta, "Eq1": Eq1, "Ed1": Ed1,
-                           "Efd": Efd, "Tm": Te})
+                           "Pe": vd * id_ + vq * iq, "XadIfd": Efd, "Efd": Efd, "Tm": Te})
