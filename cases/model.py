@@ -47,7 +47,14 @@ ID_MAX = 2 ** 31 - 1
 
 
 def non_integer_rows(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Indices of ``values`` that are not finite integers in ``lo..hi`` (every reader's id check)."""
+    """Indices of ``values`` that are not finite integers in ``lo..hi`` (every reader's id check).
+
+    Parameters
+    ----------
+    values : ndarray of float
+    lo, hi : float
+        Inclusive bounds.
+    """
     with np.errstate(invalid="ignore"):
         return np.flatnonzero(~np.isfinite(values) | (values != np.round(values)) | (values < lo)
                               | (values > hi))
@@ -62,6 +69,19 @@ class Column:
     (limits that may be absent); every other column must be finite.  Integer
     columns are finite integers in ``lo..hi`` (ids: 1..:data:`ID_MAX`).  A ``text``
     column holds one non-empty name per row (a device table's ``model``).
+
+    Attributes
+    ----------
+    name, unit, meaning : str
+        Column name, unit (``pu sys``, ``s``, ``-``...) and one-line meaning (``cases/FORMAT.md``).
+    lo, hi : float
+        Valid range.
+    lo_open : bool
+        Strict lower bound.
+    default : float or None
+        Value of a missing column; ``None``: required.
+    integer, finite, text : bool
+        Integer column; finite values required; a text (model name) column.
     """
 
     name: str
@@ -350,6 +370,23 @@ class Case:
     (and whether its machine model takes what it gives) are checked by its model when
     a system is built.  Errors name the file and line (or table row) of the row at fault.
     ``governors`` is optional (an empty table by default).
+
+    Attributes
+    ----------
+    name : str
+        Case name (``case.toml``).
+    base_mva, frequency_hz : float
+        System base (MVA) and nominal frequency (Hz).
+    buses, branches : Table
+        The network (``cases/FORMAT.md``: ``buses.csv``, ``branches.csv``).
+    machines, exciters, stabilizers, svcs, governors : Table
+        The device tables, each row a ``model`` and its parameters.
+    citation : mapping of str to str
+        Where the data come from (``[citation]``).
+    sweep : mapping
+        The stress sweep (``[sweep]``: machines raised together, ``p_mw`` points).
+    source : str
+        File or folder the case was read from, quoted in errors.
     """
 
     name: str
@@ -448,6 +485,10 @@ def check_topology(case: Case) -> None:
     Called by :class:`Case` validation, so no power flow ever starts on a network
     that has no branches, only out-of-service branches, isolated buses, or an
     island without the slack bus (each would show up as a singular Jacobian).
+
+    Parameters
+    ----------
+    case : Case
 
     Raises
     ------
