@@ -352,3 +352,26 @@ def test_estimator_thread_drops_the_oldest_when_behind():
     gate.set()
     w.close()
     assert w.dropped >= 6 and seen[-1] == 9 and len(seen) + w.dropped == 10
+
+
+# ------------------------------------------------------------------------------- closed loop
+@pytest.mark.slow
+def test_closed_loop_over_loopback_equals_the_cosimulation(ieee50_case):
+    """Case C with the PMU frames and the estimated signal crossing 127.0.0.1 as C37.118 streams
+    gives the co-simulation's loop to float32 rounding (no fault: a bolted fault drives a
+    measured magnitude through zero, which a polar phasor on the wire cannot carry negative)."""
+    from analysis.control.conventional_sdc import tune_conventional_sdc
+    from analysis.control.cosim import LoopConfig, run_closed_loop
+    from analysis.dynamics.events import InputPulse
+    from analysis.steady.operating_point import operating_point
+    from analysis.studies.stream_loop import run_stream_closed_loop
+    sdc, _ = tune_conventional_sdc(operating_point(ieee50_case, 1700), zeta_target=0.165, signal="I139-145")
+    cfg = LoopConfig("C", sdc.controller(), remote_inputs=("I139-145",), noise_sigma=0.001, seed=1)
+    events = [InputPulse("G93.Tm", t=0.3, duration=0.1, delta=0.05)]
+    ref = run_closed_loop(operating_point(ieee50_case, 1700), events, cfg, t_end=2.0)
+    net = run_stream_closed_loop(operating_point(ieee50_case, 1700), events, cfg, t_end=2.0)
+    assert net.meta["signal_timeouts"] == 0 and net.meta["receiver"]["errors"] == {}
+    assert net.meta["receiver"]["snapshots_complete"] == 200
+    for key in ("I139-145.used", "Vsup"):           # float32 phasors: ~1e-7 relative, through the loop
+        scale = np.abs(ref.signals[key]).max()
+        np.testing.assert_allclose(net.signals[key], ref.signals[key], rtol=0, atol=1e-5 * scale, err_msg=key)

@@ -270,8 +270,9 @@ class Publisher:
         return cfgs
 
     def _data(self, cfg: ConfigFrame, k: int) -> bytes | None:
-        z = self.frames[k % len(self.frames)]
-        zp = self.frames[(k - 1) % len(self.frames)]
+        return self._encode(cfg, k, self.frames[k % len(self.frames)], self.frames[(k - 1) % len(self.frames)])
+
+    def _encode(self, cfg: ConfigFrame, k: int, z: np.ndarray, zp: np.ndarray) -> bytes | None:
         lay, rate = self.layout, self.layout.rate
         change = self.faults.config_change_at
         blocks, skew = [], 0.0
@@ -325,6 +326,26 @@ class Publisher:
                 s.connect((self.host, self.port))
             self._socks.append(s)
             self._on.append(True)
+
+    def open(self) -> None:
+        """Connect (TCP) or create the sockets (UDP) and send every stream's CFG-2."""
+        self._open()
+        self._last = None
+        for i, c in enumerate(self.configs):
+            self._send(i, encode_config(c))
+            self.sent["config"] += 1
+
+    def send_snapshot(self, k: int, z) -> None:
+        """Send frame ``k`` of every stream now, from the channel vector ``z`` (no faults, no pacing;
+        for a loop that produces frames as it goes).  Call :meth:`open` first."""
+        z = np.asarray(z, float)
+        zp = z if self._last is None else self._last
+        for i, c in enumerate(self.configs):
+            data = self._encode(c, k, z, zp)
+            if data is not None and self._on[i]:
+                self._send(i, data)
+                self.sent["data"] += 1
+        self._last = z
 
     def close(self) -> None:
         for s in self._socks:
