@@ -5,6 +5,7 @@ bad input against the messages (file, line, model, bus, ID).
 """
 from __future__ import annotations
 
+import importlib.util
 import re
 
 import pytest
@@ -230,3 +231,51 @@ def test_fuzz_only_case_data_errors(pos, insert):
         parse_dyr(DYR[:pos], "fuzz.dyr")
     except CaseDataError as exc:
         assert re.match(r"fuzz\.dyr line \d+: ", str(exc)), str(exc)
+
+
+# ANDES 2.0 reads ESST1A (Hawaii40: KA = 100, TA = -100, VAMAX = 453.97) and ESAC1A (ACTIVSg2000:
+# KA = 15.2, VAMAX = 326) in another order than the PSS/E CON lists of MODELS (PowerSystems.jl's map
+# agrees with MODELS, and only MODELS' reading gives positive time constants and KA >> VAMAX).
+ANDES_DISAGREES = {"ESST1A", "ESAC1A"}
+_ANDES_MACHINE = dict(Xd="xd", Xq="xq", Xd1="xd1", Xq1="xq1", Xd2="xd2", Xl="xl")
+
+
+@needs_data("psse", "Hawaii40_20231026.dyr")
+def test_esst1a_reading_is_physical():
+    rec = next(r for r in read_dyr(SHARED_DATA / "psse" / "Hawaii40_20231026.dyr").records if r.model == "ESST1A")
+    # line 135: 37 'ESST1A' 1 1 1 0 100 -100 8.36 10.87 8.07 7.45 453.97 0.37 100 -100 100 -100 0.05 0.05 1.04 5 2.8 /
+    p = rec.named()
+    assert rec.line == 135
+    assert (p["TC"], p["TB"], p["KA"], p["TA"], p["VAMAX"], p["KLR"], p["ILR"]) == (8.36, 10.87, 453.97, 0.37, 100,
+                                                                                   5, 2.8)
+
+
+if importlib.util.find_spec("andes") is not None:   # a test-only reference, not in the [test] extra yet
+    @pytest.mark.slow
+    @pytest.mark.parametrize("raw_name, dyr_name", [
+        pytest.param(RAW_OF[d], d, marks=needs_data(*d.split("/"))) for d in
+        ("andes/ieee14.dyr", "andes/kundur_full.dyr", "andes/npcc_full.dyr", "andes/wecc_full.dyr",
+         "psse/Hawaii40_20231026.dyr")])
+    def test_parameters_match_live_andes_by_name(raw_name, dyr_name):
+        """ANDES's DYR reader on the same files: every parameter ANDES keeps under our name agrees."""
+        import andes
+        import numpy as np
+        ss = andes.load(str(SHARED_DATA / raw_name), addfile=str(SHARED_DATA / dyr_name), setup=False,
+                        no_output=True, default_config=True)
+        dyr = read_dyr(SHARED_DATA / dyr_name)
+        compared = 0
+        for model, n in dyr.model_counts().items():
+            if model not in MODELS or model in ANDES_DISAGREES or model not in ss.models:
+                continue
+            theirs, recs = ss.models[model], [r for r in dyr.records if r.model == model]
+            assert theirs.n == n, model
+            for k, name in enumerate(MODELS[model].names):
+                attr = "M" if name == "H" else _ANDES_MACHINE.get(name, name)
+                if not hasattr(theirs, attr):
+                    continue
+                ours = np.array([(2.0 if name == "H" else 1.0) * r.params[k] for r in recs])   # ANDES M = 2H
+                np.testing.assert_allclose(np.asarray(getattr(theirs, attr).v, float), ours, rtol=1e-12,
+                                           err_msg=f"{model}.{name}")
+                compared += 1
+        assert compared > 20
+
