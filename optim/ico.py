@@ -93,6 +93,15 @@ class Frame:
 
     ``A, B, C, B1, C1`` are :math:`\\bar A, \\bar B, \\bar C, \\bar B_1, \\bar C_1`
     after the accumulated similarity; ``D12, D21, D11`` are unaffected.
+
+    Attributes
+    ----------
+    A, B, C, B1, C1 : ndarray
+        The augmented matrices of the module docstring in the current coordinates.
+    D12, D21, D11 : ndarray
+        Feedthroughs (not changed by a similarity).
+    blocks : list of list of int, optional
+        Column indices of each modal block when the frame is in modal coordinates.
     """
 
     A: np.ndarray
@@ -153,6 +162,13 @@ def modal_basis(A: np.ndarray, cluster_tol: float = 1e-2) -> tuple[np.ndarray, f
     """Real modal basis ``T`` (``T^{-1} A T`` block diagonal, normal), ``cond(T)``, blocks.
 
     ``blocks`` lists the column indices of each real pole / complex pair / cluster.
+
+    Parameters
+    ----------
+    A : ndarray
+        Square matrix (the closed-loop state matrix).
+    cluster_tol : float
+        Relative distance below which eigenvalues form one cluster (below).
 
     A complex pair :math:`\\lambda = \\sigma \\pm j\\omega` with eigenvector
     :math:`v = a + jb` gives the columns ``[a, b]`` and the block
@@ -290,6 +306,14 @@ def region_blocks(region: PoleRegion, PA, P, N: int):
     """Region matrices :math:`\\mathcal M_D(P, A)` (list) for ``PA = P A``, ``P``.
 
     Works on numpy arrays and cvxpy expressions alike.
+
+    Parameters
+    ----------
+    region : PoleRegion
+    PA, P : ndarray or cvxpy expression
+        :math:`P A` and the certificate :math:`P` (N x N).
+    N : int
+        State dimension.
     """
     kron = np.kron if isinstance(PA, np.ndarray) else cp.kron
     out = []
@@ -313,6 +337,14 @@ def region_measure(region: PoleRegion, A_cl: np.ndarray, P: np.ndarray) -> float
 
     Congruence invariant; ``<= -delta`` means the region LMIs hold with
     margin :math:`\\delta\\, I\\otimes P`.
+
+    Parameters
+    ----------
+    region : PoleRegion
+    A_cl : ndarray
+        Closed-loop state matrix.
+    P : ndarray
+        Certificate (symmetric positive definite).
     """
     L = np.linalg.cholesky(0.5 * (P + P.T))
     Li = np.linalg.inv(L)
@@ -332,6 +364,25 @@ def region_lmis(f: Frame, region: PoleRegion, theta0: np.ndarray, dP, dth, w: fl
     ``dP = None`` fixes the certificate :math:`P = I` (exact LMI in ``dth``).
     Imposes :math:`\\mathcal M_D(I+\\Delta P, A_{cl}) + \\delta\\,I\\otimes(I+\\Delta P)
     \\preceq r I` with ``rhs = r`` (a cvxpy scalar or number) and ``margin = delta``.
+
+    Parameters
+    ----------
+    f : Frame
+    region : PoleRegion
+    theta0 : ndarray
+        Current controller :math:`\\Theta_0`.
+    dP, dth : cvxpy expression or None
+        Steps :math:`\\Delta P`, :math:`\\Delta\\Theta` (``None``: fixed, above).
+    w : float
+        Weight of the over-bound of the bilinear term (> 0).
+    rhs : cvxpy expression or float
+        :math:`r`.
+    margin : float
+        :math:`\\delta`.
+
+    Returns
+    -------
+    list of cvxpy constraints
     """
     N = f.N
     A0, _, _, _ = f.closed(theta0)
@@ -373,7 +424,27 @@ def region_lmis(f: Frame, region: PoleRegion, theta0: np.ndarray, dP, dth, w: fl
 
 
 def brl_lmi(f: Frame, theta0: np.ndarray, dP, dth, gamma, w: float, eps: float):
-    """Over-bounded bounded-real LMI around ``(P = I, theta0)``, strict by ``eps diag(P, I, I)``."""
+    """Over-bounded bounded-real LMI around ``(P = I, theta0)``, strict by ``eps diag(P, I, I)``.
+
+    Parameters
+    ----------
+    f : Frame
+        The plant in certificate coordinates (current certificate ``I``).
+    theta0 : ndarray
+        Current controller :math:`\\Theta_0`.
+    dP, dth : cvxpy expression
+        Steps :math:`\\Delta P` (symmetric) and :math:`\\Delta\\Theta`.
+    gamma : cvxpy expression or float
+        The H-infinity bound :math:`\\gamma`.
+    w : float
+        Weight of the over-bound :math:`w\\,\\mathcal U\\mathcal U^T + w^{-1}\\mathcal V^T\\mathcal V` (> 0).
+    eps : float
+        Strictness margin.
+
+    Returns
+    -------
+    list of cvxpy constraints
+    """
     N = f.N
     A0, B0, C0, D0 = f.closed(theta0)
     nw, nz, m = B0.shape[1], C0.shape[0], f.B.shape[1]

@@ -24,6 +24,23 @@ def region_search(plants, th0, mask, n_u, n_y, region, target, controller, check
     Nelder-Mead until every plant is inside the region by ``target``.
     ``controller(theta, n_u, n_y)`` builds the controller, ``check(plants, K, region)`` returns
     the per-plant region margins first.
+
+    Parameters
+    ----------
+    plants : sequence of Plant
+        Generalised plants (last ``n_u`` inputs / ``n_y`` outputs are u / y).
+    th0 : ndarray
+        Start controller :math:`\\Theta_0`.
+    mask : ndarray
+        Structure of :math:`\\Theta`: entries > 0 are free, the others are held at 0.
+    n_u, n_y : int
+        Number of control inputs and measurements.
+    region : PoleRegion or sequence of PoleRegion
+        One region, or one per plant.
+    target : float
+        Worst margin sought; the search stops once every plant reaches it.
+    controller, check : callable
+        As above.
     """
     from scipy.optimize import minimize
 

@@ -149,7 +149,6 @@ def test_every_public_parameter_is_documented_or_listed():
         "\n".join(stale)
 
 
-_TODO = "TODO (issue 12 item 5): parameters not yet in the docstring"
 #: For an object whose signature is being changed by other work: any parameter may be missing.
 ANY = "*"
 _TODO_CONTROL = ("TODO (issue 12 item 5): analysis.control's signatures are being reworked (one controller/"
@@ -196,13 +195,4 @@ UNDOCUMENTED: dict[str, tuple[tuple[str, ...], str]] = {
     "analysis.dynamics.simulate.simulate": ((ANY,), _TODO_REWORK),
     "analysis.smallsignal.modal.modal_analysis": ((ANY,), _TODO_REWORK),
     "analysis.studies.case_studies.run_task": ((ANY,), _TODO_REWORK),
-    "optim.ico.Frame": (('A', 'B', 'C', 'B1', 'C1', 'D12', 'D21', 'D11', 'blocks'), _TODO),
-    "optim.ico.brl_lmi": (('f', 'theta0', 'dP', 'dth', 'gamma', 'w', 'eps'), _TODO),
-    "optim.ico.modal_basis": (('A', 'cluster_tol'), _TODO),
-    "optim.ico.region_blocks": (('region', 'PA', 'P', 'N'), _TODO),
-    "optim.ico.region_lmis": (('f', 'region', 'theta0', 'dP', 'dth', 'w', 'rhs', 'margin'), _TODO),
-    "optim.ico.region_measure": (('region', 'A_cl', 'P'), _TODO),
-    "optim.region_search.region_search": (
-        ('plants', 'th0', 'mask', 'n_u', 'n_y', 'region', 'target', 'controller', 'check'),
-        _TODO),
 }
