@@ -51,7 +51,19 @@ FAMILIES = ("machine", "exciter", "governor", "stabilizer")
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """A DYR model's record layout: ``icons`` then ``cons`` (names in DYR order)."""
+    """A DYR model's record layout: ``icons`` then ``cons`` (names in DYR order).
+
+    Attributes
+    ----------
+    name : str
+        PSS/E model name.
+    family : str
+        One of :data:`FAMILIES`.
+    icons, cons : tuple of str
+        Names of the integer and real parameters, in record order.
+    source : str
+        Where the list comes from (keys of the module docstring's source list).
+    """
     name: str
     family: str
     icons: tuple[str, ...]
@@ -122,9 +134,21 @@ MODELS: dict[str, ModelSpec] = {s.name: s for s in (
 class DyrRecord:
     """One PSS/E DYR record.
 
-    ``params`` are the numbers after the ID in file order (ICONs then CONs);
-    ``text`` keeps the fields that are not numbers (only an unregistered model may have
-    them, e.g. a USRMDL's model name), ``line``/``last_line`` the line span.
+    Attributes
+    ----------
+    bus : int
+        The bus number (first field).
+    model : str
+        The model name, upper case, quotes and blanks removed.
+    id : str
+        The machine (or device) ID, quotes and blanks removed.
+    params : tuple of float
+        The numbers after the ID in file order (ICONs then CONs).
+    line, last_line : int
+        The record's first and last line.
+    text : tuple of str
+        The fields that are not numbers (only an unregistered model may have them, e.g. a
+        USRMDL's model name).
     """
     bus: int
     model: str
@@ -145,8 +169,17 @@ class DyrRecord:
 
 @dataclass(frozen=True)
 class NonPsseRecord:
-    """A record that is not PSS/E (its first field is not a bus number), e.g. ANDES's
-    ``Line 'Toggle' Line_1 1.0 /``; ``fields`` are its fields, quotes removed."""
+    """A record that is not PSS/E (its first field is not a bus number).
+
+    E.g. ANDES's ``Line 'Toggle' Line_1 1.0 /`` (a scenario event).
+
+    Attributes
+    ----------
+    fields : tuple of str
+        Its fields, quotes removed.
+    line, last_line : int
+        The record's first and last line.
+    """
     fields: tuple[str, ...]
     line: int
     last_line: int
@@ -158,7 +191,17 @@ class NonPsseRecord:
 
 @dataclass(frozen=True)
 class DyrData:
-    """The parsed content of one DYR file."""
+    """The parsed content of one DYR file.
+
+    Attributes
+    ----------
+    path : str
+        The file, as given.
+    records : tuple of DyrRecord
+        The PSS/E records in file order, whatever the model.
+    non_psse : tuple of NonPsseRecord
+        The records that are not PSS/E.
+    """
     path: str
     records: tuple[DyrRecord, ...]
     non_psse: tuple[NonPsseRecord, ...]
@@ -237,7 +280,19 @@ def _record(path, toks, lines, end_line) -> DyrRecord | NonPsseRecord:
 
 
 def parse_dyr(text: str, path: str | Path = "<text>") -> DyrData:
-    """Parse the text of a DYR file (see :func:`read_dyr`); ``path`` is quoted in errors."""
+    """Parse the text of a DYR file (see :func:`read_dyr`).
+
+    Parameters
+    ----------
+    text : str
+        The file's content.
+    path : str or Path
+        The name quoted in error messages.
+
+    Returns
+    -------
+    DyrData
+    """
     path = str(path)
     records, non_psse = [], []
     toks: list[str] = []
@@ -286,6 +341,17 @@ def _ends_record(line: str) -> bool:
 def read_dyr(path: str | Path) -> DyrData:
     """Read a PSS/E DYR file into a :class:`DyrData`.
 
+    Parameters
+    ----------
+    path : str or Path
+        The DYR file.
+
+    Returns
+    -------
+    DyrData
+
+    Notes
+    -----
     The file is read through :func:`cases.files.read_user_text` (a regular file, at most
     200 MiB, UTF-8).  Every model name is accepted; the registered models
     (:data:`MODELS`) must have their documented parameter count.
@@ -309,7 +375,20 @@ def read_dyr(path: str | Path) -> DyrData:
 # -------------------------------------------------------------------------------- attachments
 @dataclass(frozen=True)
 class MachineModels:
-    """The DYR models at one generator (bus, ID): one record per family, or ``None``."""
+    """The DYR models at one generator (bus, ID): one record per family, or ``None``.
+
+    Attributes
+    ----------
+    bus : int
+    id : str
+        The generator.
+    machine, exciter, governor, stabilizer : DyrRecord or None
+        Its model of each family.
+    other : tuple of DyrRecord
+        Its records of models not in :data:`MODELS`.
+    raw_line : int or None
+        The RAW generator record's line; ``None`` when the RAW has no such generator.
+    """
     bus: int
     id: str
     machine: DyrRecord | None
@@ -317,12 +396,22 @@ class MachineModels:
     governor: DyrRecord | None
     stabilizer: DyrRecord | None
     other: tuple[DyrRecord, ...]
-    raw_line: int | None   # the RAW generator record's line, None when the RAW has none
+    raw_line: int | None
 
 
 @dataclass(frozen=True)
 class Issue:
-    """A finding of :func:`attachments`: ``severity`` is ``"error"`` or ``"warning"``."""
+    """A finding of :func:`attachments`.
+
+    Attributes
+    ----------
+    severity : str
+        ``"error"`` or ``"warning"``.
+    message : str
+        What is wrong, naming the files and lines.
+    lines : tuple of int
+        The lines of the records concerned (DYR and RAW, in the order the message names them).
+    """
     severity: str
     message: str
     lines: tuple[int, ...]
@@ -330,10 +419,20 @@ class Issue:
 
 @dataclass(frozen=True)
 class Attachments:
-    """Per generator (bus, ID) its models, and the issues found."""
+    """Per generator (bus, ID) its models, and the issues found.
+
+    Attributes
+    ----------
+    machines : dict
+        ``(bus, id)`` -> :class:`MachineModels`, for every (bus, ID) a DYR record names.
+    issues : tuple of Issue
+        Errors and warnings (see :func:`attachments`).
+    unmodelled : tuple
+        The RAW generator records that no DYR record names.
+    """
     machines: dict
     issues: tuple[Issue, ...]
-    unmodelled: tuple = ()   #: the RAW generator records no DYR record names
+    unmodelled: tuple = ()
 
 
     @property

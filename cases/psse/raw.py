@@ -116,9 +116,17 @@ _TOKEN = re.compile(r"'[^']*'|\"[^\"]*\"|[^\s,/'\"]+|[,/]|['\"]")
 def split_fields(text: str) -> list[str | None] | None:
     """The fields of one RAW/DYR data line, up to an unquoted ``/``.
 
-    Fields are separated by commas and/or blanks; an empty field between two commas is
-    ``None``; quoted strings keep their quotes (so a caller can tell ``'1'`` from ``1``).
-    Returns ``None`` when a quote is not closed on the line.
+    Parameters
+    ----------
+    text : str
+        One line of the file.
+
+    Returns
+    -------
+    list of str or None, or None
+        The fields: separated by commas and/or blanks, an empty field between two commas
+        is ``None``, quoted strings keep their quotes (so a caller can tell ``'1'`` from
+        ``1``).  ``None`` when a quote is not closed on the line.
     """
     if '"' not in text:   # split at the single quotes: odd pieces are the strings
         out: list[str | None] = []
@@ -171,7 +179,27 @@ def _unquote(tok: str) -> str:
 
 @dataclass(frozen=True)
 class CaseId:
-    """The case identification record and the two title lines."""
+    """The case identification record and the two title lines.
+
+    Attributes
+    ----------
+    IC : int
+        Change code (0 base case, 1 add to the working case).
+    SBASE : float
+        System MVA base.
+    REV : int
+        PSS/E revision of the file's layout.
+    XFRRAT : int
+        Units of transformer ratings (<= 0 MVA, > 0 current in MVA at the bus base).
+    NXFRAT : int
+        Units of non-transformer branch ratings (as XFRRAT).
+    BASFRQ : float
+        System base frequency, Hz.
+    title1, title2 : str
+        The two title lines, verbatim (trailing blanks removed).
+    line : int
+        Line of the record in the file.
+    """
     IC: int
     SBASE: float
     REV: int
@@ -187,8 +215,12 @@ class CaseId:
 class Unsupported:
     """Records of one category this reader does not parse field by field.
 
-    ``section`` is the category (``"two-terminal DC line"``, ``"FACTS device"``, ...),
-    ``spans`` the (first, last) line of each record; ``count`` is ``len(spans)``.
+    Attributes
+    ----------
+    section : str
+        The category (``"two-terminal DC line"``, ``"FACTS device"``, ...).
+    spans : tuple of (int, int)
+        The (first, last) line of each record; ``count`` is ``len(spans)``.
     """
     section: str
     spans: tuple[tuple[int, int], ...]
@@ -206,7 +238,24 @@ class Unsupported:
 
 @dataclass(frozen=True)
 class RawData:
-    """The parsed content of one RAW file: one tuple of records per category."""
+    """The parsed content of one RAW file: one tuple of records per category.
+
+    Attributes
+    ----------
+    path : str
+        The file, as given.
+    case : CaseId
+        Case identification.
+    buses, loads, fixed_shunts, generators, branches, transformers : tuple
+        The records (:class:`Bus`, :class:`Load`, :class:`FixedShunt`, :class:`Generator`,
+        :class:`Branch`, :class:`Transformer`) in file order.
+    areas, zones, owners, switched_shunts : tuple
+        :class:`Area`, :class:`Zone`, :class:`Owner`, :class:`SwitchedShunt` records.
+    unsupported : tuple of Unsupported
+        The categories not parsed field by field, with their record spans (only those present).
+    system_wide : tuple of str
+        Revision 35: the system-wide data lines, as text.
+    """
     path: str
     case: CaseId
     buses: tuple
@@ -220,7 +269,7 @@ class RawData:
     owners: tuple
     switched_shunts: tuple
     unsupported: tuple[Unsupported, ...]
-    system_wide: tuple[str, ...] = ()   #: v35 system-wide data lines, as text
+    system_wide: tuple[str, ...] = ()
 
     @property
     def two_winding(self) -> tuple:
@@ -242,12 +291,36 @@ class RawData:
 
 
 def column(records, name: str) -> np.ndarray:
-    """``np.array`` of the field ``name`` over ``records`` (e.g. ``column(raw.buses, "VM")``)."""
+    """One field over a record table as a numpy array.
+
+    Parameters
+    ----------
+    records : sequence of records
+        One table of a :class:`RawData` (``raw.buses``, ...).
+    name : str
+        The field (``"VM"``).
+
+    Returns
+    -------
+    numpy.ndarray
+        E.g. ``column(raw.buses, "VM")``.
+    """
     return np.array([getattr(r, name) for r in records])
 
 
 def columns(records) -> dict[str, np.ndarray]:
-    """Every field of ``records`` (one record type) as a numpy array, by field name."""
+    """Every field of a record table as a numpy array, by field name.
+
+    Parameters
+    ----------
+    records : sequence of records
+        One table of a :class:`RawData`, all of one record type.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``{}`` for an empty table.
+    """
     if not records:
         return {}
     names = records[0].__dataclass_fields__
@@ -480,7 +553,19 @@ def _skip_record(ctx, src, key, rtype, lineno, toks):
 
 
 def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
-    """Parse the text of a RAW file (see :func:`read_raw`); ``path`` is quoted in errors."""
+    """Parse the text of a RAW file (see :func:`read_raw`).
+
+    Parameters
+    ----------
+    text : str
+        The file's content.
+    path : str or Path
+        The name quoted in error messages.
+
+    Returns
+    -------
+    RawData
+    """
     path = str(path)
     lines = text.splitlines()
     i = 0
@@ -585,6 +670,18 @@ def parse_raw(text: str, path: str | Path = "<text>") -> RawData:
 def read_raw(path: str | Path) -> RawData:
     """Read a PSS/E RAW file (revision 32, 33 or 35) into a :class:`RawData`.
 
+    Parameters
+    ----------
+    path : str or Path
+        The RAW file.
+
+    Returns
+    -------
+    RawData
+        The record tables.
+
+    Notes
+    -----
     The file is read through :func:`cases.files.read_user_text` (a regular file, at most
     200 MiB, UTF-8 text).  After parsing, the references are checked: bus numbers
     unique, every load, fixed shunt, generator, branch, transformer and switched shunt

@@ -121,11 +121,85 @@ def _union(*specs):
     return out
 
 
+# one-line meanings of the POM fields (n: winding 1-3, k: 1-12 or 1-8); units as the POM gives them
+_MEANING = {
+    "I": "bus number (from bus for a branch or transformer; the area/zone/owner number in their tables)",
+    "J": "to bus number", "K": "third bus of a three-winding transformer (0: two-winding)",
+    "NAME": "name", "BASKV": "base voltage, kV", "IDE": "bus type code (1 load, 2 generator, 3 swing, 4 isolated)",
+    "AREA": "area number", "ZONE": "zone number", "OWNER": "owner number", "VM": "voltage magnitude, pu",
+    "VA": "voltage angle, degrees", "NVHI": "normal voltage upper limit, pu", "NVLO": "normal voltage lower limit, pu",
+    "EVHI": "emergency voltage upper limit, pu", "EVLO": "emergency voltage lower limit, pu",
+    "ID": "identifier (two characters)", "STATUS": "status (1 in service, 0 out)", "STAT": "status (1 in service)",
+    "PL": "constant-power active load, MW", "QL": "constant-power reactive load, Mvar",
+    "IP": "constant-current active load, MW at 1 pu voltage", "IQ": "constant-current reactive load, Mvar at 1 pu",
+    "YP": "constant-admittance active load, MW at 1 pu", "YQ": "constant-admittance reactive load, Mvar at 1 pu "
+          "(negative: capacitive)", "SCALE": "load scaling flag", "INTRPT": "interruptible load flag",
+    "DGENP": "distributed generation, MW", "DGENQ": "distributed generation, Mvar", "DGENM": "distributed generation "
+    "mode", "LOADTYPE": "load type", "GL": "shunt conductance, MW at 1 pu", "BL": "shunt susceptance, Mvar at 1 pu",
+    "PG": "active power output, MW", "QG": "reactive power output, Mvar", "QT": "maximum reactive power, Mvar",
+    "QB": "minimum reactive power, Mvar", "VS": "regulated voltage set point, pu",
+    "IREG": "regulated bus (0: own terminal)", "NREG": "regulated node of a substation (0: bus)",
+    "MBASE": "machine MVA base", "ZR": "machine source resistance (ZSOURCE), pu on MBASE",
+    "ZX": "machine source reactance (ZSOURCE), pu on MBASE", "RT": "step-up transformer resistance, pu on MBASE",
+    "XT": "step-up transformer reactance, pu on MBASE", "GTAP": "step-up transformer ratio, pu",
+    "RMPCT": "percent of the regulating Mvar contributed", "PT": "maximum active power, MW",
+    "PB": "minimum active power, MW", "BASLOD": "base-load flag", "O": "owner number", "F": "ownership fraction",
+    "WMOD": "wind machine control mode", "WPF": "wind machine power factor", "CKT": "circuit identifier",
+    "R": "resistance, pu on SBASE", "X": "reactance, pu on SBASE", "B": "total line charging susceptance, pu",
+    "RATEA": "rating A, MVA", "RATEB": "rating B, MVA", "RATEC": "rating C, MVA", "RATE": "rating, MVA",
+    "GI": "line shunt conductance at bus I, pu", "BI": "line shunt susceptance at bus I, pu",
+    "GJ": "line shunt conductance at bus J, pu", "BJ": "line shunt susceptance at bus J, pu",
+    "ST": "status (1 in service)", "MET": "metered end (1: bus I)", "LEN": "length, user units",
+    "CW": "winding voltage code (1 pu of bus base, 2 kV, 3 pu of NOMV)",
+    "CZ": "impedance code (1 pu on SBASE, 2 pu on the winding base, 3 load loss W and |Z| pu)",
+    "CM": "magnetizing admittance code (1 pu on SBASE, 2 no-load loss W and exciting current pu)",
+    "MAG1": "magnetizing conductance (CM = 1) or no-load loss (CM = 2)",
+    "MAG2": "magnetizing susceptance (CM = 1) or exciting current (CM = 2)", "NMETR": "non-metered end",
+    "VECGRP": "vector group", "ZCOD": "impedance adjustment code of a three-winding transformer",
+    "R1_2": "resistance between windings 1 and 2 (units by CZ)", "X1_2": "reactance between windings 1 and 2",
+    "SBASE1_2": "MVA base of R1-2, X1-2", "R2_3": "resistance between windings 2 and 3",
+    "X2_3": "reactance between windings 2 and 3", "SBASE2_3": "MVA base of R2-3, X2-3",
+    "R3_1": "resistance between windings 3 and 1", "X3_1": "reactance between windings 3 and 1",
+    "SBASE3_1": "MVA base of R3-1, X3-1", "VMSTAR": "star-point voltage magnitude, pu",
+    "ANSTAR": "star-point voltage angle, degrees", "WINDV": "winding ratio (units by CW)",
+    "NOMV": "nominal winding voltage, kV (0: bus base)", "ANG": "winding phase shift, degrees",
+    "RATA": "winding rating A, MVA", "RATB": "winding rating B, MVA", "RATC": "winding rating C, MVA",
+    "COD": "control mode (0 none, 1 voltage, 2 reactive power, 3 active power, 4 DC, 5 asymmetric)",
+    "CONT": "controlled bus", "NODE": "controlled node of a substation", "RMA": "upper ratio/angle limit",
+    "RMI": "lower ratio/angle limit", "VMA": "upper controlled-quantity limit", "VMI": "lower controlled-quantity "
+    "limit", "NTP": "number of tap positions", "TAB": "impedance correction table (0: none)",
+    "CR": "load drop compensation resistance, pu", "CX": "load drop compensation reactance, pu",
+    "CNXA": "winding connection angle, degrees", "ISW": "area slack bus", "PDES": "desired net interchange, MW",
+    "PTOL": "interchange tolerance, MW", "ARNAME": "area name", "ZONAME": "zone name", "OWNAME": "owner name",
+    "MODSW": "control mode (0 fixed, 1 discrete, 2 continuous, ...)", "ADJM": "adjustment method",
+    "VSWHI": "upper controlled-quantity limit", "VSWLO": "lower controlled-quantity limit",
+    "SWREM": "regulated bus (0: own)", "SWREG": "regulated bus (0: own)", "RMIDNT": "regulating VSC or FACTS name",
+    "BINIT": "initial switched shunt admittance, Mvar at 1 pu", "N": "number of steps of block",
+    "S": "status of block", "line": "line of the record in the file (its first line)",
+}
+_TYPES = {"i": "int", "f": "float", "s": "str"}
+
+
+def _meaning(field: str, record: str = "") -> str:
+    if record == "SwitchedShunt" and field[:1] == "B" and field[1:].isdigit():
+        return f"admittance of each step of block {field[1:]}, Mvar at 1 pu"
+    if field in _MEANING:
+        return _MEANING[field]
+    base = field.rstrip("0123456789")            # O1, RATE12, N3, WINDV2 ...
+    if "_" in base and base.split("_")[0].startswith("RATE"):
+        return "winding rating, MVA"
+    if base in _MEANING:
+        return _MEANING[base] + (f" ({field[len(base):]})" if base in ("O", "F", "N", "B", "S", "RATE") else
+                                 f" of winding {field[len(base):]}" if field[len(base):] in "123" else "")
+    return "see the POM"
+
+
 def _record_class(name: str, spec, doc: str):
     cls = make_dataclass(name, [(f, {"i": int, "f": float, "s": str}[k]) for f, k, _ in spec]
                          + [("line", int)], frozen=True, slots=True)
-    cls.__doc__ = doc + "\n\nFields (POM names): " + ", ".join(f for f, _, _ in spec) + \
-        "; ``line``: the line of the record in the file (first line for multi-line records)."
+    attrs = "\n".join(f"{f} : {_TYPES[k]}\n    {_meaning(f, name)}" for f, k, _ in spec)
+    cls.__doc__ = (doc + " Field names as in the POM.\n\nAttributes\n----------\n" + attrs
+                   + "\nline : int\n    " + _MEANING["line"] + "\n")
     cls.__module__ = __name__
     return cls
 
