@@ -153,8 +153,6 @@ def test_every_public_parameter_is_documented_or_listed():
 ANY = "*"
 _TODO_CONTROL = ("TODO (issue 12 item 5): analysis.control's signatures are being reworked (one controller/"
                  "task defaults object, issue 12 item 4); document them once they settle")
-_TODO_REWORK = ("TODO (issue 12 item 5): its module is being edited by the defaults/dead-code work of "
-                "issue 12 item 4; document the parameters once it lands")
 
 #: Packages being written right now by other work: their objects are not checked yet.
 UNDOCUMENTED_MODULES = {
@@ -192,7 +190,4 @@ UNDOCUMENTED: dict[str, tuple[tuple[str, ...], str]] = {
     "analysis.control.sampled.zoh": ((ANY,), _TODO_CONTROL),
     "analysis.control.spec.DesignSpec": ((ANY,), _TODO_CONTROL),
     "analysis.control.spec.LoopSpec": ((ANY,), _TODO_CONTROL),
-    "analysis.dynamics.simulate.simulate": ((ANY,), _TODO_REWORK),
-    "analysis.smallsignal.modal.modal_analysis": ((ANY,), _TODO_REWORK),
-    "analysis.studies.case_studies.run_task": ((ANY,), _TODO_REWORK),
 }

@@ -666,6 +666,28 @@ def simulate(op: OperatingPoint, scenario: Scenario | list, *, dt: float = 1 / 1
     holds ``wall_s``, ``simulated_s``, ``steps``, ``newton_iterations``,
     ``factorizations``, ``compiled``, ``setup_s``, ``compile_s`` and ``late_events``
     (``[t, label]`` of the actions not simulated).
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        The start (an equilibrium).
+    scenario : Scenario or list of events
+        What happens; a Scenario also gives ``t_end`` when the argument is ``None``.
+    dt : float
+        Trapezoidal step (s).
+    t_end : float, optional
+        End time (s); default the scenario's.
+    compiled : bool
+        Evaluate the device equations through generated C (falls back, with one warning,
+        when no compiler is found).
+    sample_rate : float
+        Recorded frames per second.
+    progress : callable, optional
+        Called as ``progress(t, t_end)`` while the run advances.
+    allow_late_events : bool
+        Run a scenario with actions after ``t_end`` (they are dropped, above).
+    **kwargs
+        Further options of :class:`Simulator` (``tol``, ``max_iter``, ``reference``, ``limiters``).
     """
     events, t_end, late = _setup(op, scenario, t_end, dt, sample_rate, allow_late_events)
     t0 = time.perf_counter()

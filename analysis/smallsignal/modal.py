@@ -144,7 +144,23 @@ def _machine_rows(names, machine_ports):
 
 
 def modal_analysis(lin: LinearModel) -> ModalResult:
-    """All eigenvalues of ``lin.A`` with eigenvectors, participation and mode classification."""
+    """All eigenvalues of ``lin.A`` with eigenvectors, participation and mode classification.
+
+    Parameters
+    ----------
+    lin : LinearModel
+        From :func:`analysis.smallsignal.linearize.linearize`; ``machine_ports`` names the
+        machines' speed and angle states (mode shapes, coherent groups).
+
+    Returns
+    -------
+    ModalResult
+
+    Raises
+    ------
+    NumericalFailure
+        A state matrix with non-finite entries.
+    """
     A = lin.A
     if not np.all(np.isfinite(A)):
         raise NumericalFailure(f"{lin.label}: state matrix has non-finite entries")

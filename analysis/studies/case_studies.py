@@ -88,7 +88,21 @@ def load_loop_config(task: dict):
 
 
 def run_task(task: dict, *, keep_run: bool = False):
-    """One closed-loop run; returns a row dict (and the run when ``keep_run``)."""
+    """One closed-loop run; returns a row dict (and the run when ``keep_run``).
+
+    Parameters
+    ----------
+    task : dict
+        The task (module docstring): ``scenario``, ``kind`` (A-D), controller paths, noise,
+        seed, optional ``op_mw``, ``t_end``, ``monitor``, ``f_target``, ``remote_lost_at``.
+    keep_run : bool
+        Also return the :class:`~analysis.control.cosim.ClosedLoopRun`.
+
+    Returns
+    -------
+    dict or (dict, ClosedLoopRun)
+        The row (metrics in the module docstring; ``task`` is the task as JSON).
+    """
     from analysis.control.cosim import run_closed_loop
     from analysis.dynamics.events import load_scenario
     from analysis.steady.operating_point import operating_point
