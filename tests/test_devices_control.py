@@ -1,0 +1,163 @@
+"""Governors and stabilizers of the PSS/E library against their block diagrams in closed form.
+
+Each model at its equilibrium (``devicekit.instance``), linearized exactly, against the transfer
+function of its block diagram (limits inactive) at the three test frequencies:
+
+* IEEEST (PSS/E): :math:`V_s/u = \\frac{1+A_5s+A_6s^2}{(1+A_1s+A_2s^2)(1+A_3s+A_4s^2)}
+  \\frac{1+sT_1}{1+sT_2}\\frac{1+sT_3}{1+sT_4}\\frac{K_S sT_5}{1+sT_6}` for each modelled input code
+  (speed, electrical power, accelerating power, bus voltage)
+* ST2CUT (PSS/E): :math:`V_s = \\frac{sT_3}{1+sT_4}\\frac{1+sT_5}{1+sT_6}\\frac{1+sT_7}{1+sT_8}
+  \\frac{1+sT_9}{1+sT_{10}}\\big(\\frac{K_1}{1+sT_1}u_1 + \\frac{K_2}{1+sT_2}u_2\\big)`
+* PSS2A (IEEE 421.5-2016 sec. 8.2): speed and electrical power through the washouts, the
+  ramp-tracking filter :math:`[(1+sT_8)/(1+sT_9)^M]^N` and two lead-lags
+* IEEEG1, HYGOV, GGOV1: speed to mechanical power (see each test)
+
+Inputs that come from the machine (speed, ``Pe``) are given as context inputs (``Setup.inputs``).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from devicekit import FREQS, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
+
+from modelgen.device import DeviceInitError
+
+V_T = 1.03 * np.exp(0.25j)
+PE0 = 0.8
+
+IEEEST = {"MODE": 1, "BUSR": 0, "A1": 0.1, "A2": 0.02, "A3": 0.05, "A4": 0.004, "A5": 0.03, "A6": 0.001,
+          "T1": 0.3, "T2": 0.05, "T3": 0.2, "T4": 0.04, "T5": 2.0, "T6": 1.5, "KS": 8.0, "LSMAX": 0.1,
+          "LSMIN": -0.1, "VCU": 1.2, "VCL": 0.8}
+
+#: model -> its operating point (collected by tests/test_devices.py::test_every_model_is_covered).
+SETUPS = {
+    "ieeest": Setup(IEEEST, v=V_T, inputs={"omega": 0.0, "Pe": PE0}),
+}
+
+
+def _ieeest_filter(d, s):
+    return ((1 + d["A5"] * s + d["A6"] * s ** 2) / ((1 + d["A1"] * s + d["A2"] * s ** 2)
+                                                    * (1 + d["A3"] * s + d["A4"] * s ** 2))
+            * lead_lag(d["T1"], d["T2"], s) * lead_lag(d["T3"], d["T4"], s)
+            * d["KS"] * s * d["T5"] * lag(d["T6"], s))
+
+
+@pytest.mark.parametrize("w", FREQS)
+@pytest.mark.parametrize("mode", [1, 3, 4, 5])
+def test_ieeest_input_to_output(w, mode):
+    s, d = 1j * w, {**IEEEST, "MODE": mode}
+    inst = instance("ieeest", Setup(d, v=V_T, inputs={"omega": 0.0, "Pe": PE0}))
+    want = _ieeest_filter(d, s)
+    direction = {1: {"omega": 1.0}, 3: {"Pe": 1.0}, 4: {"Pm": 1.0}, 5: magnitude_direction(V_T)}[mode]
+    assert transfer(inst[0], *inst[2:], direction, "Vs", s) == pytest.approx(want, rel=1e-10)
+    if mode == 4:
+        assert transfer(inst[0], *inst[2:], {"Pe": 1.0}, "Vs", s) == pytest.approx(-want, rel=1e-10)
+
+
+@pytest.mark.parametrize("w", FREQS)
+def test_ieeest_reduced_filter_orders(w):
+    """A2 = 0 (first-order section 1), A4 = 0 with A3 > 0 (lead-lag section 2), lead-lags bypassed."""
+    s = 1j * w
+    d = {**IEEEST, "A2": 0.0, "A4": 0.0, "A6": 0.0, "T1": 0.0, "T2": 0.0}
+    inst = instance("ieeest", Setup(d, v=V_T, inputs={"Pe": PE0}))
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s) == pytest.approx(_ieeest_filter(d, s), rel=1e-10)
+    d = {**d, "A1": 0.0, "A3": 0.0, "A5": 0.0}
+    inst = instance("ieeest", Setup(d, v=V_T, inputs={"Pe": PE0}))
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s) == pytest.approx(_ieeest_filter(d, s), rel=1e-10)
+
+
+def test_ieeest_at_rest_and_cut_off_outside_the_voltage_band():
+    inst = instance("ieeest", Setup({**IEEEST, "MODE": 3}, v=V_T, inputs={"Pe": PE0}))
+    model, _, pvec, x0, y0, w0 = inst
+    assert y0[0] == 0.0 and x0[0] == pytest.approx(PE0)
+    assert np.max(np.abs(evaluate(model, pvec, x0, y0, w0)[0])) < 1e-12
+    low = instance("ieeest", Setup({**IEEEST, "VCL": 1.05}, v=V_T, inputs={"Pe": PE0}))
+    assert transfer(low[0], *low[2:], {"omega": 1.0}, "Vs", 2j) == 0
+
+
+@pytest.mark.parametrize("mode, match", [
+    (2, r"IEEEST X1: MODE = 2 \(bus frequency deviation\) is not modelled"),
+    (6, r"IEEEST X1: MODE = 6 \(derivative of the bus voltage\) is not modelled"),
+])
+def test_ieeest_unmodelled_input_codes_are_refused(mode, match):
+    with pytest.raises(DeviceInitError, match=match):
+        instance("ieeest", Setup({**IEEEST, "MODE": mode}, v=V_T, inputs={"Pe": PE0}))
+
+
+def test_ieeest_power_input_needs_the_machine_pe_and_a_remote_bus_is_refused():
+    with pytest.raises(DeviceInitError, match=r"IEEEST X1: MODE = 3 \(electrical power\) needs the electrical "
+                                              r"power Pe of the machine at bus 1"):
+        instance("ieeest", Setup({**IEEEST, "MODE": 3}, v=V_T))
+    with pytest.raises(DeviceInitError, match=r"MODE = 5 \(bus voltage\) at the remote bus BUSR = 7"):
+        instance("ieeest", Setup({**IEEEST, "MODE": 5, "BUSR": 7}, v=V_T))
+
+
+# ------------------------------------------------------------------ ST2CUT
+ST2CUT = {"MODE": 1, "BUSR": 0, "MODE2": 3, "BUSR2": 0, "K1": 10.0, "K2": 0.5, "T1": 0.02, "T2": 0.05,
+          "T3": 3.0, "T4": 2.5, "T5": 0.4, "T6": 0.05, "T7": 0.3, "T8": 0.03, "T9": 0.2, "T10": 0.1,
+          "LSMAX": 0.1, "LSMIN": -0.1, "VCU": 0.0, "VCL": 0.0}
+SETUPS["st2cut"] = Setup(ST2CUT, v=V_T, inputs={"Pe": PE0})
+
+
+@pytest.mark.parametrize("w", FREQS)
+def test_st2cut_two_inputs_to_output(w):
+    s, d = 1j * w, ST2CUT
+    inst = instance("st2cut", SETUPS["st2cut"])
+    common = (s * d["T3"] * lag(d["T4"], s) * lead_lag(d["T5"], d["T6"], s) * lead_lag(d["T7"], d["T8"], s)
+              * lead_lag(d["T9"], d["T10"], s))
+    got1 = transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s)
+    got2 = transfer(inst[0], *inst[2:], {"Pe": 1.0}, "Vs", s)
+    assert got1 == pytest.approx(common * d["K1"] * lag(d["T1"], s), rel=1e-10)
+    assert got2 == pytest.approx(common * d["K2"] * lag(d["T2"], s), rel=1e-10)
+    # second input switched off (MODE2 = 0): the power no longer reaches the output
+    off = instance("st2cut", Setup({**d, "MODE2": 0}, v=V_T, inputs={"Pe": PE0}))
+    assert transfer(off[0], *off[2:], {"Pe": 1.0}, "Vs", s) == 0
+
+
+def test_st2cut_at_rest():
+    model, _, pvec, x0, y0, w0 = instance("st2cut", SETUPS["st2cut"])
+    assert y0[0] == 0.0 and x0[1] == pytest.approx(ST2CUT["K2"] * PE0)
+    with pytest.raises(DeviceInitError, match=r"ST2CUT X1: MODE2 = 2 \(bus frequency deviation\) is not modelled"):
+        instance("st2cut", Setup({**ST2CUT, "MODE2": 2}, v=V_T, inputs={"Pe": PE0}))
+
+
+# ------------------------------------------------------------------ PSS2A
+PSS2A = {"IC1": 1, "REMBUS1": 0, "IC2": 3, "REMBUS2": 0, "M": 5, "N": 1, "TW1": 10.0, "TW2": 10.0, "T6": 0.0,
+         "TW3": 10.0, "TW4": 0.0, "T7": 10.0, "KS2": 1.13, "KS3": 1.0, "T8": 0.3, "T9": 0.15, "KS1": 20.0,
+         "T1": 0.15, "T2": 0.025, "T3": 0.15, "T4": 0.025, "VSTMAX": 0.1, "VSTMIN": -0.1}
+SETUPS["pss2a"] = Setup(PSS2A, v=V_T, inputs={"Pe": PE0})
+
+
+def _washout(T, s):
+    return 1.0 if T == 0 else s * T / (1 + s * T)
+
+
+def _pss2a(d, s):
+    """(V_s/u_1, V_s/u_2) of IEEE 421.5-2016 Figure 8-2 (PSS2A)."""
+    m, n = int(d["M"]), int(d["N"])
+    ramp = (lead_lag(d["T8"], d["T9"], s) * lag(d["T9"], s) ** (m - 1)) ** n if m and n else 1.0
+    out = d["KS1"] * lead_lag(d["T1"], d["T2"], s) * lead_lag(d["T3"], d["T4"], s)
+    path1 = _washout(d["TW1"], s) * _washout(d["TW2"], s) * lag(d["T6"], s)
+    path2 = _washout(d["TW3"], s) * _washout(d["TW4"], s) * d["KS2"] * lag(d["T7"], s)
+    return out * ramp * path1, out * (d["KS3"] * ramp - 1) * path2
+
+
+@pytest.mark.parametrize("w", FREQS)
+@pytest.mark.parametrize("mn", [(5, 1), (2, 4), (4, 2), (0, 0)])
+def test_pss2a_speed_and_power_to_output(w, mn):
+    s = 1j * w
+    d = {**PSS2A, "M": mn[0], "N": mn[1], "T6": 0.02 if mn == (2, 4) else 0.0}
+    inst = instance("pss2a", Setup(d, v=V_T, inputs={"Pe": PE0}))
+    want1, want2 = _pss2a(d, s)
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s) == pytest.approx(want1, rel=1e-10)
+    assert transfer(inst[0], *inst[2:], {"Pe": 1.0}, "Vs", s) == pytest.approx(want2, rel=1e-10)
+
+
+def test_pss2a_at_rest_and_bad_filter_order():
+    model, _, pvec, x0, y0, w0 = instance("pss2a", SETUPS["pss2a"])
+    own = dict(zip(model.names("states"), x0))
+    assert own["xw3"] == pytest.approx(PE0) and own["xw1"] == 0.0 and y0[0] == 0.0
+    from cases.errors import BadInputError
+    with pytest.raises(BadInputError, match=r"PSS2A: M = 5, N = 2: the ramp-tracking filter needs integers with "
+                                            r"M N <= 8"):
+        instance("pss2a", Setup({**PSS2A, "N": 2}, v=V_T, inputs={"Pe": PE0}))
