@@ -18,8 +18,8 @@ bus                 ``I, 'NAME', BASKV, IDE, AREA, ZONE, OWNER, VM, VA`` [v33: `
 load                ``I, ID, STATUS, AREA, ZONE, PL, QL, IP, IQ, YP, YQ, OWNER, SCALE``
                     [v33: ``INTRPT``]: constant power (PL, QL, MW/Mvar), constant current
                     (IP, IQ, MW/Mvar at 1 pu) and constant admittance (YP, YQ, MW/Mvar at
-                    1 pu; YQ > 0 is capacitive in v33 sign convention "negative for an
-                    inductive load") kept apart
+                    1 pu; the POM: YQ is negative for an inductive load, positive for a
+                    capacitive one) kept apart
 fixed shunt         ``I, ID, STATUS, GL, BL``
 generator           ``I, ID, PG, QG, QT, QB, VS, IREG, MBASE, ZR, ZX, RT, XT, GTAP, STAT,
                     RMPCT, PT, PB, O1, F1, ..., O4, F4, WMOD, WPF``
@@ -55,9 +55,9 @@ sources disagree on them; PSS/E saves a case in v33 or v35 on request).
 The other categories (two-terminal DC, VSC DC, impedance correction tables,
 multi-terminal DC, multi-section lines, inter-area transfers, FACTS devices, GNE
 devices, induction machines; v35: system switching devices, substations) are not parsed
-field by field: their records are
-counted, with their line spans, in :attr:`RawData.unsupported`, so that a converter can
-list them by type and count instead of dropping them silently.
+field by field: their records are counted, with their line spans, in
+:attr:`RawData.unsupported`, so that a converter can list them by type and count instead
+of dropping them silently.
 
 Syntax accepted: fields separated by commas and/or blanks (two commas in a row leave a
 field empty: it takes its default), strings in single or double quotes (commas, blanks

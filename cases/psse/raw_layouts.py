@@ -133,7 +133,8 @@ _MEANING = {
     "PL": "constant-power active load, MW", "QL": "constant-power reactive load, Mvar",
     "IP": "constant-current active load, MW at 1 pu voltage", "IQ": "constant-current reactive load, Mvar at 1 pu",
     "YP": "constant-admittance active load, MW at 1 pu", "YQ": "constant-admittance reactive load, Mvar at 1 pu "
-          "(negative: capacitive)", "SCALE": "load scaling flag", "INTRPT": "interruptible load flag",
+          "(negative for an inductive load, positive for a capacitive one)",
+    "SCALE": "load scaling flag", "INTRPT": "interruptible load flag",
     "DGENP": "distributed generation, MW", "DGENQ": "distributed generation, Mvar", "DGENM": "distributed generation "
     "mode", "LOADTYPE": "load type", "GL": "shunt conductance, MW at 1 pu", "BL": "shunt susceptance, Mvar at 1 pu",
     "PG": "active power output, MW", "QG": "reactive power output, Mvar", "QT": "maximum reactive power, Mvar",
