@@ -28,7 +28,6 @@ from analysis.estimation.pmu import (
     state_from_voltages,
     synthesize_measurements,
 )
-from cases.catalog import load_case
 
 KUNDUR_PMUS = (10, 20, 3, 13, 120, 110)
 IEEE50_PMUS = (1, 7, 13, 22, 25, 28, 29, 33, 36, 43, 44, 47, 51, 58, 59, 60, 61, 69, 76, 81, 84,
@@ -363,8 +362,7 @@ def test_estimate_leaves_the_mirrored_phasor(kundur2_op):
     """
     from analysis.estimation.estimator import TrackingEstimator, holt_init, physical_branch
     from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages
-    from analysis.steady.operating_point import operating_point
-    op = operating_point(load_case("kundur2"))
+    op = kundur2_op
     case = op.case
     nb = case.buses.rows
     buses = [int(b) for b in case.buses["number"]]
