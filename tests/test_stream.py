@@ -372,6 +372,7 @@ def test_closed_loop_over_loopback_equals_the_cosimulation(ieee50_case):
     net = run_stream_closed_loop(operating_point(ieee50_case, 1700), events, cfg, t_end=2.0)
     assert net.meta["signal_timeouts"] == 0 and net.meta["receiver"]["errors"] == {}
     assert net.meta["receiver"]["snapshots_complete"] == 200
-    for key in ("I139-145.used", "Vsup"):           # float32 phasors: ~1e-7 relative, through the loop
-        scale = np.abs(ref.signals[key]).max()
-        np.testing.assert_allclose(net.signals[key], ref.signals[key], rtol=0, atol=1e-5 * scale, err_msg=key)
+    # float32 phasors on the wire: ~1e-7 relative on the signal (45 pu), carried through the loop
+    sig = ref.signals["I139-145.used"]
+    np.testing.assert_allclose(net.signals["I139-145.used"], sig, rtol=0, atol=1e-5 * np.abs(sig).max())
+    np.testing.assert_allclose(net.signals["Vsup"], ref.signals["Vsup"], rtol=0, atol=1e-6)     # pu
