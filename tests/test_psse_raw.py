@@ -495,6 +495,14 @@ def test_broken_references_name_both_records(tmp_path, lineno, new, match):
         read_raw(_write(tmp_path, _replace_line(V33, lineno, new)))
 
 
+def test_two_switched_shunts_at_a_bus_before_v35(tmp_path):
+    lines = V33.splitlines()
+    lines.insert(54, lines[53])          # line 54 (switched shunt at bus 4) repeated as line 55
+    with pytest.raises(CaseDataError, match=r"line 55: switched shunt record: bus 4 ID '1' is already used by the "
+                                            r"switched shunt record at line 54"):
+        read_raw(_write(tmp_path, "\n".join(lines) + "\n"))
+
+
 def test_file_rules_apply(tmp_path):
     bad = tmp_path / "latin1.raw"
     bad.write_bytes(V33.replace("TITLE ONE", "TITL\xc9 ONE").encode("latin-1"))

@@ -328,7 +328,7 @@ def columns(records) -> dict[str, np.ndarray]:
 
 
 # ------------------------------------------------------------------------------------ sections
-# (key, record type in messages, spec or None for unsupported)
+# (key, record type in messages), in file order
 _SECTIONS_V32 = [
     ("buses", "bus"), ("loads", "load"), ("fixed_shunts", "fixed shunt"), ("generators", "generator"),
     ("branches", "branch"), ("transformers", "transformer"), ("areas", "area"),
@@ -685,7 +685,8 @@ def read_raw(path: str | Path) -> RawData:
     The file is read through :func:`cases.files.read_user_text` (a regular file, at most
     200 MiB, UTF-8 text).  After parsing, the references are checked: bus numbers
     unique, every load, fixed shunt, generator, branch, transformer and switched shunt
-    at an existing bus, one record per (bus, ID) for generators, loads and fixed shunts.
+    at an existing bus, one record per (bus, ID) for generators, loads, fixed shunts and
+    switched shunts (before v35 a switched shunt has no ID: one per bus).
 
     Raises
     ------
@@ -723,7 +724,7 @@ def _validate(data: RawData, buses: dict) -> None:
         for f in ("I", "J") + (("K",) if rec.K != 0 else ()):
             need_bus(rec, "transformer", f)
     for rtype, table in (("generator", data.generators), ("load", data.loads),
-                         ("fixed shunt", data.fixed_shunts)):
+                         ("fixed shunt", data.fixed_shunts), ("switched shunt", data.switched_shunts)):
         seen: dict = {}
         for rec in table:
             key = (rec.I, rec.ID)
