@@ -286,7 +286,7 @@ def test_unknown_model_names_file_line_and_known(tmp_path):
     exc.write_text("\n".join(lines) + "\n")
     case = read_case(folder)
     with pytest.raises(CaseDataError, match=r"exciters\.csv line 3 \(bus 2\), field model: 'ac4x' is not a "
-                                            r"known exciter model; known: ac4a, sexs"):
+                                            r"known exciter model; known: ac4a, ([a-z0-9]+, )*sexs"):
         build_system(case)
     exc.write_text(exc.read_text().replace(",ac4x,", ",ac4a,"))
     mac = folder / "machines.csv"

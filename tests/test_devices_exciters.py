@@ -1,0 +1,148 @@
+"""The PSS/E / IEEE 421.5 exciter models against their block diagrams in closed form.
+
+For each model (the coverage and equilibrium checks of ``tests/test_devices.py`` run on the
+``SETUPS`` below): the linearized transfer function from the terminal voltage magnitude (and from
+the stabilizer signal V_s, and for rectifier models from the field current) to E_fd at the
+frequencies of :data:`devicekit.FREQS`, with saturation and limits inactive at the operating
+point, equals the block diagram's, written here from the standard:
+
+* ESST4B (421.5-2016 sec. 7.5), rectifier in mode 1 of Annex D (:math:`V_B = K_P V_t - 0.577
+  K_C I_{fd}`), :math:`C_R = K_{PR} + K_{IR}/s`, :math:`C_M = K_{PM} + K_{IM}/s`:
+  :math:`E_{fd}/V_t = (V_{M0} K_P - V_{B0} C_M \\frac{1}{1+sT_A} C_R \\frac{1}{1+sT_R})/(1 + V_{B0} C_M K_G)`
+* ESST3A (sec. 7.3), the same rectifier, :math:`L = \\frac{1+sT_C}{1+sT_B}\\frac{K_A}{1+sT_A}`,
+  :math:`M = \\frac{K_M}{1+sT_M}`:
+  :math:`E_{fd}/V_t = (V_{M0} K_P - V_{B0} M L \\frac{1}{1+sT_R})/(1 + V_{B0} M K_G)`
+* EXST1 (PSS/E; IEEE 1981 ST1), :math:`H = sK_F/(1+sT_F)`:
+  :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} L/(1 + L H)`
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from devicekit import FREQS, Setup, instance, lag, lead_lag, magnitude_direction, transfer
+
+from modelgen.device import DeviceInitError
+
+V_T = 1.02 * np.exp(0.25j)
+IFD = 2.5
+
+ESST4B = {"TR": 0.02, "KPR": 3.0, "KIR": 3.0, "VRMAX": 10.0, "VRMIN": -10.0, "TA": 0.02, "KPM": 1.0,
+          "KIM": 0.5, "VMMAX": 10.0, "VMMIN": -10.0, "KG": 0.1, "KP": 6.0, "KI": 0.0, "VBMAX": 20.0,
+          "KC": 0.1, "XL": 0.0, "THETAP": 0.0}
+
+EXST1 = {"TR": 0.02, "VIMAX": 0.2, "VIMIN": -0.2, "TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.05,
+         "VRMAX": 6.0, "VRMIN": -5.0, "KC": 0.05, "KF": 0.05, "TF": 1.5}
+ESST3A = {"TR": 0.02, "VIMAX": 0.2, "VIMIN": -0.2, "KM": 8.0, "TC": 1.0, "TB": 5.0, "KA": 20.0, "TA": 0.02,
+          "VRMAX": 10.0, "VRMIN": -10.0, "KG": 1.0, "KP": 3.67, "KI": 0.0, "VBMAX": 5.48, "KC": 0.01, "XL": 0.0,
+          "VGMAX": 3.86, "THETAP": 3.33, "TM": 0.4, "VMMAX": 1.0, "VMMIN": 0.0}
+
+#: model -> its operating point (E_fd and the field current the machine needs).
+SETUPS = {
+    "esst4b": Setup(ESST4B, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
+    "esst3a": Setup(ESST3A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
+    "exst1": Setup(EXST1, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
+}
+
+
+def _tf(name, direction, output="Efd", s=1j, setup=None):
+    inst = instance(name, setup or SETUPS[name])
+    return transfer(inst[0], *inst[2:], direction, output, s)
+
+
+def _state(name, setup=None):
+    model, p, _, x0, y0, w0 = instance(name, setup or SETUPS[name])
+    own = dict(zip(model.names("states") + model.names("algebraics"), np.concatenate([x0, y0])))
+    return own, dict(zip(model.names("inputs"), w0)), p
+
+
+# ------------------------------------------------------------------ ESST4B
+@pytest.mark.parametrize("w", FREQS)
+def test_esst4b_voltage_stabilizer_and_field_current_to_field(w):
+    s, d = 1j * w, ESST4B
+    vt, efd = abs(V_T), 2.0
+    vb0 = d["KP"] * vt - 0.577 * d["KC"] * IFD                  # Annex D mode 1: V_E F_EX = V_E - 0.577 K_C I_fd
+    vm0 = efd / vb0
+    cr, cm = d["KPR"] + d["KIR"] / s, d["KPM"] + d["KIM"] / s
+    den = 1 + vb0 * cm * d["KG"]
+    fwd = vb0 * cm * lag(d["TA"], s) * cr
+    assert _tf("esst4b", magnitude_direction(V_T), s=s) == pytest.approx(
+        (vm0 * d["KP"] - fwd * lag(d["TR"], s)) / den, rel=1e-10)
+    assert _tf("esst4b", {"Vs": 1.0}, s=s) == pytest.approx(fwd / den, rel=1e-10)
+    assert _tf("esst4b", {"XadIfd": 1.0}, s=s) == pytest.approx(-vm0 * 0.577 * d["KC"] / den, rel=1e-10)
+
+
+def test_esst4b_proportional_inner_loop_as_in_activsg2000():
+    """K_IM = 0 and T_A = T_R = 0 (ACTIVSg2000's ESST4B data): the inner loop is proportional,
+    u_M = V_M/K_PM at rest, and the equilibrium holds."""
+    d = {**ESST4B, "KIM": 0.0, "TA": 0.0, "TR": 0.0, "KPM": 1.0, "VMMAX": 1.0, "VMMIN": -1.0, "KG": 0.0}
+    setup = Setup(d, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD})
+    own, w, _ = _state("esst4b", setup)
+    vb0 = d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD
+    assert own["xM"] == 0.0 and own["VA"] == pytest.approx(2.0 / vb0, rel=1e-14)
+    from devicekit import evaluate
+    model, _, pvec, x0, y0, w0 = instance("esst4b", setup)
+    assert np.max(np.abs(evaluate(model, pvec, x0, y0, w0)[0])) < 1e-12
+
+
+def test_esst4b_field_voltage_beyond_its_inner_limit_is_refused():
+    setup = Setup({**ESST4B, "VMMAX": 0.3}, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD})
+    with pytest.raises(DeviceInitError, match=r"ESST4B X1: the operating point needs V_M = E_fd/V_B = 0\.3\d+ pu, "
+                                              r"0\.0\d+ pu above the upper limit of \[V_Mmin, V_Mmax\]"):
+        instance("esst4b", setup)
+
+
+# ------------------------------------------------------------------ ESST3A
+@pytest.mark.parametrize("w", FREQS)
+def test_esst3a_voltage_stabilizer_and_field_current_to_field(w):
+    s, d = 1j * w, ESST3A
+    efd = 2.0
+    vb0 = d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD           # Annex D mode 1
+    vm0 = efd / vb0
+    L = lead_lag(d["TC"], d["TB"], s) * d["KA"] * lag(d["TA"], s)
+    M = d["KM"] * lag(d["TM"], s)
+    den = 1 + vb0 * M * d["KG"]
+    assert _tf("esst3a", magnitude_direction(V_T), s=s) == pytest.approx(
+        (vm0 * d["KP"] - vb0 * M * L * lag(d["TR"], s)) / den, rel=1e-10)
+    assert _tf("esst3a", {"Vs": 1.0}, s=s) == pytest.approx(vb0 * M * L / den, rel=1e-10)
+    assert _tf("esst3a", {"XadIfd": 1.0}, s=s) == pytest.approx(-vm0 * 0.577 * d["KC"] / den, rel=1e-10)
+
+
+def test_esst3a_steady_state_through_the_rectifier():
+    """V_M = E_fd/V_B, V_R = V_M/K_M + K_G E_fd (V_G below V_Gmax), the error V_R/K_A."""
+    own, w, _ = _state("esst3a")
+    d = ESST3A
+    vb0 = d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD
+    assert own["VM"] == pytest.approx(2.0 / vb0, rel=1e-14)
+    assert own["VR"] == pytest.approx(2.0 / vb0 / d["KM"] + d["KG"] * 2.0, rel=1e-14)
+    assert w["Vref"] - abs(V_T) == pytest.approx(own["VR"] / d["KA"], rel=1e-12)
+
+
+def test_esst3a_compound_source_is_refused_by_name():
+    from cases.errors import CaseDataError
+    from cases.model import Table
+    from modelgen.devices import REGISTRY
+    table = Table("exciters", {"bus": [7], "model": ["esst3a"], **{k: [v] for k, v in {**ESST3A, "KI": 0.435}.items()}},
+                  "x/exciters.csv", lines=[2])
+    with pytest.raises(CaseDataError, match=r"exciters\.csv line 2 \(bus 7\), field KI: 0\.435 pu, must be <= 0 "
+                                            r"\(model esst3a: compound circuit \(current\) gain: not modelled"):
+        REGISTRY.get("esst3a").read_data(table, np.array([0]))
+
+
+# ------------------------------------------------------------------ EXST1
+@pytest.mark.parametrize("w", FREQS)
+def test_exst1_voltage_and_stabilizer_to_field(w):
+    s, d = 1j * w, EXST1
+    L = lead_lag(d["TC"], d["TB"], s) * d["KA"] * lag(d["TA"], s)
+    H = s * d["KF"] / (1 + s * d["TF"])
+    assert _tf("exst1", magnitude_direction(V_T), s=s) == pytest.approx(-lag(d["TR"], s) * L / (1 + L * H),
+                                                                         rel=1e-10)
+    assert _tf("exst1", {"Vs": 1.0}, s=s) == pytest.approx(L / (1 + L * H), rel=1e-10)
+    assert _tf("exst1", {"XadIfd": 1.0}, s=s) == 0.0              # the ceiling is not reached
+
+
+def test_exst1_ceiling_falls_with_the_field_current():
+    """E_fd <= V_t V_Rmax - K_C I_fd: with I_fd = 10 pu the ceiling 1.02*6 - 0.5 = 5.62 pu refuses 5.7 pu."""
+    setup = Setup(EXST1, v=V_T, required={"Efd": 5.7}, inputs={"XadIfd": 10.0})
+    with pytest.raises(DeviceInitError, match=r"EXST1 X1: the operating point needs E_fd = 5\.7000 pu, 0\.0800 pu "
+                                              r"above the upper limit of \[V_t V_Rmin, V_t V_Rmax - K_C I_fd\]"):
+        instance("exst1", setup)
