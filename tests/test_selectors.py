@@ -80,3 +80,11 @@ def test_loop_and_design_defaults_once():
     file_loop = LoopSpec.from_meta({"delay_s": 0.2, "vsup_limits": [-0.05, 0.05]})
     assert file_loop == LoopSpec(delay_s=0.2, vsup_limits=(-0.05, 0.05))
     assert LoopSpec.from_meta({}) == LOOP
+
+
+def test_cli_svc_option_names_the_controlled_device(capsys):
+    from analysis.cli.main import main
+    assert main(["signals", "ieee50", "--svc", "SVC7"]) == 2
+    assert "no exogenous input 'SVC7.Vsup' (FACTS devices: SVC44)" in capsys.readouterr().err
+    assert main(["signals", "kundur2"]) == 2
+    assert "0 FACTS devices (none); name the one meant (--svc" in capsys.readouterr().err

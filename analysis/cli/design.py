@@ -25,7 +25,8 @@ def cmd_signals(args) -> int:
     case = _case(args)
     op = operating_point(case, args.op)
     extra = [(signal_from_name(case, n), "extra", ()) for n in (args.extra or [])]
-    rk = rank_signals(op, args.mode_hz, extra=extra)
+    from analysis.steady.devices import svc_input
+    rk = rank_signals(op, args.mode_hz, input_name=svc_input(op, args.svc), extra=extra)
     if args.json:
         print(json.dumps({"mode": rk.mode.as_dict(), "controllability": [rk.controllability.real,
                           rk.controllability.imag], "notes": rk.notes,
@@ -55,7 +56,7 @@ def cmd_design(args) -> int:
         raise BadInputError(f"--ops {args.ops!r}: give MW per swept machine as positive numbers, "
                             f"e.g. --ops 1600,1700,1800")
     if args.method == "residue":
-        r = residue_tiso(case, ops, remote=args.remote, local=args.local, out=args.out,
+        r = residue_tiso(case, ops, remote=args.remote, local=args.local, out=args.out, svc=args.svc,
                          reason="residue-angle TISO requested with --method residue")
         print(f"residue-angle TISO SDC (not the LMI design): remote {r.signals[0]}, local {r.signals[1]}; "
               f"written to {args.out}")
@@ -64,7 +65,7 @@ def cmd_design(args) -> int:
                   f"{v['critical_damping'] * 100:7.2f}% @{v['critical_freq_hz']:5.3f} Hz, least inter-area "
                   f"{v['min_inter_area_damping'] * 100:.2f}%, least EM {v['min_em_damping'] * 100:.2f}%")
         return 0
-    r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out,
+    r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out, svc=args.svc,
                     residue_fraction=args.residue_fraction, max_iter=args.max_iter, alpha=args.alpha,
                     zeta_lost=args.zeta_lost)
     if args.json:
@@ -126,12 +127,16 @@ def three_way_table(cont: list[dict], sampled: list[dict], nonlinear: list[dict]
     return lines
 
 
+SVC_HELP = "label of the SVC controlled, e.g. SVC44 (default: the case's only FACTS device)"
+
+
 def register(sub) -> None:
     sp = sub.add_parser("signals", help="rank stabilizing signals by modal residue (Table 2.2)")
     add_case_args(sp)
     sp.add_argument("--mode-hz", type=bounded_float(0.0, 50.0, unit="Hz"),
                     help="critical mode frequency (default: found automatically)")
     sp.add_argument("--limit", type=positive_int, default=8, help="remote rows shown")
+    sp.add_argument("--svc", help=SVC_HELP)
     sp.add_argument("--extra", action="append", help="also rank this signal, e.g. th93+th110-th137-th140")
     sp.set_defaults(func=cmd_signals)
     sp = sub.add_parser("design", help="robust TISO SDC for the SVC by fixed-order LMI synthesis")
@@ -144,6 +149,7 @@ def register(sub) -> None:
                     help="H-inf (performance) steps of the LMI sequence")
     sp.add_argument("--alpha", type=bounded_float(0.0, 10.0, lo_open=False, unit="1/s"), default=DESIGN.alpha,
                     help="half-plane shift of the pole region: Re s <= -alpha (1/s)")
+    sp.add_argument("--svc", help=SVC_HELP)
     sp.add_argument("--remote", help="wide-area signal (default: best remote current)")
     sp.add_argument("--local", help="local signal (default: best local current)")
     sp.add_argument("--residue-fraction", type=fraction, default=DESIGN.residue_fraction,

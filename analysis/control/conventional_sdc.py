@@ -37,6 +37,7 @@ from analysis.control.closed_loop import closed_loop_linear
 from analysis.control.spec import CONVENTIONAL_TW, LOOP
 from analysis.smallsignal.modal import modal_analysis
 from analysis.smallsignal.signals import rank_signals
+from analysis.steady.devices import svc_input
 from analysis.steady.operating_point import OperatingPoint
 from cases.errors import BadInputError, NumericalFailure
 from optim.controller import Controller
@@ -131,9 +132,10 @@ def _mode_near(res, lam0: complex):
 
 def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: str | None = None,
                           Tw: float = CONVENTIONAL_TW, max_iter: int = 8, tol: float = 2e-3,
-                          compensation: str = "auto") -> tuple[LeadLagSDC, dict]:
+                          compensation: str = "auto", svc: str | None = None) -> tuple[LeadLagSDC, dict]:
     """Residue-angle design on ``signal`` (default: the best local candidate), gain corrected on
     the full closed loop until the critical mode's damping is within ``tol`` of the target.
+    ``svc``: label of the SVC driven (default: the case's only one).
 
     Returns ``(sdc, report)``; ``report`` holds the open- and closed-loop critical eigenvalue, the
     least damping over all closed-loop modes and the iteration history.  Raises ArithmeticError
@@ -143,13 +145,14 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     reaches the target with a stable closed loop (a large lead raises the high-frequency gain and
     can destabilize the fast SVC voltage loop).
     """
-    rk = rank_signals(op)
+    input_name = svc_input(op, svc)
+    rk = rank_signals(op, input_name=input_name)
     if signal is not None and signal not in {c.name for c in rk.candidates}:
         # a signal outside the default candidates (e.g. the thesis's th93+th110-th137-th140)
         from analysis.control.closed_loop import signal_from_name
         sig = signal_from_name(op.case, signal, op.system)
         buses = tuple(int(b) for b in re.findall(r"\d+", signal))
-        rk = rank_signals(op, extra=[(sig, "angle" if "th" in signal else "current", buses)])
+        rk = rank_signals(op, input_name=input_name, extra=[(sig, "angle" if "th" in signal else "current", buses)])
     cand = rk.best(local=True, kind="current") if signal is None else rk.get(signal)
     kinds = ("lead", "lag") if compensation == "auto" else (compensation,)
     errors = []

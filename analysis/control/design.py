@@ -49,7 +49,7 @@ from analysis.control.spec import DESIGN, LOOP, RESIDUE_DESIGN
 from analysis.smallsignal.linearize import linearize
 from analysis.smallsignal.modal import modal_analysis
 from analysis.smallsignal.signals import find_critical_mode, mode_mac, rank_signals
-from analysis.steady.devices import device_bus
+from analysis.steady.devices import device_bus, svc_input
 from analysis.steady.operating_point import operating_point
 from optim.controller import Controller
 from optim.fixed_order import fixed_order_synthesis, with_output_filter
@@ -150,8 +150,9 @@ def _residue_modal_reduction(G: Plant, fraction: float, band_hz=(0.1, 2.0), keep
 
 
 def design_plants(case, ops_mw, signals, remote, *, delay_s=LOOP.delay_s, pade_order=LOOP.pade_order,
-                  residue_fraction=DESIGN.residue_fraction, input_delay_s=0.0):
-    """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op).
+                  residue_fraction=DESIGN.residue_fraction, input_delay_s=0.0, input_name: str | None = None):
+    """``(plants, full_info)``: reduced plants (both signals, then remote lost, per op);
+    ``input_name``: the SVC's ``<svc>.Vsup`` (default: the case's only SVC).
 
     Reduction (:func:`_residue_modal_reduction`): the in-band modes whose residue is at least
     ``residue_fraction`` of the largest (the modes the SVC can act on) are kept exactly; the
@@ -163,7 +164,7 @@ def design_plants(case, ops_mw, signals, remote, *, delay_s=LOOP.delay_s, pade_o
         log.info("design plants: linearizing and reducing at 2x%g MW", mw)
         op = operating_point(case, mw)
         P, _ = measured_plant(op, list(signals), [remote], delay_s=delay_s, pade_order=pade_order,
-                              input_delay_s=input_delay_s)
+                              input_delay_s=input_delay_s, input_name=input_name)
         G = _drop_rigid_mode(P, op.label)
         red = _residue_modal_reduction(G, residue_fraction)
         info.append({"op_mw": mw, "full_order": P.n_states, "reduced_order": red.plant.n_states,
@@ -298,17 +299,18 @@ def verify_controller(case, ops_mw, K: Controller, remote: str, delay_s=LOOP.del
     return rows
 
 
-def _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw):
+def _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw, svc=None):
     """Middle operating point, remote / local signals (best currents unless given; the local one
     measured by the SVC-bus PMU) and the conventional SDC on the local signal at the heaviest point."""
     op_mid = operating_point(case, ops_mw[len(ops_mw) // 2])
-    rk = rank_signals(op_mid)
+    rk = rank_signals(op_mid, input_name=svc_input(op_mid, svc))
     remote = remote or rk.best(local=False, kind="current").name
     svc_bus = device_bus(op_mid, rk.input_name.partition(".")[0])
     # the local signal is an active power flow at the SVC bus: the current magnitudes there
     # rectify the SVC's own reactive action (docs/design.md, section 4)
     local = local or rk.best(local=True, kind="power", measured_at=svc_bus).name
-    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw)
+    sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw,
+                                         svc=rk.input_name.partition(".")[0])
     return op_mid, remote, local, sdc, sdc_rep
 
 
@@ -324,11 +326,12 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
                 performance: bool = True, u_weight: float = 0.3, controller_order: int = 4,
                 alpha: float = DESIGN.alpha, ts: float = DESIGN.loop.ts,
                 compute_frames: int = DESIGN.loop.compute_frames, rolloff_hz: float | None = DESIGN.rolloff_hz,
-                nonlinear: bool = True, vsup_limits=DESIGN.loop.vsup_limits) -> DesignResult:
+                nonlinear: bool = True, vsup_limits=DESIGN.loop.vsup_limits, svc: str | None = None) -> DesignResult:
     """The whole pipeline of the module docstring at the operating points ``ops_mw`` (MW per swept
     machine); raises ``SynthesisError`` (with the failed constraint family in the message) or
     ``ArithmeticError``, never returns an unverified controller.  Defaults and their reasons:
-    :class:`analysis.control.spec.DesignSpec`.
+    :class:`analysis.control.spec.DesignSpec`.  ``svc``: label of the SVC driven (default: the
+    case's only one, :func:`analysis.steady.devices.the_svc`).
 
     Pole region of every design plant: damping cone ``zeta`` (``zeta_lost`` for the plants that
     lost the remote signal; None: ``min(zeta, ZETA_LOST_MAX)``) and the half-plane shift
@@ -340,13 +343,13 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     checked on the sampled loop and, with ``nonlinear``, in the co-simulation."""
     t0 = time.perf_counter()
     log.info("design: signal ranking and the conventional SDC on the local signal")
-    op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
+    op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw, svc)
     t1 = time.perf_counter()
     # the sampled implementation: zero-order hold (half a frame) + the computation delay
     input_delay_s = hold_and_compute_delay(ts, compute_frames)
     plants, red_info = design_plants(case, ops_mw, (remote, local), remote, delay_s=delay_s,
                                      pade_order=pade_order, residue_fraction=residue_fraction,
-                                     input_delay_s=input_delay_s)
+                                     input_delay_s=input_delay_s, input_name=f"{sdc.svc}.Vsup")
     t2 = time.perf_counter()
     # fixed blocks in front of V_sup: the washout and the roll-off (strictly proper controller)
     wash = washout(Tw) if rolloff_hz is None else series(lowpass(rolloff_hz), washout(Tw))
@@ -356,7 +359,7 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     remote_sdc = None
     if remote_zeta is not None:
         # the wide-area path: a residue-angle lead-lag on the remote signal at the middle point
-        remote_sdc, _ = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw)
+        remote_sdc, _ = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw, svc=sdc.svc)
     K0 = initial_tiso(sdc, remote, remote_sdc)
     if controller_order < K0.order:      # the LMI size grows with the order: start from the
         red0 = balanced_reduction(K0.as_plant(), controller_order)   # truncated lead-lags
@@ -562,7 +565,7 @@ def reduce_controller(K: Controller, design: list[Plant], regions: list[PoleRegi
 def residue_tiso(case, ops_mw, *, remote=None, local=None, Tw=RESIDUE_DESIGN.Tw,
                  delay_s=RESIDUE_DESIGN.loop.delay_s, pade_order=RESIDUE_DESIGN.loop.pade_order,
                  sdc_zeta=RESIDUE_DESIGN.sdc_zeta, remote_zeta=RESIDUE_DESIGN.remote_zeta, out=None,
-                 reason: str = "") -> DesignResult:
+                 reason: str = "", svc: str | None = None) -> DesignResult:
     """The TISO start of :func:`design_tiso` on its own: residue-angle lead-lags on the remote
     and on the local signal plus one washout, verified on the full model at every operating
     point with and without the remote signal (never the LMI-certified robust design).
@@ -570,8 +573,8 @@ def residue_tiso(case, ops_mw, *, remote=None, local=None, Tw=RESIDUE_DESIGN.Tw,
     Used when the LMI synthesis fails (``reason`` says why); an unstable verification raises.
     """
     t0 = time.perf_counter()
-    op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw)
-    remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw)
+    op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw, svc)
+    remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw, svc=sdc.svc)
     K0 = initial_tiso(sdc, remote, remote_sdc)
     notes = ("residue-angle TISO (lead-lags on the remote and the local signal, one washout), "
              "verified on the full model; NOT the LMI-certified robust design"

@@ -4,8 +4,8 @@ Library functions take these from the case, never from a study's numbers:
 
 * :func:`the_svc` -- the case's only FACTS device (its label, ``SVC<bus>``), whose exogenous
   supplementary input :func:`svc_input` (``<label>.Vsup``) a damping controller drives.  A case
-  with none or several is an error that lists them: name the one meant (``input_name=``,
-  ``svc=``).
+  with none or several is an error that lists them: name the one meant (``--svc`` of
+  ``factsdse signals``/``design``, ``svc=`` or ``input_name=`` of the library functions).
 * :func:`reference_machine` -- the rotor-angle reference: the machine at the slack bus (the
   power flow's angle reference), else the first machine.  On ieee50 that is G145 (slack bus
   145), on kundur2 G1.
@@ -41,7 +41,7 @@ def the_svc(where) -> str:
         system = _system(where)
         listed = ", ".join(f"{lab} (bus {b})" for lab, b in found) or "none"
         raise BadInputError(f"{system.name}: a damping controller drives one SVC, the case has "
-                            f"{len(found)} FACTS devices ({listed}); name the one meant (input_name=, svc=)")
+                            f"{len(found)} FACTS devices ({listed}); name the one meant (--svc, or svc=/input_name=)")
     return found[0][0]
 
 
