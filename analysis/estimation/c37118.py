@@ -64,7 +64,7 @@ from cases.errors import BadInputError
 
 __all__ = ["crc_ccitt", "crc_ccitt_table", "FrameError", "UnsupportedFrame", "Stat", "TimeTag", "PmuConfig",
            "ConfigFrame", "PmuData", "DataFrame", "HeaderFrame", "CommandFrame", "encode_config",
-           "encode_data", "encode_header", "encode_command", "decode_frame", "peek_header",
+           "encode_data", "DataEncoder", "phasor_words", "encode_header", "encode_command", "decode_frame", "peek_header",
            "data_frame_size", "Framer", "DataDecoder", "FRAME_DATA", "FRAME_HEADER", "FRAME_CFG1",
            "FRAME_CFG2", "FRAME_CMD", "FRAME_CFG3", "CMD_OFF", "CMD_ON", "CMD_HEADER", "CMD_CFG1",
            "CMD_CFG2", "CMD_CFG3", "CMD_EXTENDED", "MAX_FRAME"]
@@ -462,31 +462,33 @@ def _pmu_struct(p: PmuConfig) -> str:
     return "H" + ph + fr + an + "H" * p.n_digitals
 
 
+def phasor_words(p: PmuConfig, ph) -> np.ndarray:
+    """The phasor words of PMU ``p`` as packed: (..., 2 * PHNMR), float (float32 formats) or int64
+    (int16 formats: PHUNIT/PHSCALE counts, polar angles in 1e-4 rad).  Vectorized over leading axes."""
+    ph = np.asarray(ph, dtype=complex)
+    if ph.shape[-1] != p.n_phasors:
+        raise FrameError(f"PMU {p.idcode}: {ph.shape[-1]} phasors given, configuration has {p.n_phasors}", "config",
+                         p.idcode)
+    if p.phasor_float:
+        pairs = np.stack([np.abs(ph), np.angle(ph)] if p.polar else [ph.real, ph.imag], axis=-1)
+        return pairs.reshape(ph.shape[:-1] + (2 * p.n_phasors,))
+    fac = np.asarray(p.phasor_factor, float)
+    off = np.asarray(p.phasor_angle_offset, float)
+    ph = ph * np.exp(-1j * off)
+    if p.polar:
+        pairs = np.stack([np.rint(np.abs(ph) / fac), np.rint(np.angle(ph) * 1e4)], axis=-1)
+        bad = ~np.isfinite(pairs).all(axis=-1) | (pairs[..., 0] > 65535)
+    else:
+        pairs = np.rint(np.stack([ph.real / fac, ph.imag / fac], axis=-1))
+        bad = ~np.isfinite(pairs).all(axis=-1) | (np.abs(pairs) > 32767).any(axis=-1)
+    if np.any(bad):
+        raise FrameError(f"PMU {p.idcode}: phasor does not fit 16 bits at its PHUNIT scale", "size", p.idcode)
+    return pairs.astype(np.int64).reshape(ph.shape[:-1] + (2 * p.n_phasors,))
+
+
 def _pmu_values(p: PmuConfig, d: PmuData) -> list:
     ph = np.asarray(d.phasors, dtype=complex).reshape(-1)
-    if ph.size != p.n_phasors:
-        raise FrameError(f"PMU {p.idcode}: {ph.size} phasors given, configuration has {p.n_phasors}", "config",
-                         p.idcode)
-    vals = [d.stat.word]
-    if p.phasor_float:
-        pairs = np.column_stack([np.abs(ph), np.angle(ph)] if p.polar else [ph.real, ph.imag])
-        vals += pairs.ravel().tolist()
-    else:
-        fac = np.asarray(p.phasor_factor, float)
-        off = np.asarray(p.phasor_angle_offset, float)
-        ph = ph * np.exp(-1j * off)
-        if p.polar:
-            mag = np.rint(np.abs(ph) / fac)
-            ang = np.rint(np.angle(ph) * 1e4)
-            if np.any(mag > 65535) or np.any(~np.isfinite(mag)):
-                raise FrameError(f"PMU {p.idcode}: phasor magnitude does not fit uint16 at PHUNIT scale", "size",
-                                 p.idcode)
-            pairs = np.column_stack([mag, ang])
-        else:
-            pairs = np.rint(np.column_stack([ph.real / fac, ph.imag / fac]))
-            if np.any(np.abs(pairs) > 32767) or np.any(~np.isfinite(pairs)):
-                raise FrameError(f"PMU {p.idcode}: phasor does not fit int16 at PHUNIT scale", "size", p.idcode)
-        vals += pairs.astype(np.int64).ravel().tolist()
+    vals = [d.stat.word] + phasor_words(p, ph).tolist()
     if p.freq_float:
         vals += [float(d.freq), float(d.dfreq)]
     else:
@@ -519,6 +521,24 @@ def encode_data(cfg: ConfigFrame, time: TimeTag, pmus, *, idcode: int | None = N
     vals = [v for p, d in zip(cfg.pmus, pmus) for v in _pmu_values(p, d)]
     return _frame(FRAME_DATA, cfg.idcode if idcode is None else idcode, time, struct.pack(fmt, *vals),
                   cfg.version)
+
+
+class DataEncoder:
+    """Precompiled encoder of the data frames of one configuration: ``encode(time, values)`` with
+    ``values`` the flat words of every PMU block in order (STAT, :func:`phasor_words`, FREQ, DFREQ,
+    analogs, digitals), as :func:`encode_data` would pack them."""
+
+    def __init__(self, cfg: ConfigFrame):
+        self.cfg = cfg
+        self._struct = struct.Struct(">" + "".join(_pmu_struct(p) for p in cfg.pmus))
+        self._head = struct.Struct(">HHHII")
+        self._sync = 0xAA00 | (FRAME_DATA << 4) | cfg.version
+        self.size = 16 + self._struct.size
+
+    def encode(self, time: TimeTag, values, idcode: int | None = None) -> bytes:
+        out = self._head.pack(self._sync, self.size, self.cfg.idcode if idcode is None else idcode, time.soc,
+                              time.word) + self._struct.pack(*values)
+        return out + crc_ccitt(out).to_bytes(2, "big")
 
 
 def encode_header(idcode: int, time: TimeTag, text: str, version: int = 2) -> bytes:

@@ -56,10 +56,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from analysis.estimation.c37118 import (CMD_CFG1, CMD_CFG2, CMD_CFG3, CMD_OFF, CMD_ON, FRAME_CMD, FRAME_DATA,
-                                        CommandFrame, ConfigFrame, DataDecoder, FrameError, Framer, HeaderFrame,
+from analysis.estimation.c37118 import (CMD_CFG1, CMD_CFG2, CMD_CFG3, CMD_OFF, CMD_ON, FRAME_DATA, CommandFrame,
+                                        ConfigFrame, DataDecoder, DataEncoder, FrameError, Framer, HeaderFrame,
                                         PmuConfig, PmuData, Stat, TimeTag, decode_frame, encode_command,
-                                        encode_config, encode_data, peek_header)
+                                        encode_config, encode_data, phasor_words)
 from cases.errors import BadInputError
 
 __all__ = ["StreamLayout", "Faults", "Publisher", "Ingest", "Snapshot", "Aligner", "Receiver", "parse_address",
@@ -254,6 +254,10 @@ class Publisher:
         self.sent = {"data": 0, "config": 0, "lost": 0, "duplicate": 0, "reordered": 0, "delayed": 0,
                      "corrupted": 0, "bytes": 0}
         self._skew = dict(faults.skew)
+        self._table_cache: dict = {}
+        self._prepared: dict = {}
+        self._stat_change = Stat.build(config_change=True).word
+        self._stat_absent = Stat.build(data_error=2).word
         self._socks: list[socket.socket] = []
         self._on = []
 
@@ -269,8 +273,54 @@ class Publisher:
                                           for p in c.pmus)) for c in cfgs]
         return cfgs
 
+    def _tables(self, p: PmuConfig):
+        """Words of PMU ``p`` for every frame of the record, computed once per format:
+        (phasor words per frame, FREQ per frame, missing per frame) as Python lists."""
+        key = (p.idcode, p.polar, p.phasor_float, p.n_phasors, p.phasor_factor, p.phasor_angle_offset)
+        hit = self._table_cache.get(key)
+        if hit is None:
+            lay, Z = self.layout, self.frames
+            slot = lay.slot_of[p.idcode]
+            va, vm = lay.v_index[slot]
+            ii = lay.i_index[slot]
+            ph = np.column_stack([Z[:, vm] * np.exp(1j * Z[:, va]), Z[:, ii[:, 0]] + 1j * Z[:, ii[:, 1]]])
+            ph = ph[:, :p.n_phasors]
+            missing = ~np.isfinite(ph).all(axis=1)
+            words = phasor_words(p, np.where(missing[:, None], 0.0, ph))
+            dth = np.remainder(Z[:, va] - np.roll(Z[:, va], 1) + np.pi, 2 * np.pi) - np.pi
+            freq = p.fnom + np.nan_to_num(dth) * lay.rate / (2 * np.pi)
+            hit = (words.tolist(), freq.tolist(), missing.tolist(), [0] * words.shape[1])
+            self._table_cache[key] = hit
+        return hit
+
     def _data(self, cfg: ConfigFrame, k: int) -> bytes | None:
-        return self._encode(cfg, k, self.frames[k % len(self.frames)], self.frames[(k - 1) % len(self.frames)])
+        """Frame ``k`` of stream ``cfg`` from the precomputed words (same bytes as :meth:`_encode`)."""
+        if any(not p.freq_float or p.n_analogs or p.n_digitals for p in cfg.pmus):
+            return self._encode(cfg, k, self.frames[k % len(self.frames)], self.frames[(k - 1) % len(self.frames)])
+        prep = self._prepared.get(id(cfg))
+        if prep is None or prep[0] is not cfg:        # once per configuration object
+            prep = (cfg, DataEncoder(cfg), [self._tables(p) for p in cfg.pmus],
+                    next((self._skew[p.idcode] for p in reversed(cfg.pmus) if p.idcode in self._skew), 0.0))
+            if len(self._prepared) > 4 * len(self.configs) + 16:
+                self._prepared.clear()
+            self._prepared[id(cfg)] = prep
+        _, enc, tables, skew = prep
+        j, rate = k % len(self.frames), self.layout.rate
+        change = self.faults.config_change_at
+        ok_stat = self._stat_change if change is not None and change - rate <= k < change else 0
+        vals = []
+        for words, freq, missing, zeros in tables:
+            if missing[j]:
+                if len(tables) == 1:
+                    return None
+                vals.append(self._stat_absent)
+                vals.extend(zeros)
+            else:
+                vals.append(ok_stat)
+                vals.extend(words[j])
+            vals.append(freq[j])
+            vals.append(0.0)
+        return enc.encode(TimeTag.at(self.t0 + k / rate + skew, cfg.time_base), vals)
 
     def _encode(self, cfg: ConfigFrame, k: int, z: np.ndarray, zp: np.ndarray) -> bytes | None:
         lay, rate = self.layout, self.layout.rate
@@ -413,8 +463,9 @@ class Publisher:
                 if time.perf_counter() - wall0 > max_seconds or not any(self._on):
                     break
                 new = self._configs_at(k)
-                resend = new != cfgs or (self.protocol == "udp" and t_k - last_cfg_t >= self.cfg_every)
-                cfgs = new
+                resend = self.protocol == "udp" and t_k - last_cfg_t >= self.cfg_every
+                if new != cfgs:                   # a configuration change: keep the objects otherwise
+                    cfgs, resend = new, True
                 if resend:
                     last_cfg_t = t_k
                     for i, c in enumerate(cfgs):
