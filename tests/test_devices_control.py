@@ -161,3 +161,76 @@ def test_pss2a_at_rest_and_bad_filter_order():
     with pytest.raises(BadInputError, match=r"PSS2A: M = 5, N = 2: the ramp-tracking filter needs integers with "
                                             r"M N <= 8"):
         instance("pss2a", Setup({**PSS2A, "N": 2}, v=V_T, inputs={"Pe": PE0}))
+
+
+# ------------------------------------------------------------------ IEEEG1
+TM0 = 0.7
+IEEEG1 = {"JBUS": 0, "M": 0, "K": 20.0, "T1": 0.5, "T2": 0.1, "T3": 0.15, "UO": 0.3, "UC": -0.3, "PMAX": 1.0,
+          "PMIN": 0.0, "T4": 0.3, "K1": 0.25, "K2": 0.05, "T5": 7.0, "K3": 0.25, "K4": 0.05, "T6": 0.6,
+          "K5": 0.2, "K6": 0.1, "T7": 0.05, "K7": 0.05, "K8": 0.05}
+SETUPS["ieeeg1"] = Setup(IEEEG1, required={"Tm": TM0})
+
+
+def _ieeeg1(d, s):
+    stages, chain, total = (("T4", "K1", "K2"), ("T5", "K3", "K4"), ("T6", "K5", "K6"), ("T7", "K7", "K8")), 1.0, 0.0
+    for T, hp, lp in stages:
+        chain = chain * lag(d[T], s)
+        total += (d[hp] + d[lp]) * chain
+    return -d["K"] * lead_lag(d["T2"], d["T1"], s) * lag(d["T3"], s) * total
+
+
+@pytest.mark.parametrize("w", FREQS)
+def test_ieeeg1_speed_to_mechanical_power(w):
+    s, d = 1j * w, IEEEG1
+    inst = instance("ieeeg1", SETUPS["ieeeg1"])
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Tm", s) == pytest.approx(_ieeeg1(d, s), rel=1e-10)
+    got_ref = transfer(inst[0], *inst[2:], {"Pref": 1.0}, "Tm", s)
+    assert got_ref == pytest.approx(-_ieeeg1(d, s) / (d["K"] * lead_lag(d["T2"], d["T1"], s)), rel=1e-10)
+
+
+def test_ieeeg1_operating_point_and_its_limits():
+    model, _, _, x0, _, w0 = instance("ieeeg1", SETUPS["ieeeg1"])
+    ksum = sum(IEEEG1[f"K{i}"] for i in range(1, 9))
+    own = dict(zip(model.names("states"), x0))
+    assert own["GV"] == pytest.approx(TM0 / ksum) and w0[1] == pytest.approx(TM0 / ksum)
+    with pytest.raises(DeviceInitError, match=r"IEEEG1 X1: the operating point needs a valve position GV = "
+                                              r"0\.7000 pu, outside \[PMIN, PMAX\] = \[0, 0\.6\]"):
+        instance("ieeeg1", Setup({**IEEEG1, "PMAX": 0.6}, required={"Tm": TM0}))
+    with pytest.raises(DeviceInitError, match=r"IEEEG1 X1: JBUS = 5: a cross-compound unit"):
+        instance("ieeeg1", Setup({**IEEEG1, "JBUS": 5}, required={"Tm": TM0}))
+
+
+# ------------------------------------------------------------------ HYGOV
+HYGOV = {"R": 0.05, "r": 0.3, "Tr": 5.0, "Tf": 0.05, "Tg": 0.5, "VELM": 0.2, "GMAX": 1.0, "GMIN": 0.0,
+         "TW": 1.25, "At": 1.2, "Dturb": 0.5, "qNL": 0.08}
+SETUPS["hygov"] = Setup(HYGOV, required={"Tm": TM0})
+
+
+def _hygov(d, s):
+    """(gate/speed, T_m/speed) of the linearized block diagram at g0 = q0, h0 = 1."""
+    g0 = TM0 / d["At"] + d["qNL"]
+    pi = (1 + s * d["Tr"]) / (d["r"] * d["Tr"] * s) * lag(d["Tf"], s)
+    c = -pi / (1 + d["R"] * pi)
+    g = c * lag(d["Tg"], s)
+    q = g / (1 + s * d["TW"] * g0 / 2)
+    h = 2 * (q - g) / g0
+    return g, d["At"] * ((g0 - d["qNL"]) * h + q) - d["Dturb"] * g0
+
+
+@pytest.mark.parametrize("w", FREQS)
+def test_hygov_speed_to_gate_and_power(w):
+    s = 1j * w
+    inst = instance("hygov", SETUPS["hygov"])
+    want_g, want_tm = _hygov(HYGOV, s)
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "g", s) == pytest.approx(want_g, rel=1e-10)
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Tm", s) == pytest.approx(want_tm, rel=1e-10)
+
+
+def test_hygov_operating_point_and_its_limits():
+    model, _, _, x0, _, w0 = instance("hygov", SETUPS["hygov"])
+    g0 = TM0 / HYGOV["At"] + HYGOV["qNL"]
+    assert dict(zip(model.names("states"), x0))["q"] == pytest.approx(g0)
+    assert w0[1] == pytest.approx(HYGOV["R"] * g0)
+    with pytest.raises(DeviceInitError, match=r"HYGOV X1: the operating point needs a gate opening 0\.6633 pu .* "
+                                              r"outside \[GMIN, GMAX\] = \[0, 0\.6\]"):
+        instance("hygov", Setup({**HYGOV, "GMAX": 0.6}, required={"Tm": TM0}))

@@ -11,6 +11,8 @@ from modelgen.devices import (
     esst3a,  # noqa: F401  exciter "esst3a"
     esst4b,  # noqa: F401  exciter "esst4b"
     exst1,  # noqa: F401  exciter "exst1"
+    hygov,  # noqa: F401  governor "hygov"
+    ieeeg1,  # noqa: F401  governor "ieeeg1"
     ieeest,  # noqa: F401  stabilizer "ieeest"
     infinite_bus,  # noqa: F401  source "infinite_bus"
     pss1a,  # noqa: F401  stabilizer "pss1a"
