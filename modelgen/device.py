@@ -34,6 +34,10 @@ Declarations
 ``gives``
     its ports: port name -> one of its own variables (a machine gives ``omega`` and
     ``delta``, an exciter ``Efd``, a governor ``Tm``, a stabilizer ``Vs``).
+``dyr_model``, ``dyr``
+    the PSS/E DYR model this one reads (``"GENROU"``; empty when none) and the map from its
+    DYR parameter names (:data:`cases.psse.dyr.MODELS`) to this model's ``data`` columns,
+    declared once here so the converter (:mod:`modelgen.psse`) needs no per-model code.
 ``takes``
     every input's source (:class:`Take`): the terminal bus voltage, a port of the device
     of another role at the same bus (a constant exogenous input ``<label>.<input>`` when
@@ -237,6 +241,8 @@ class DeviceModel:
     limited_states: ClassVar[tuple[str, ...]] = ()   # non-windup limited states (one flag each)
     injects: ClassVar[bool] = False                   # injects current into its terminal bus
     supplementary_input: ClassVar[str] = ""           # FACTS: the input a damping controller drives
+    dyr_model: ClassVar[str] = ""                     # PSS/E DYR model name it reads, if any
+    dyr: ClassVar[Mapping[str, str]] = {}             # DYR parameter name -> data column
 
     @classmethod
     def mass(cls, p: Mapping[str, ca.SX]) -> dict[str, ca.SX]:
@@ -381,6 +387,9 @@ class DeviceModel:
         for pair in cls.lead_lags + cls.ordered:
             if not set(pair) <= data:
                 raise TypeError(f"device {cls.name}: pair {pair} names a column it does not read")
+        bad = sorted(set(cls.dyr.values()) - data)
+        if bad:
+            raise TypeError(f"device {cls.name}: dyr maps to {bad}, which are no data columns")
         if cls.supplementary_input and cls.supplementary_input not in inputs:
             raise TypeError(f"device {cls.name}: supplementary input {cls.supplementary_input!r} is no input")
 
