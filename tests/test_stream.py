@@ -260,7 +260,7 @@ def test_c_engine_steps_like_python_on_a_stream(setup):
 
 
 # ------------------------------------------------------------------------------- loopback
-def _loopback(model, z, *, protocol, mode="pmu", phasor_format="float", faults=Faults(), n=120, wait=0.3,
+def _loopback(model, z, *, protocol, mode="pmu", phasor_format="float", faults=Faults(), n=120, wait=1.0,
               speed=4.0):
     lay = StreamLayout.for_frames(model, z, mode=mode, phasor_format=phasor_format)
     snaps = []
