@@ -14,14 +14,22 @@ point, equals the block diagram's, written here from the standard:
   :math:`E_{fd}/V_t = (V_{M0} K_P - V_{B0} M L \\frac{1}{1+sT_R})/(1 + V_{B0} M K_G)`
 * EXST1 (PSS/E; IEEE 1981 ST1), :math:`H = sK_F/(1+sT_F)`:
   :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} L/(1 + L H)`
+* the DC family IEEET1, IEEEX1, ESDC1A, EXDC2, ESDC2A (421.5 sec. 5 / Annex H), below the knee
+  of the saturation curve, :math:`E = 1/(K_E + sT_E)`:
+  :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} L E/(1 + L E H)`; at rest
+  :math:`V_R = (K_E + S_E(E_{fd})) E_{fd}` with :math:`S_E` through its two points (checked at
+  both points), and PSS/E's K_E = 0 rule gives :math:`V_R = V_{Rmax}/10`
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from devicekit import FREQS, Setup, instance, lag, lead_lag, magnitude_direction, transfer
+from devicekit import FREQS, INFO, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
 
+from cases.errors import CaseDataError
+from cases.model import Table
 from modelgen.device import DeviceInitError
+from modelgen.devices import REGISTRY
 
 V_T = 1.02 * np.exp(0.25j)
 IFD = 2.5
@@ -36,11 +44,19 @@ ESST3A = {"TR": 0.02, "VIMAX": 0.2, "VIMIN": -0.2, "KM": 8.0, "TC": 1.0, "TB": 5
           "VRMAX": 10.0, "VRMIN": -10.0, "KG": 1.0, "KP": 3.67, "KI": 0.0, "VBMAX": 5.48, "KC": 0.01, "XL": 0.0,
           "VGMAX": 3.86, "THETAP": 3.33, "TM": 0.4, "VMMAX": 1.0, "VMMIN": 0.0}
 
+#: DC exciters: saturation given, with its knee A ~ 2.02 pu above the E_fd = 1.8 pu of the setups
+DC_SAT = {"E1": 2.5, "SE1": 0.05, "E2": 3.4, "SE2": 0.3}
+IEEEX1 = {"TR": 0.02, "KA": 50.0, "TA": 0.06, "TB": 2.0, "TC": 0.5, "VRMAX": 5.0, "VRMIN": -5.0, "KE": 0.8,
+          "TE": 0.5, "KF": 0.08, "TF1": 1.2, "SWITCH": 0.0, **DC_SAT}
+IEEET1 = {k: v for k, v in IEEEX1.items() if k not in ("TB", "TC", "TF1")} | {"TF": 1.2}
+DC_MODELS = {"ieeet1": IEEET1, "ieeex1": IEEEX1, "esdc1a": IEEEX1, "exdc2": IEEEX1, "esdc2a": IEEEX1}
+
 #: model -> its operating point (E_fd and the field current the machine needs).
 SETUPS = {
     "esst4b": Setup(ESST4B, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     "esst3a": Setup(ESST3A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     "exst1": Setup(EXST1, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
+    **{name: Setup(d, v=V_T, required={"Efd": 1.8}) for name, d in DC_MODELS.items()},
 }
 
 
@@ -79,7 +95,6 @@ def test_esst4b_proportional_inner_loop_as_in_activsg2000():
     own, w, _ = _state("esst4b", setup)
     vb0 = d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD
     assert own["xM"] == 0.0 and own["VA"] == pytest.approx(2.0 / vb0, rel=1e-14)
-    from devicekit import evaluate
     model, _, pvec, x0, y0, w0 = instance("esst4b", setup)
     assert np.max(np.abs(evaluate(model, pvec, x0, y0, w0)[0])) < 1e-12
 
@@ -118,9 +133,6 @@ def test_esst3a_steady_state_through_the_rectifier():
 
 
 def test_esst3a_compound_source_is_refused_by_name():
-    from cases.errors import CaseDataError
-    from cases.model import Table
-    from modelgen.devices import REGISTRY
     table = Table("exciters", {"bus": [7], "model": ["esst3a"], **{k: [v] for k, v in {**ESST3A, "KI": 0.435}.items()}},
                   "x/exciters.csv", lines=[2])
     with pytest.raises(CaseDataError, match=r"exciters\.csv line 2 \(bus 7\), field KI: 0\.435 pu, must be <= 0 "
@@ -146,3 +158,62 @@ def test_exst1_ceiling_falls_with_the_field_current():
     with pytest.raises(DeviceInitError, match=r"EXST1 X1: the operating point needs E_fd = 5\.7000 pu, 0\.0800 pu "
                                               r"above the upper limit of \[V_t V_Rmin, V_t V_Rmax - K_C I_fd\]"):
         instance("exst1", setup)
+
+
+# ------------------------------------------------------------------ DC family
+@pytest.mark.parametrize("name", sorted(DC_MODELS))
+@pytest.mark.parametrize("w", FREQS)
+def test_dc_exciter_voltage_and_stabilizer_to_field(name, w):
+    s, d = 1j * w, DC_MODELS[name]
+    L = lead_lag(d.get("TC", 0.0), d.get("TB", 0.0), s) * d["KA"] * lag(d["TA"], s)
+    E = 1 / (d["KE"] + s * d["TE"])
+    tf = d.get("TF1", d.get("TF"))
+    H = s * d["KF"] / (1 + s * tf)
+    assert _tf(name, magnitude_direction(V_T), s=s) == pytest.approx(-lag(d["TR"], s) * L * E / (1 + L * E * H),
+                                                                      rel=1e-10)
+    assert _tf(name, {"Vs": 1.0}, s=s) == pytest.approx(L * E / (1 + L * E * H), rel=1e-10)
+
+
+@pytest.mark.parametrize("name", sorted(DC_MODELS))
+@pytest.mark.parametrize("point", [1, 2])
+def test_dc_exciter_saturation_in_the_steady_state(name, point):
+    """At E_fd = E_i the regulator holds V_R = (K_E + S_E(E_i)) E_i = (K_E + SE_i) E_i."""
+    d = DC_MODELS[name]
+    e, se = d[f"E{point}"], d[f"SE{point}"]
+    own, w, _ = _state(name, Setup(d, v=V_T, required={"Efd": e}))
+    assert own["VR"] == pytest.approx((d["KE"] + se) * e, rel=1e-12)
+    assert w["Vref"] - abs(V_T) == pytest.approx(own["VR"] / d["KA"], rel=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(DC_MODELS))
+def test_dc_exciter_automatic_ke(name):
+    """K_E = 0: PSS/E's K_E = V_Rmax/(10 E_fd0) - S_E(E_fd0), so V_R0 = V_Rmax/10 (at E_fd0 = E2:
+    S_E = SE2)."""
+    d = {**DC_MODELS[name], "KE": 0.0}
+    own, _, p = _state(name, Setup(d, v=V_T, required={"Efd": d["E2"]}))
+    assert float(p["KE"][0]) == pytest.approx(d["VRMAX"] / (10 * d["E2"]) - d["SE2"], rel=1e-12)
+    assert own["VR"] == pytest.approx(d["VRMAX"] / 10, rel=1e-12)
+
+
+def test_dc2_limits_scale_with_the_terminal_voltage():
+    """EXDC2/ESDC2A: V_R <= V_t V_Rmax; IEEEX1's limit is V_Rmax itself."""
+    d = {**IEEEX1, "VRMAX": 4.0, "E1": 0.0, "SE1": 0.0, "E2": 0.0, "SE2": 0.0}
+    efd = 4.05 / d["KE"]                      # V_R = K_E E_fd = 4.05: above 4.0, below 1.02 * 4.0
+    with pytest.raises(DeviceInitError, match=r"IEEEX1 X1: the operating point needs V_R = \(K_E \+ S_E\(E_fd\)\) "
+                                              r"E_fd = 4\.0500 pu, 0\.0500 pu above the upper limit"):
+        instance("ieeex1", Setup(d, v=V_T, required={"Efd": efd}))
+    own, _, _ = _state("exdc2", Setup(d, v=V_T, required={"Efd": efd}))
+    assert own["VR"] == pytest.approx(4.05, rel=1e-14)
+    with pytest.raises(DeviceInitError, match=r"ESDC2A X1: .* above the upper limit of \[V_t V_Rmin, V_t V_Rmax\]"):
+        instance("esdc2a", Setup(d, v=0.99, required={"Efd": efd}))
+
+
+def test_saturation_points_in_either_order_and_impossible_ones():
+    model = REGISTRY.get("ieeex1")
+    cols = lambda d: {k: np.array([float(v)]) for k, v in d.items()}          # noqa: E731
+    a = model.parameters_from(cols(IEEEX1), 1, INFO)
+    b = model.parameters_from(cols({**IEEEX1, "E1": 3.4, "SE1": 0.3, "E2": 2.5, "SE2": 0.05}), 1, INFO)
+    assert (a["SA"], a["SB"]) == (b["SA"], b["SB"])
+    with pytest.raises(CaseDataError, match=r"model ieeex1, .*\(E1, SE1\) = \(2\.5, 0\.3\), "
+                                            r"\(E2, SE2\) = \(3\.4, 0\.05\)"):
+        model.parameters_from(cols({**IEEEX1, "SE1": 0.3, "SE2": 0.05}), 1, INFO)
