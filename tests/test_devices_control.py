@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from devicekit import FREQS, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
 
-from modelgen.device import DeviceInitError
+from modelgen.device import DeviceInitError, Role
 
 V_T = 1.03 * np.exp(0.25j)
 PE0 = 0.8
@@ -234,3 +234,95 @@ def test_hygov_operating_point_and_its_limits():
     with pytest.raises(DeviceInitError, match=r"HYGOV X1: the operating point needs a gate opening 0\.6633 pu .* "
                                               r"outside \[GMIN, GMAX\] = \[0, 0\.6\]"):
         instance("hygov", Setup({**HYGOV, "GMAX": 0.6}, required={"Tm": TM0}))
+
+
+# ------------------------------------------------------------------ in a system, from case files
+def _kundur_folder(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from cases.catalog import load_case
+    folder = tmp_path / "k2"
+    shutil.copytree(Path(load_case("kundur2").source).parent, folder)
+    return folder
+
+
+def _write_rows(path, rows):
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    path.write_text(",".join(cols) + "\n" + "".join(",".join(str(r.get(c, "")) for c in cols) + "\n" for r in rows))
+
+
+def _modes_of(folder):
+    from analysis.smallsignal.linearize import linearize
+    from analysis.smallsignal.modal import modal_analysis
+    from analysis.steady.operating_point import operating_point
+    from cases.store import read_case
+    op = operating_point(read_case(folder))
+    return op, modal_analysis(linearize(op))
+
+
+def test_ieeeg1_and_hygov_in_kundur2_from_csv(tmp_path):
+    """IEEEG1 on two machines and HYGOV on the other two, read from CSV: equilibrium and modes."""
+    folder = _kundur_folder(tmp_path)
+    gov = {1: {"model": "ieeeg1", **IEEEG1}, 2: {"model": "hygov", **HYGOV},
+           11: {"model": "ieeeg1", **IEEEG1}, 12: {"model": "hygov", **HYGOV}}
+    _write_rows(folder / "governors.csv", [{"bus": b, **row} for b, row in gov.items()])
+    op, res = _modes_of(folder)
+    assert max(op.f_norm, op.g_norm) < 1e-8
+    s = op.system
+    g = [g for _, g in s.groups_of(Role.MACHINE)][0]
+    bind = dict(zip(g.labels, g.bindings))
+    assert [bind[f"G{b}"]["Tm"] for b in gov] == [f"GOV{b}.Tm" for b in gov]
+    assert {"GOV1.Pref", "GOV2.nref", "GOV11.Pref", "GOV12.nref"} <= set(s.u_names)
+    lam = res.eigenvalues
+    assert len(lam) == len(s.differential)
+    # every machine on a governor: only the common rotor angle's zero eigenvalue remains
+    assert np.sum(np.abs(lam) < 1e-6) == 1 and np.all(lam[np.abs(lam) >= 1e-6].real < 0)
+    assert [m for m in res.electromechanical() if m.kind == "inter-area"]
+
+
+def test_ieeest_st2cut_pss2a_in_kundur2_from_csv(tmp_path):
+    """IEEEST (electrical power input), ST2CUT and PSS2A beside a PSS1A on kundur2's exciters."""
+    folder = _kundur_folder(tmp_path)
+    old = (folder / "stabilizers.csv").read_text().splitlines()
+    pss1a = dict(zip(old[0].split(","), old[-1].split(",")))
+    # settings in the range of kundur2's PSS1A (the closed-form tests' data are not tuned for a system)
+    ieeest = {**IEEEST, "MODE": 3, "A1": 0.01, "A2": 0.0, "A3": 0.0, "A4": 0.0, "A5": 0.0, "A6": 0.0, "T1": 0.05,
+              "T2": 0.01, "T3": 0.05, "T4": 0.01, "T5": 10.0, "T6": 10.0, "KS": -1.0, "VCU": 0.0, "VCL": 0.0}
+    st2cut = {**ST2CUT, "K1": 10.0, "T1": 0.0, "K2": -0.2, "T2": 0.05, "T3": 10.0, "T4": 10.0, "T5": 0.05,
+              "T6": 0.01, "T7": 0.05, "T8": 0.01, "T9": 0.0, "T10": 0.0}
+    rows = [{"bus": 1, "model": "ieeest", **ieeest}, {"bus": 2, "model": "st2cut", **st2cut},
+            {"bus": 11, "model": "pss2a", **PSS2A}, pss1a]
+    _write_rows(folder / "stabilizers.csv", rows)
+    op, res = _modes_of(folder)
+    assert max(op.f_norm, op.g_norm) < 1e-8
+    assert all(op.value(f"PSS{b}.Vs") == 0.0 for b in (1, 2, 11, 12))
+    assert op.value("PSS1.y1") == pytest.approx(op.value("G1.Pe"), rel=1e-12)
+    lam = res.eigenvalues
+    assert len(lam) == len(op.system.differential)
+    small = np.abs(lam) < 1e-6                       # rotor angle and speed (no governors)
+    assert np.sum(small) <= 2 and np.all(lam[~small].real < 0)
+    assert res.electromechanical()
+
+
+def test_ieeeg1_valve_limit_in_a_simulation(tmp_path):
+    """The IEEEG1 valve integrator's non-windup limit PMAX (limited_states/limits) holds in a simulation:
+    a load-reference step asking for more than PMAX stops the valve there, and the rate limit U_O
+    bounds how fast it gets there."""
+    from analysis.dynamics.events import InputStep
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    from cases.store import read_case
+    folder = _kundur_folder(tmp_path)
+    d = {**IEEEG1, "PMAX": 0.82}
+    _write_rows(folder / "governors.csv", [{"bus": b, "model": "ieeeg1", **d} for b in (1, 2, 11, 12)])
+    op = operating_point(read_case(folder))
+    gv0 = op.value("GOV1.GV")
+    assert gv0 < 0.82
+    tr = simulate(op, [InputStep("GOV1.Pref", 0.2, delta=0.1)], t_end=2.0, compiled=False)
+    assert "GOV1.GV -> upper" in [m for _, m in tr.log]
+    gv = tr.channel("GOV1.GV")[0]
+    t = tr.t
+    assert np.max(gv) <= 0.82 + 1e-9 and gv[-1] == pytest.approx(0.82, abs=1e-9)
+    first = t[np.argmax(gv >= 0.82 - 1e-9)]
+    assert first >= 0.2 + (0.82 - gv0) / d["UO"] - 0.02        # no faster than U_O allows
