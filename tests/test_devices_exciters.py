@@ -19,6 +19,11 @@ point, equals the block diagram's, written here from the standard:
   :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} L E/(1 + L E H)`; at rest
   :math:`V_R = (K_E + S_E(E_{fd})) E_{fd}` with :math:`S_E` through its two points (checked at
   both points), and PSS/E's K_E = 0 rule gives :math:`V_R = V_{Rmax}/10`
+* ESST1A (421.5-2005 sec. 7.1), :math:`L = \\frac{1+sT_C}{1+sT_B}\\frac{1+sT_{C1}}{1+sT_{B1}}
+  \\frac{K_A}{1+sT_A}`, the rate feedback from the signal before the ceiling:
+  :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} L/(1 + L H)`, with the field current limiter active
+  :math:`E_{fd}/I_{fd} = -K_{LR}/(1 + L H)`
+* SCRX (PSS/E), bus fed: :math:`E_{fd}/V_t = E_{x0} - V_{t0}\\frac{1+sT_A}{1+sT_B}\\frac{K}{1+sT_E}`
 """
 from __future__ import annotations
 
@@ -51,12 +56,19 @@ IEEEX1 = {"TR": 0.02, "KA": 50.0, "TA": 0.06, "TB": 2.0, "TC": 0.5, "VRMAX": 5.0
 IEEET1 = {k: v for k, v in IEEEX1.items() if k not in ("TB", "TC", "TF1")} | {"TF": 1.2}
 DC_MODELS = {"ieeet1": IEEET1, "ieeex1": IEEEX1, "esdc1a": IEEEX1, "exdc2": IEEEX1, "esdc2a": IEEEX1}
 
+ESST1A = {"UEL": 1.0, "VOS": 1.0, "TR": 0.02, "VIMAX": 0.5, "VIMIN": -0.5, "TC": 1.0, "TB": 8.0, "TC1": 0.5,
+          "TB1": 0.2, "KA": 200.0, "TA": 0.05, "VAMAX": 8.0, "VAMIN": -6.0, "VRMAX": 7.0, "VRMIN": -6.0, "KC": 0.05,
+          "KF": 0.03, "TF": 1.5, "KLR": 4.0, "ILR": 2.0}
+SCRX = {"TATB": 0.1, "TB": 10.0, "K": 100.0, "TE": 0.05, "EMIN": -4.0, "EMAX": 5.0, "CSWITCH": 0.0, "RCRFD": 0.0}
+
 #: model -> its operating point (E_fd and the field current the machine needs).
 SETUPS = {
     "esst4b": Setup(ESST4B, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     "esst3a": Setup(ESST3A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     "exst1": Setup(EXST1, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     **{name: Setup(d, v=V_T, required={"Efd": 1.8}) for name, d in DC_MODELS.items()},
+    "esst1a": Setup(ESST1A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
+    "scrx": Setup(SCRX, v=V_T, required={"Efd": 2.0}),
 }
 
 
@@ -217,3 +229,42 @@ def test_saturation_points_in_either_order_and_impossible_ones():
     with pytest.raises(CaseDataError, match=r"model ieeex1, .*\(E1, SE1\) = \(2\.5, 0\.3\), "
                                             r"\(E2, SE2\) = \(3\.4, 0\.05\)"):
         model.parameters_from(cols({**IEEEX1, "SE1": 0.3, "SE2": 0.05}), 1, INFO)
+
+
+# ------------------------------------------------------------------ ESST1A
+@pytest.mark.parametrize("w", FREQS)
+def test_esst1a_voltage_stabilizer_and_field_current_to_field(w):
+    s, d = 1j * w, ESST1A
+    L = lead_lag(d["TC"], d["TB"], s) * lead_lag(d["TC1"], d["TB1"], s) * d["KA"] * lag(d["TA"], s)
+    H = s * d["KF"] / (1 + s * d["TF"])
+    assert _tf("esst1a", magnitude_direction(V_T), s=s) == pytest.approx(-lag(d["TR"], s) * L / (1 + L * H),
+                                                                          rel=1e-10)
+    assert _tf("esst1a", {"Vs": 1.0}, s=s) == pytest.approx(L / (1 + L * H), rel=1e-10)
+    # I_fd = 2.5 > I_LR = 2: the field current limiter acts (the ceiling 1.02*7 - 0.05*2.5 does not)
+    assert _tf("esst1a", {"XadIfd": 1.0}, s=s) == pytest.approx(-d["KLR"] / (1 + L * H), rel=1e-10)
+
+
+def test_esst1a_stabilizer_at_the_regulator_output():
+    """VOS = 2: V_s enters after V_A, so E_fd/V_s = 1/(1 + L H) (the rate feedback only)."""
+    d = {**ESST1A, "VOS": 2.0}
+    setup = Setup(d, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD, "Vs": 0.01})
+    own, w, _ = _state("esst1a", setup)
+    assert own["VA"] == pytest.approx(2.0 - 0.01 + d["KLR"] * (IFD - d["ILR"]), rel=1e-14)
+    s = 2j
+    L = lead_lag(d["TC"], d["TB"], s) * lead_lag(d["TC1"], d["TB1"], s) * d["KA"] * lag(d["TA"], s)
+    H = s * d["KF"] / (1 + s * d["TF"])
+    assert _tf("esst1a", {"Vs": 1.0}, s=s, setup=setup) == pytest.approx(1 / (1 + L * H), rel=1e-10)
+
+
+# ------------------------------------------------------------------ SCRX
+@pytest.mark.parametrize("w", FREQS)
+@pytest.mark.parametrize("cswitch", [0.0, 1.0])
+def test_scrx_voltage_to_field_bus_and_solid_fed(w, cswitch):
+    s, d = 1j * w, {**SCRX, "CSWITCH": cswitch}
+    setup = Setup(d, v=V_T, required={"Efd": 2.0})
+    vt = abs(V_T)
+    ex0 = 2.0 / vt if cswitch == 0 else 2.0
+    fwd = lead_lag(d["TATB"] * d["TB"], d["TB"], s) * d["K"] * lag(d["TE"], s)
+    want = ex0 - vt * fwd if cswitch == 0 else -fwd
+    assert _tf("scrx", magnitude_direction(V_T), s=s, setup=setup) == pytest.approx(want, rel=1e-10)
+    assert _tf("scrx", {"Vs": 1.0}, s=s, setup=setup) == pytest.approx(fwd * (vt if cswitch == 0 else 1), rel=1e-10)
