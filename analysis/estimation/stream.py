@@ -845,6 +845,12 @@ class Receiver:
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
         self.connections = 0
+        #: frames a TCP stream may run ahead of the oldest snapshot pending before it is not read
+        #: (TCP flow control then holds the sender): the kernel buffers of the connections grow
+        #: unevenly, and without this one stream could deliver thousands of frames ahead of another
+        self.ahead = max(4 * self.aligner.horizon, 2 * layout.rate)
+        self.aligner.max_pending = max(self.aligner.max_pending, 2 * self.ahead)
+        self._conn_key: dict = {}
 
     def close(self) -> None:
         self.sock.close()
@@ -858,10 +864,15 @@ class Receiver:
         return False
 
     def _frames(self, frames, now, conn=None) -> bool:
+        newest = self._conn_key.get(conn, -1)
         for raw in frames:
             for slot, key, values in self.ingest.frame(raw):
+                if key > newest:
+                    newest = key
                 if self._deliver(self.aligner.add(slot, key, values, now)):
                     return True
+        if conn is not None:
+            self._conn_key[conn] = newest
         if conn is not None and self.request_config and self.ingest.requests:
             for idc in self.ingest.requests:
                 try:
@@ -875,11 +886,16 @@ class Receiver:
         sel = selectors.DefaultSelector()
         sel.register(self.sock, selectors.EVENT_READ, None)
         framers: dict = {}
+        paused: set = set()
         t_start = time.perf_counter()
         last_byte = None
         done = False
         try:
             while not done:
+                if paused and self.aligner.next_key is not None:       # resume streams the head caught up with
+                    for conn in [c for c in paused if self._conn_key.get(c, -1) <= self.aligner.next_key + self.ahead]:
+                        paused.discard(conn)
+                        sel.register(conn, selectors.EVENT_READ, conn)
                 now = time.perf_counter()
                 if now - t_start > self.max_seconds:
                     break
@@ -936,6 +952,10 @@ class Receiver:
                     if self._frames(framers[conn].feed(data), now, conn):
                         done = True
                         break
+                    if self.aligner.next_key is not None and \
+                            self._conn_key.get(conn, -1) > self.aligner.next_key + self.ahead:
+                        sel.unregister(conn)          # this stream is ahead: let TCP hold it back
+                        paused.add(conn)
                 if not done and not events:         # sockets drained: deadlines may fire
                     done = self._deliver(self.aligner.poll(time.perf_counter()))
             if not done:
@@ -944,6 +964,7 @@ class Receiver:
             for conn in list(framers):
                 conn.close()
             sel.close()
+            self._conn_key.clear()
             self.close()
         return self.summary()
 
