@@ -23,6 +23,12 @@ point, equals the block diagram's, written here from the standard:
   \\frac{K_A}{1+sT_A}`, the rate feedback from the signal before the ceiling:
   :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} L/(1 + L H)`, with the field current limiter active
   :math:`E_{fd}/I_{fd} = -K_{LR}/(1 + L H)`
+* the AC family EXAC1, ESAC1A, EXAC2 (421.5 sec. 6 / Annex H), rectifier in mode 1 and below the
+  saturation knee, :math:`L = \\frac{1+sT_C}{1+sT_B}\\frac{K_A}{1+sT_A}`, the stage gain
+  :math:`k_B` (1, or EXAC2's :math:`K_B`) and its V_FE feedback :math:`k_H` (0, or :math:`K_B K_H`),
+  :math:`D = sT_E + (1 + k_H + k_B L H) K_E`:
+  :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} k_B L/D`,
+  :math:`E_{fd}/I_{fd} = -(1 + k_H + k_B L H) K_D/D - 0.577 K_C`
 * SCRX (PSS/E), bus fed: :math:`E_{fd}/V_t = E_{x0} - V_{t0}\\frac{1+sT_A}{1+sT_B}\\frac{K}{1+sT_E}`
 """
 from __future__ import annotations
@@ -61,6 +67,14 @@ ESST1A = {"UEL": 1.0, "VOS": 1.0, "TR": 0.02, "VIMAX": 0.5, "VIMIN": -0.5, "TC":
           "KF": 0.03, "TF": 1.5, "KLR": 4.0, "ILR": 2.0}
 SCRX = {"TATB": 0.1, "TB": 10.0, "K": 100.0, "TE": 0.05, "EMIN": -4.0, "EMAX": 5.0, "CSWITCH": 0.0, "RCRFD": 0.0}
 
+AC_SAT = {"E1": 3.5, "SE1": 0.02, "E2": 4.5, "SE2": 0.1}        # knee A ~ 2.85 pu, above V_E ~ 2.14 pu
+EXAC1 = {"TR": 0.02, "TB": 2.0, "TC": 0.5, "KA": 400.0, "TA": 0.05, "VRMAX": 8.0, "VRMIN": -8.0, "TE": 0.8,
+         "KF": 0.03, "TF": 1.0, "KC": 0.1, "KD": 0.5, "KE": 1.0, **AC_SAT}
+ESAC1A = {**{k: v for k, v in EXAC1.items() if k not in ("VRMAX", "VRMIN")}, "VAMAX": 9.0, "VAMIN": -9.0,
+          "VRMAX": 8.0, "VRMIN": -8.0}
+EXAC2 = {**ESAC1A, "KB": 2.0, "KL": 4.0, "KH": 0.1, "VLR": 14.0}
+AC_MODELS = {"exac1": EXAC1, "esac1a": ESAC1A, "exac2": EXAC2}
+
 #: model -> its operating point (E_fd and the field current the machine needs).
 SETUPS = {
     "esst4b": Setup(ESST4B, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
@@ -69,6 +83,7 @@ SETUPS = {
     **{name: Setup(d, v=V_T, required={"Efd": 1.8}) for name, d in DC_MODELS.items()},
     "esst1a": Setup(ESST1A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     "scrx": Setup(SCRX, v=V_T, required={"Efd": 2.0}),
+    **{name: Setup(d, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}) for name, d in AC_MODELS.items()},
 }
 
 
@@ -268,3 +283,54 @@ def test_scrx_voltage_to_field_bus_and_solid_fed(w, cswitch):
     want = ex0 - vt * fwd if cswitch == 0 else -fwd
     assert _tf("scrx", magnitude_direction(V_T), s=s, setup=setup) == pytest.approx(want, rel=1e-10)
     assert _tf("scrx", {"Vs": 1.0}, s=s, setup=setup) == pytest.approx(fwd * (vt if cswitch == 0 else 1), rel=1e-10)
+
+
+# ------------------------------------------------------------------ AC family
+@pytest.mark.parametrize("name", sorted(AC_MODELS))
+@pytest.mark.parametrize("w", FREQS)
+def test_ac_exciter_voltage_stabilizer_and_field_current_to_field(name, w):
+    s, d = 1j * w, AC_MODELS[name]
+    L = lead_lag(d["TC"], d["TB"], s) * d["KA"] * lag(d["TA"], s)
+    H = s * d["KF"] / (1 + s * d["TF"])
+    kb = d.get("KB", 1.0)
+    kh = kb * d.get("KH", 0.0)
+    loop = 1 + kh + kb * L * H
+    D = s * d["TE"] + loop * d["KE"]
+    assert _tf(name, magnitude_direction(V_T), s=s) == pytest.approx(-lag(d["TR"], s) * kb * L / D, rel=1e-10)
+    assert _tf(name, {"Vs": 1.0}, s=s) == pytest.approx(kb * L / D, rel=1e-10)
+    assert _tf(name, {"XadIfd": 1.0}, s=s) == pytest.approx(-loop * d["KD"] / D - 0.577 * d["KC"], rel=1e-10)
+
+
+@pytest.mark.parametrize("name", sorted(AC_MODELS))
+@pytest.mark.parametrize("point", [1, 2])
+def test_ac_exciter_saturation_in_the_steady_state(name, point):
+    """E_fd = E_i - 0.577 K_C I_fd puts the alternator at V_E = E_i (rectifier mode 1), where
+    V_FE = (K_E + SE_i) E_i + K_D I_fd; the regulator holds V_R = V_FE."""
+    d = AC_MODELS[name]
+    e, se = d[f"E{point}"], d[f"SE{point}"]
+    own, w, _ = _state(name, Setup(d, v=V_T, required={"Efd": e - 0.577 * d["KC"] * IFD}, inputs={"XadIfd": IFD}))
+    vfe = (d["KE"] + se) * e + d["KD"] * IFD
+    assert own["VE"] == pytest.approx(e, rel=1e-12)
+    assert own["xf"] == pytest.approx(vfe, rel=1e-12)
+    want_va = vfe / d.get("KB", 1.0) + d.get("KH", 0.0) * vfe
+    assert own["VA"] == pytest.approx(want_va, rel=1e-12)
+    assert w["Vref"] - abs(V_T) == pytest.approx(want_va / d["KA"], rel=1e-12)
+
+
+def test_exac2_field_current_limiter_holding_the_gate_is_refused():
+    setup = Setup({**EXAC2, "VLR": 3.0}, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD})
+    with pytest.raises(DeviceInitError, match=r"EXAC2 X1: the operating point needs V_FE = 3\.39\d+ pu, where the "
+                                              r"field current limiter"):
+        instance("exac2", setup)
+
+
+def test_rectifier_regulation_is_continuous_and_inverts():
+    from modelgen import blocks
+    knots = np.array([0.433, 0.75, 1.0])
+    below, above = blocks.rectifier_regulation_value(knots - 1e-12), blocks.rectifier_regulation_value(knots + 1e-12)
+    assert below == pytest.approx(above, abs=2e-3)       # Annex D's rounded constants meet to 1e-3
+    k = np.array([0.0, 0.3, 1.0, 2.0])
+    e = np.array([2.0, 1.0, 1.0, 0.2])
+    ve = blocks.rectifier_source_voltage(e, k)
+    assert ve * blocks.rectifier_regulation_value(k / ve) == pytest.approx(e, rel=1e-12)
+    assert set(np.digitize(k[1:] / ve[1:], [0.433, 0.75])) == {0, 1, 2}   # every branch is used
