@@ -14,8 +14,12 @@ blank cell (nan) means "not given" and ``inf``/``-inf`` are admitted.  Which col
 model reads, their units, ranges and lead-lag rules are declared by the model itself
 (``modelgen.devices``) and checked when a system is built, with errors that name the
 file, line, bus and field through :meth:`Table.where`.  This layer checks only the
-structure: devices on existing buses, one device per table per bus, exciters, governors
-and stabilizers at a bus that has a machine.
+structure: devices on existing buses, one device per table per (bus, ``id``), exciters,
+governors and stabilizers at a machine with the same (bus, ``id``).
+
+The ``id`` column (text, default ``1``) tells several machines at one bus apart (the PSS/E
+machine ID); an exciter, governor or stabilizer serves the machine with its bus and id.  A
+case with one machine per bus (every shipped case) needs no ``id`` column.
 
 Per-unit conventions
 --------------------
@@ -38,7 +42,7 @@ import numpy as np
 from cases.errors import CaseDataError
 
 __all__ = ["Column", "SCHEMAS", "DEVICE_TABLES", "Table", "Case", "BUS_SLACK", "BUS_PV", "BUS_PQ", "ID_MAX",
-           "non_integer_rows", "SWEEP_RULES", "check_topology", "PARAMETER_COLUMN"]
+           "non_integer_rows", "SWEEP_RULES", "check_topology", "PARAMETER_COLUMN", "device_keys"]
 
 BUS_SLACK, BUS_PV, BUS_PQ = 1, 2, 3
 INF = math.inf
@@ -79,7 +83,7 @@ class Column:
     lo_open : bool
         Strict lower bound.
     default : float or None
-        Value of a missing column; ``None``: required.
+        Value of a missing column (a str for a text column); ``None``: required.
     integer, finite, text : bool
         Integer column; finite values required; a text (model name) column.
     """
@@ -127,19 +131,27 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
     "machines": (
         _c("bus", "-", "terminal bus number", lo=1, hi=ID_MAX, integer=True),
         _c("model", "-", "machine model (classical, two_axis, ...)", text=True),
+        _c("id", "-", "machine identifier at its bus (PSS/E machine ID)", text=True, default="1"),
+        _c("p_weight", "-", "weight of its share of the bus's active generation among the machines "
+           "there (share = weight / sum of weights)", lo=0, default=1.0),
+        _c("q_weight", "-", "weight of its share of the bus's reactive generation (may be negative)",
+           default=1.0),
         _c("mva_base", "MVA", "machine base (its rating; per-unit machine data are on it)", lo=0, lo_open=True),
     ),
     "exciters": (
         _c("bus", "-", "bus of the machine it excites", lo=1, hi=ID_MAX, integer=True),
         _c("model", "-", "exciter model (ac4a, sexs, ...)", text=True),
+        _c("id", "-", "identifier of the machine at its bus it serves", text=True, default="1"),
     ),
     "governors": (
         _c("bus", "-", "bus of the machine it drives", lo=1, hi=ID_MAX, integer=True),
         _c("model", "-", "turbine-governor model (tgov1, ...)", text=True),
+        _c("id", "-", "identifier of the machine at its bus it serves", text=True, default="1"),
     ),
     "stabilizers": (
         _c("bus", "-", "bus of the machine whose speed it reads", lo=1, hi=ID_MAX, integer=True),
         _c("model", "-", "stabilizer model (pss1a, ...)", text=True),
+        _c("id", "-", "identifier of the machine at its bus it serves", text=True, default="1"),
     ),
     "svcs": (
         _c("bus", "-", "bus number", lo=1, hi=ID_MAX, integer=True),
@@ -263,6 +275,8 @@ class Table(Mapping[str, np.ndarray]):
         for col in SCHEMAS[kind]:
             if col.name in raw:
                 arr = raw[col.name]
+            elif col.default is not None and col.text:
+                arr = np.array([str(col.default)] * n, dtype=object)
             elif col.default is not None:
                 arr = np.full(n, col.default, dtype=float)
             else:
@@ -455,12 +469,15 @@ def _validate_case(case: Case) -> None:
                                         f"of the case (no bus {int(num)} in {b.source})")
     for tname in DEVICE_TABLES:
         table = getattr(case, tname)
-        seen: dict[int, int] = {}
-        for i, num in enumerate(table["bus"]):
-            if int(num) in seen:
-                raise CaseDataError(f"{table.where(i)}: a second {DEVICE_TABLES[tname]} at bus {int(num)} "
-                                    f"(the first is on {table.ref(seen[int(num)])}); at most one per bus")
-            seen[int(num)] = i
+        seen: dict[tuple[int, str], int] = {}
+        ids = table["id"] if "id" in table else ["1"] * table.rows
+        for i, (num, ident) in enumerate(zip(table["bus"], ids)):
+            key = (int(num), str(ident))
+            if key in seen:
+                which = "" if key[1] == "1" else f" with id {key[1]}"
+                raise CaseDataError(f"{table.where(i)}: a second {DEVICE_TABLES[tname]} at bus {int(num)}{which} "
+                                    f"(the first is on {table.ref(seen[key])}); at most one per bus and id")
+            seen[key] = i
     br = case.branches
     for i in range(br.rows):
         if br["from_bus"][i] == br["to_bus"][i]:
@@ -469,14 +486,21 @@ def _validate_case(case: Case) -> None:
         if br["r"][i] == 0 and br["x"][i] == 0:
             raise CaseDataError(f"{br.where(i)}: r = x = 0, the branch has no impedance")
     check_topology(case)
-    machine_buses = {int(bus) for bus in case.machines["bus"]}
+    machine_keys = set(device_keys(case.machines))
     for tname in ("exciters", "governors", "stabilizers"):
         table = getattr(case, tname)
-        for i, num in enumerate(table["bus"]):
-            if int(num) not in machine_buses:
-                raise CaseDataError(f"{table.where(i)}: no machine at bus {int(num)} for this "
+        for i, key in enumerate(device_keys(table)):
+            if key not in machine_keys:
+                which = "" if key[1] == "1" else f" with id {key[1]}"
+                raise CaseDataError(f"{table.where(i)}: no machine at bus {key[0]}{which} for this "
                                     f"{DEVICE_TABLES[tname]} (machines are in {case.machines.source})")
     _check_sweep(case)
+
+
+def device_keys(table: Table) -> list[tuple[int, str]]:
+    """``(bus, id)`` of every row of a device table (id ``"1"`` where the table has none)."""
+    ids = table["id"] if "id" in table else ["1"] * table.rows
+    return [(int(b), str(i)) for b, i in zip(table["bus"], ids)]
 
 
 def check_topology(case: Case) -> None:

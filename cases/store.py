@@ -111,7 +111,11 @@ def _cell(value, integer: bool = False, text: bool = False) -> str:
 
 
 def _write_table(table: Table, path: Path) -> None:
-    schema = SCHEMAS[table.kind]
+    # an optional device-table column left at its default everywhere (a machine ``id`` of 1, its
+    # share weights of 1) is not written, so a case with one machine per bus reads as before
+    schema = [c for c in SCHEMAS[table.kind]
+              if not (table.kind in DEVICE_TABLES and c.default is not None
+                      and all(str(v) == c.default if c.text else v == c.default for v in table[c.name]))]
     params = tuple(getattr(table, "parameter_columns", ()))
     with path.open("w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
@@ -200,8 +204,8 @@ def schema_markdown() -> str:
             if not c.finite:
                 rng += ", inf allowed"
             if c.text:
-                rng = "a registered model (below)"
-            default = "required" if c.default is None else f"{c.default:g}"
+                rng = "a registered model (below)" if c.name == "model" else "a name (letters, digits, _)"
+            default = "required" if c.default is None else (f"`{c.default}`" if c.text else f"{c.default:g}")
             out.append(f"| `{c.name}` | {c.unit} | {c.meaning} | {rng} | {default} |")
         if attr in DEVICE_TABLES:
             out.append("| *parameter columns* | | those of the row's model (see *Device models* below); "

@@ -22,7 +22,11 @@ Device configuration rules
   binds it (bus -> global variable name, e.g. a controller's output ``"SDC.y"``).
 
 Instance labels: the model's prefix and the bus (``G<bus>``, ``AVR<bus>``, ``GOV<bus>``,
-``PSS<bus>``, ``SVC<bus>``, ``L<bus>``, ``INF<bus>``).  Groups are ordered by role (machines,
+``PSS<bus>``, ``SVC<bus>``, ``L<bus>``, ``INF<bus>``); a machine whose ``id`` is not ``1``
+(several machines at a bus, the PSS/E machine ID) and its exciter, governor and stabilizer
+get ``_<id>`` appended (``G3001_2``, ``AVR3001_2``).  Ports are wired between the devices of one
+(bus, id); machines sharing a bus share its power-flow generation by their ``p_weight``,
+``q_weight`` (``DeviceGroup.gen_share``).  Groups are ordered by role (machines,
 exciters, governors, stabilizers, FACTS, loads, sources, extra groups), and within a role by
 registration order (the alphabetical order of the device modules in
 :mod:`modelgen.devices`).
@@ -58,10 +62,16 @@ class _Spec:
     buses: list[int]
     params: dict[str, np.ndarray]
     where: list[str]
+    ids: list[str] | None = None
+    gen_share: np.ndarray | None = None
+
+    @property
+    def keys(self) -> list[tuple[int, str]]:
+        return list(zip(self.buses, self.ids or ["1"] * len(self.buses)))
 
     @property
     def labels(self) -> list[str]:
-        return [f"{self.model.prefix}{b}" for b in self.buses]
+        return [f"{self.model.prefix}{b}" + ("" if i == "1" else f"_{i}") for b, i in self.keys]
 
 
 def _table_specs(case: Case, tname: str, *, force: str | None = None) -> list[_Spec]:
@@ -87,28 +97,49 @@ def _table_specs(case: Case, tname: str, *, force: str | None = None) -> list[_S
             continue
         model = REGISTRY.get(name)
         data = model.read_data(table, rows, strict=force is None)
+        ids = [str(table["id"][i]) for i in rows] if "id" in table else None
         specs.append(_Spec(model, [int(table["bus"][i]) for i in rows],
-                           model.parameters_from(data, len(rows), info), [table.where(i) for i in rows]))
+                           model.parameters_from(data, len(rows), info), [table.where(i) for i in rows], ids,
+                           _generation_share(table, rows) if tname == "machines" else None))
     return specs
+
+
+def _generation_share(table, rows: np.ndarray) -> np.ndarray | None:
+    """P + jQ share of each machine of ``rows`` in its bus's generation (None: one machine per bus)."""
+    bus = np.asarray(table["bus"])
+    counts = np.unique(bus, return_counts=True)
+    if np.all(counts[1] == 1):
+        return None
+    share = np.full(len(rows), 1 + 1j)
+    for k, i in enumerate(rows):
+        at = np.flatnonzero(bus == bus[i])
+        if at.size == 1:
+            continue
+        p_w, q_w = np.asarray(table["p_weight"], float)[at], np.asarray(table["q_weight"], float)[at]
+        p_sum, q_sum = p_w.sum(), q_w.sum()
+        p_share = table["p_weight"][i] / p_sum if p_sum else 1.0 / at.size
+        q_share = table["q_weight"][i] / q_sum if abs(q_sum) > 1e-9 else 1.0 / at.size
+        share[k] = p_share + 1j * q_share
+    return share
 
 
 def _bind(specs: list[_Spec], vsup_source: dict[int, str]) -> list[DeviceGroup]:
     """Bind every input by its :class:`~modelgen.device.Take`; check attached devices' outputs are taken."""
-    at: dict[tuple[int, Role], tuple[_Spec, int]] = {}
+    at: dict[tuple[tuple[int, str], Role], tuple[_Spec, int]] = {}
     for sp in specs:
-        for k, b in enumerate(sp.buses):
-            at[(b, sp.model.role)] = (sp, k)
+        for k, key in enumerate(sp.keys):
+            at[(key, sp.model.role)] = (sp, k)
     groups = []
     for sp in specs:
         bindings = []
-        for b, lab in zip(sp.buses, sp.labels):
+        for (b, ident), lab in zip(sp.keys, sp.labels):
             bind = {}
             for inp, take in sp.model.takes.items():
                 if take.kind == "terminal":
                     bind[inp] = bus_var(b, take.part)
-                elif take.kind == "port" and (b, take.role) in at and \
-                        take.port in at[(b, take.role)][0].model.gives:
-                    giver, j = at[(b, take.role)]
+                elif take.kind == "port" and ((b, ident), take.role) in at and \
+                        take.port in at[((b, ident), take.role)][0].model.gives:
+                    giver, j = at[((b, ident), take.role)]
                     bind[inp] = f"{giver.labels[j]}.{giver.model.gives[take.port]}"
                 else:
                     bind[inp] = f"{lab}.{inp}"
@@ -117,20 +148,20 @@ def _bind(specs: list[_Spec], vsup_source: dict[int, str]) -> list[DeviceGroup]:
             bindings.append(bind)
         groups.append(DeviceGroup(sp.model, sp.labels, np.array(sp.buses, dtype=np.int64), sp.params, bindings,
                                   flags={s: np.zeros(len(sp.buses), dtype=np.int64)
-                                         for s in sp.model.limited_states}))
-    here: dict[int, list[tuple[_Spec, int]]] = {}
+                                         for s in sp.model.limited_states}, gen_share=sp.gen_share))
+    here: dict[tuple[int, str], list[tuple[_Spec, int]]] = {}
     for sp in specs:
-        for k, b in enumerate(sp.buses):
-            here.setdefault(b, []).append((sp, k))
+        for k, key in enumerate(sp.keys):
+            here.setdefault(key, []).append((sp, k))
     for sp in specs:
         if not sp.model.role.attached:
             continue
-        for k, b in enumerate(sp.buses):
+        for k, (b, key) in enumerate(zip(sp.buses, sp.keys)):
             for port in sp.model.gives:
                 taken = any(t.kind == "port" and t.role is sp.model.role and t.port == port
-                            for o, _ in here[b] for t in o.model.takes.values())
+                            for o, _ in here[key] for t in o.model.takes.values())
                 if not taken:
-                    there = ", ".join(f"{o.model.name} ({o.where[j]})" for o, j in here[b] if o is not sp)
+                    there = ", ".join(f"{o.model.name} ({o.where[j]})" for o, j in here[key] if o is not sp)
                     raise CaseDataError(f"{sp.where[k]}: model {sp.model.name} gives {port}, but no device at "
                                         f"bus {b} takes it (there: {there or 'nothing'})")
     return groups

@@ -5,8 +5,9 @@ machines, sources, loads, exciters, governors, stabilizers, FACTS, controllers) 
 model's ``initialize(p, ctx)`` with an :class:`~modelgen.device.InitContext`:
 
 * ``v``: the power-flow voltage of its bus; ``s``: the power it injects there in the power flow,
-  by role -- a machine's generation, a source's bus injection, minus a load's demand, 0 for
-  the others (the power flow has no FACTS device: an SVC starts at B = 0);
+  by role -- a machine's generation (its share when several machines share a bus:
+  ``DeviceGroup.gen_share``, from the machine table's ``p_weight``/``q_weight``), a source's
+  bus injection, minus a load's demand, 0 for the others (the power flow has no FACTS device: an SVC starts at B = 0);
 * ``inputs``/``known``: the current value of each input's binding (bus voltages; variables
   of devices initialized before it);
 * ``required``: for each port it gives, the value its takers wrote there (the E_fd and T_m a
@@ -69,9 +70,12 @@ def initialize_devices(system: System, v: np.ndarray, s_gen: np.ndarray, s_load:
         for port, var in model.gives.items():
             col = own[:, own_names.index(var)]
             required[port] = np.where(known[col], zu[col], np.nan)
+        s_dev = np.where(has_bus, _injection(model.role, pos, s_gen, s_load, s_bus), 0)
+        if g.gen_share is not None:        # several machines at a bus share its generation
+            s_dev = s_dev.real * g.gen_share.real + 1j * s_dev.imag * g.gen_share.imag
         ctx = InitContext(
             labels=list(g.labels), bus=np.asarray(g.bus),
-            v=np.where(has_bus, v[pos], 0), s=np.where(has_bus, _injection(model.role, pos, s_gen, s_load, s_bus), 0),
+            v=np.where(has_bus, v[pos], 0), s=s_dev,
             inputs={name: zu[widx[:, j]].copy() for j, name in enumerate(inputs)},
             known={name: known[widx[:, j]].copy() for j, name in enumerate(inputs)},
             required=required, system=system)

@@ -60,6 +60,9 @@ class DeviceGroup:
     params: dict[str, np.ndarray]
     bindings: list[dict[str, str]]
     flags: dict[str, np.ndarray] = field(default_factory=dict)
+    #: machines: each instance's share of its bus's power-flow generation (P share + j Q share;
+    #: None: all of it, one machine per bus)
+    gen_share: np.ndarray | None = None
 
     @property
     def n(self) -> int:
