@@ -236,6 +236,67 @@ def test_hygov_operating_point_and_its_limits():
         instance("hygov", Setup({**HYGOV, "GMAX": 0.6}, required={"Tm": TM0}))
 
 
+# ------------------------------------------------------------------ GGOV1
+GGOV1 = {"Rselect": 1, "Flag": 1, "R": 0.04, "Tpelec": 1.0, "maxerr": 0.05, "minerr": -0.05, "Kpgov": 10.0,
+         "Kigov": 2.0, "Kdgov": 0.5, "Tdgov": 1.0, "Vmax": 1.0, "Vmin": 0.15, "Tact": 0.5, "Kturb": 1.5,
+         "Wfnl": 0.2, "Tb": 0.5, "Tc": 0.1, "Teng": 0.0, "Tfload": 3.0, "Kpload": 2.0, "Kiload": 0.67,
+         "Ldref": 1.0, "Dm": 0.1, "Ropen": 0.1, "Rclose": -0.1, "Kimw": 0.0, "Aset": 0.01, "Ka": 10.0, "Ta": 0.1,
+         "Trate": 0.0, "db": 0.0, "Tsa": 4.0, "Tsb": 5.0, "Rup": 99.0, "Rdown": -99.0}
+SETUPS["ggov1"] = Setup(GGOV1, inputs={"Pe": TM0}, required={"Tm": TM0})
+
+
+def _ggov1(d, s):
+    """(T_m/speed, T_m/P_e) of the linearized GGOV1 with the governor in control (limits inactive)."""
+    xa0 = TM0 / d["Kturb"] + d["Wfnl"]
+    pid = d["Kpgov"] + d["Kigov"] / s + d["Kdgov"] * s * lag(d["Tdgov"], s)
+    act, turb = lag(d["Tact"], s), d["Kturb"] * lead_lag(d["Tc"], d["Tb"], s)
+    sel = d["Rselect"]
+    if sel == -2:                               # valve-stroke droop: xa = pid act (-w - R xa)
+        xa_w = -pid * act / (1 + d["R"] * pid * act)
+        xa_p = 0.0
+    elif sel == -1:                             # governor-output droop: fsr = pid (-w - R fsr)
+        xa_w = -pid / (1 + d["R"] * pid) * act
+        xa_p = 0.0
+    else:
+        xa_w = -pid * act
+        droop = (d["R"] if sel == 1 else 0.0) + d["Kimw"] / s
+        xa_p = -pid * act * droop * lag(d["Tpelec"], s)
+    return turb * (xa_w + d["Flag"] * xa0) - d["Dm"], turb * xa_p
+
+
+@pytest.mark.parametrize("w", FREQS)
+@pytest.mark.parametrize("change", [{}, {"Kimw": 0.05}, {"Rselect": 0, "Flag": 0}, {"Rselect": -1},
+                                    {"Rselect": -2, "Kdgov": 0.0, "Tc": 0.0}])
+def test_ggov1_speed_and_power_to_mechanical_power(w, change):
+    s, d = 1j * w, {**GGOV1, **change}
+    inst = instance("ggov1", Setup(d, inputs={"Pe": TM0}, required={"Tm": TM0}))
+    want_w, want_p = _ggov1(d, s)
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Tm", s) == pytest.approx(want_w, rel=1e-10)
+    assert transfer(inst[0], *inst[2:], {"Pe": 1.0}, "Tm", s) == pytest.approx(want_p, rel=1e-10, abs=1e-14)
+
+
+def test_ggov1_operating_point_and_what_it_refuses():
+    model, _, _, x0, y0, w0 = instance("ggov1", SETUPS["ggov1"])
+    own = dict(zip(model.names("states") + model.names("algebraics"), np.concatenate([x0, y0])))
+    wf = TM0 / GGOV1["Kturb"] + GGOV1["Wfnl"]
+    assert own["xa"] == pytest.approx(wf) and own["fsr"] == pytest.approx(wf)
+    assert own["fsrt"] > own["fsr"]                               # the governor, not the load limiter, in control
+    assert dict(zip(model.names("inputs"), w0))["Pref"] == pytest.approx(GGOV1["R"] * TM0)
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: the operating point needs a fuel flow 0\.6667 pu above "
+                                              r"the load limit Ldref/Kturb \+ Wfnl = 0\.6000 pu"):
+        instance("ggov1", Setup({**GGOV1, "Ldref": 0.6}, inputs={"Pe": TM0}, required={"Tm": TM0}))
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: the operating point needs a valve stroke 0\.6667 pu, "
+                                              r"outside \[Vmin, Vmax\] = \[0\.15, 0\.6\]"):
+        instance("ggov1", Setup({**GGOV1, "Vmax": 0.6}, inputs={"Pe": TM0}, required={"Tm": TM0}))
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Teng = 0\.1 s: the engine transport delay is not modelled"):
+        instance("ggov1", Setup({**GGOV1, "Teng": 0.1}, inputs={"Pe": TM0}, required={"Tm": TM0}))
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Rselect = 1 \(electrical power droop\) needs the "
+                                              r"electrical power Pe"):
+        instance("ggov1", Setup(GGOV1, required={"Tm": TM0}))
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Trate = 800 MW needs the MVA base of the machine"):
+        instance("ggov1", Setup({**GGOV1, "Trate": 800.0}, inputs={"Pe": TM0}, required={"Tm": TM0}))
+
+
 # ------------------------------------------------------------------ in a system, from case files
 def _kundur_folder(tmp_path):
     import shutil
@@ -261,11 +322,12 @@ def _modes_of(folder):
     return op, modal_analysis(linearize(op))
 
 
-def test_ieeeg1_and_hygov_in_kundur2_from_csv(tmp_path):
-    """IEEEG1 on two machines and HYGOV on the other two, read from CSV: equilibrium and modes."""
+def test_ieeeg1_hygov_ggov1_in_kundur2_from_csv(tmp_path):
+    """IEEEG1, HYGOV and GGOV1 (one on an 800 MW turbine base under a 900 MVA machine) on the four
+    kundur2 machines, read from CSV: equilibrium and modes."""
     folder = _kundur_folder(tmp_path)
     gov = {1: {"model": "ieeeg1", **IEEEG1}, 2: {"model": "hygov", **HYGOV},
-           11: {"model": "ieeeg1", **IEEEG1}, 12: {"model": "hygov", **HYGOV}}
+           11: {"model": "ggov1", **{**GGOV1, "Trate": 800.0}}, 12: {"model": "ggov1", **GGOV1}}
     _write_rows(folder / "governors.csv", [{"bus": b, **row} for b, row in gov.items()])
     op, res = _modes_of(folder)
     assert max(op.f_norm, op.g_norm) < 1e-8
@@ -273,7 +335,11 @@ def test_ieeeg1_and_hygov_in_kundur2_from_csv(tmp_path):
     g = [g for _, g in s.groups_of(Role.MACHINE)][0]
     bind = dict(zip(g.labels, g.bindings))
     assert [bind[f"G{b}"]["Tm"] for b in gov] == [f"GOV{b}.Tm" for b in gov]
-    assert {"GOV1.Pref", "GOV2.nref", "GOV11.Pref", "GOV12.nref"} <= set(s.u_names)
+    assert {"GOV1.Pref", "GOV2.nref", "GOV11.Pref", "GOV12.Pmwset"} <= set(s.u_names)
+    ggov = s.group("ggov1")
+    assert list(ggov.params["kb"]) == pytest.approx([900.0 / 800.0, 1.0])        # machine base / Trate
+    assert op.value("GOV11.xpe") == pytest.approx(op.value("G11.Pe") * 900.0 / 800.0, rel=1e-12)
+    assert op.value("GOV11.Tm") == pytest.approx(op.value("G11.Pe"), rel=1e-9)  # r_a = 0: T_m = P_e
     lam = res.eigenvalues
     assert len(lam) == len(s.differential)
     # every machine on a governor: only the common rotor angle's zero eigenvalue remains

@@ -21,6 +21,7 @@ from modelgen.devices import (
     gencls,  # noqa: F401  machine "gencls"
     genrou,  # noqa: F401  machine "genrou"
     gensal,  # noqa: F401  machine "gensal"
+    ggov1,  # noqa: F401  governor "ggov1"
     hygov,  # noqa: F401  governor "hygov"
     ieeeg1,  # noqa: F401  governor "ieeeg1"
     ieeest,  # noqa: F401  stabilizer "ieeest"
