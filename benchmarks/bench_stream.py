@@ -26,20 +26,19 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse                                                          # noqa: E402
-import multiprocessing as mp                                             # noqa: E402
-import time                                                              # noqa: E402
+import argparse  # noqa: E402
+import multiprocessing as mp  # noqa: E402
+import time  # noqa: E402
 
-import numpy as np                                                       # noqa: E402
+import numpy as np  # noqa: E402
 
-from analysis.estimation.c37118 import PmuData, Stat, TimeTag, encode_config, encode_data   # noqa: E402
-from analysis.estimation.codegen import EstimatorConfig, find_compiler   # noqa: E402
-from analysis.estimation.pmu import (MeasurementModel, case_placement, state_from_voltages,  # noqa: E402
-                                     synthesize_measurements)
-from analysis.estimation.stream import Aligner, Ingest, Publisher, Receiver, StreamLayout     # noqa: E402
+from analysis.estimation.c37118 import PmuData, Stat, TimeTag, encode_config, encode_data  # noqa: E402
+from analysis.estimation.codegen import EstimatorConfig, find_compiler  # noqa: E402
+from analysis.estimation.pmu import MeasurementModel, case_placement, state_from_voltages, synthesize_measurements  # noqa: E402
+from analysis.estimation.stream import Aligner, Ingest, Publisher, Receiver, StreamLayout  # noqa: E402
 from analysis.estimation.stream_estimator import EstimatorThread, StreamEstimator, build_c_library  # noqa: E402
-from analysis.steady.powerflow import solve_power_flow                   # noqa: E402
-from cases.catalog import load_case                                      # noqa: E402
+from analysis.steady.powerflow import solve_power_flow  # noqa: E402
+from cases.catalog import load_case  # noqa: E402
 
 SIGMA = 1e-3
 T0 = 1_700_000_000.0
@@ -127,6 +126,7 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, help="stream minutes per loopback run (10: 60 000 snapshots)")
     ap.add_argument("--speeds", default="10", help="comma-separated speeds (times real time) of the loopback")
     ap.add_argument("--engine", choices=("c", "python"), help="default: c when a compiler is present")
+    ap.add_argument("--no-loopback", action="store_true", help="only the per-snapshot timing")
     args = ap.parse_args()
     engine = args.engine or ("c" if find_compiler() else "python")
     case = load_case("ieee50")
@@ -159,7 +159,7 @@ def main() -> None:
     print(f"  of which decode + align: median {np.median(dec):.3f} ms, p99 {np.median(dec99):.3f} ms")
 
     n = int(round((args.minutes * 60 if args.minutes else args.seconds) * layout.rate))
-    for speed in (float(s) for s in args.speeds.split(",")):
+    for speed in () if args.no_loopback else (float(s) for s in args.speeds.split(",")):
         rows = [loopback(layout, model, x0, z, n, speed, engine, lib, kw) for _ in range(args.runs)]
         mid = {k: float(np.median([r[k] for r in rows])) for k in ("sent", "lost", "complete", "skipped", "wall",
                                                                      "rss0", "rss1")}
@@ -168,7 +168,7 @@ def main() -> None:
         print(f"  frames sent {mid['sent']:.0f}, lost by the receiver {mid['lost']:.0f} (runs "
               f"{', '.join(str(r['lost']) for r in rows)}), complete snapshots {mid['complete']:.0f} of {n}")
         print(f"  estimator: {mid['skipped']:.0f} snapshots stepped over by prediction (queue full); wall "
-              f"{mid['wall']:.1f} s")
+              f"{mid['wall']:.1f} s, so {n / layout.rate / mid['wall']:.1f}x real time achieved end to end")
         print(f"  RSS {mid['rss0']:.0f} MB at the start, {mid['rss1']:.0f} MB at the end")
         for r in rows:
             if r["errors"]:

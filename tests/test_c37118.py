@@ -10,10 +10,27 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.estimation.c37118 import (CMD_CFG2, ConfigFrame, DataDecoder, FrameError, Framer, HeaderFrame,
-                                        CommandFrame, PmuConfig, PmuData, Stat, TimeTag, UnsupportedFrame,
-                                        crc_ccitt, crc_ccitt_table, decode_frame, encode_command, encode_config, encode_data,
-                                        encode_header)
+from analysis.estimation.c37118 import (
+    CMD_CFG2,
+    CommandFrame,
+    ConfigFrame,
+    DataDecoder,
+    FrameError,
+    Framer,
+    HeaderFrame,
+    PmuConfig,
+    PmuData,
+    Stat,
+    TimeTag,
+    UnsupportedFrame,
+    crc_ccitt,
+    crc_ccitt_table,
+    decode_frame,
+    encode_command,
+    encode_config,
+    encode_data,
+    encode_header,
+)
 
 SOC = 1_700_000_000
 

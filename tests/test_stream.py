@@ -16,10 +16,8 @@ import pytest
 
 from analysis.estimation.c37118 import ConfigFrame, PmuData, Stat, TimeTag, encode_config, encode_data
 from analysis.estimation.pmu import MeasurementModel, PmuSet, state_from_voltages, synthesize_measurements
-from analysis.estimation.stream import (Aligner, Faults, Ingest, Publisher, Receiver, StreamLayout,
-                                        parse_address)
-from analysis.estimation.stream_estimator import (EstimatorThread, GramBlindGuard, StreamEstimator,
-                                                  listen_and_estimate)
+from analysis.estimation.stream import Aligner, Faults, Ingest, Publisher, Receiver, StreamLayout, parse_address
+from analysis.estimation.stream_estimator import EstimatorThread, GramBlindGuard, StreamEstimator, listen_and_estimate
 from cases.errors import BadInputError
 
 SIGMA = 1e-3

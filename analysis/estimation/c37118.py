@@ -64,7 +64,8 @@ from cases.errors import BadInputError
 
 __all__ = ["crc_ccitt", "crc_ccitt_table", "FrameError", "UnsupportedFrame", "Stat", "TimeTag", "PmuConfig",
            "ConfigFrame", "PmuData", "DataFrame", "HeaderFrame", "CommandFrame", "encode_config",
-           "encode_data", "DataEncoder", "phasor_words", "encode_header", "encode_command", "decode_frame", "peek_header",
+           "encode_data", "DataEncoder", "phasor_words", "encode_header", "encode_command", "decode_frame",
+           "peek_header",
            "data_frame_size", "Framer", "DataDecoder", "FRAME_DATA", "FRAME_HEADER", "FRAME_CFG1",
            "FRAME_CFG2", "FRAME_CMD", "FRAME_CFG3", "CMD_OFF", "CMD_ON", "CMD_HEADER", "CMD_CFG1",
            "CMD_CFG2", "CMD_CFG3", "CMD_EXTENDED", "MAX_FRAME"]

@@ -52,14 +52,34 @@ import math
 import selectors
 import socket
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from analysis.estimation.c37118 import (CMD_CFG1, CMD_CFG2, CMD_CFG3, CMD_OFF, CMD_ON, FRAME_DATA, CommandFrame,
-                                        ConfigFrame, DataDecoder, DataEncoder, FrameError, Framer, HeaderFrame,
-                                        PmuConfig, PmuData, Stat, TimeTag, decode_frame, encode_command,
-                                        encode_config, encode_data, phasor_words)
+from analysis.estimation.c37118 import (
+    CMD_CFG1,
+    CMD_CFG2,
+    CMD_CFG3,
+    CMD_OFF,
+    CMD_ON,
+    FRAME_DATA,
+    CommandFrame,
+    ConfigFrame,
+    DataDecoder,
+    DataEncoder,
+    FrameError,
+    Framer,
+    HeaderFrame,
+    PmuConfig,
+    PmuData,
+    Stat,
+    TimeTag,
+    decode_frame,
+    encode_command,
+    encode_config,
+    encode_data,
+    phasor_words,
+)
 from cases.errors import BadInputError
 
 __all__ = ["StreamLayout", "Faults", "Publisher", "Ingest", "Snapshot", "Aligner", "Receiver", "parse_address",

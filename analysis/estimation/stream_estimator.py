@@ -36,14 +36,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.linalg import lapack
 
 from analysis.estimation.c37118 import ConfigFrame, PmuConfig, PmuData, Stat, TimeTag, encode_config, encode_data
 from analysis.estimation.estimator import TrackingEstimator
-from scipy.linalg import lapack
 from cases.errors import BadInputError, NumericalFailure
 from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
-__all__ = ["CEstimatorLib", "StreamEstimator", "EstimatorThread", "GramBlindGuard", "listen_and_estimate", "angle_difference_signal", "StreamStep", "EstimateWriter", "SignalStream", "build_c_library"]
+__all__ = ["CEstimatorLib", "StreamEstimator", "EstimatorThread", "GramBlindGuard", "listen_and_estimate",
+           "angle_difference_signal", "StreamStep", "EstimateWriter", "SignalStream", "build_c_library"]
 
 log = logging.getLogger(__name__)
 

@@ -34,8 +34,14 @@ import numpy as np
 from analysis.control.cosim import ClosedLoopRun, LoopConfig, signal_function
 from analysis.control.sampled import discretize_controller
 from analysis.estimation.c37118 import ConfigFrame, FrameError, Framer, decode_frame
-from analysis.estimation.pmu import (MeasurementModel, PmuSet, case_placement, state_from_voltages,
-                                     synthesize_measurements, voltages_from_state)
+from analysis.estimation.pmu import (
+    MeasurementModel,
+    PmuSet,
+    case_placement,
+    state_from_voltages,
+    synthesize_measurements,
+    voltages_from_state,
+)
 from analysis.estimation.stream import Publisher, StreamLayout
 from analysis.estimation.stream_estimator import listen_and_estimate
 from analysis.steady.devices import svc_input
