@@ -319,11 +319,20 @@ def test_listen_and_estimate_writes_csv_and_npz(setup, tmp_path, protocol):
     ready = threading.Event()
     result = {}
 
+    import socket
+
+    from analysis.estimation.c37118 import Framer, decode_frame
+    from analysis.estimation.stream_estimator import angle_difference_signal
+    sdc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)          # the SDC's end of the signal stream
+    sdc.bind(("127.0.0.1", 0))
+    sdc.settimeout(5.0)
+    signals = [angle_difference_signal(model, lay.idcodes[0], lay.idcodes[-1])]
+
     def listen():
         result.update(listen_and_estimate(lay, model, x0, protocol=protocol, wait=0.3, speed=4.0, engine="python",
                                           csv_path=tmp_path / "est.csv", npz_path=tmp_path / "est.npz",
                                           max_snapshots=80, max_seconds=30.0, idle_timeout=1.0, P0=SIGMA ** 2,
-                                          Q=SIGMA ** 2, R=SIGMA ** 2,
+                                          Q=SIGMA ** 2, R=SIGMA ** 2, signals=signals, signal_to=sdc.getsockname(),
                                           on_listening=lambda a: (address.append(a), ready.set())))
     th = threading.Thread(target=listen, daemon=True)
     th.start()
@@ -335,6 +344,17 @@ def test_listen_and_estimate_writes_csv_and_npz(setup, tmp_path, protocol):
     assert data["x_hat"].shape == (80, model.n_states) and not data["predicted"].any()
     rows = (tmp_path / "est.csv").read_text().splitlines()
     assert len(rows) == 81 and rows[0].startswith("t,key,predicted,pmus")
+    cfg, got = None, []                               # the estimated signal as a C37.118 stream
+    while len(got) < 80:
+        for raw in Framer().feed(sdc.recv(65535)):
+            frame = decode_frame(raw, cfg)
+            if hasattr(frame, "data_rate"):
+                cfg = frame
+            else:
+                got.append(frame.pmus[0].analogs[0])
+    sdc.close()
+    assert cfg.pmus[0].analog_names == (signals[0][0],)
+    np.testing.assert_allclose(got, data["signals"][:, 0], rtol=1e-6, atol=1e-7)      # float32 on the wire
 
 
 def test_estimator_thread_drops_the_oldest_when_behind():
@@ -374,3 +394,60 @@ def test_closed_loop_over_loopback_equals_the_cosimulation(ieee50_case):
     sig = ref.signals["I139-145.used"]
     np.testing.assert_allclose(net.signals["I139-145.used"], sig, rtol=0, atol=1e-5 * np.abs(sig).max())
     np.testing.assert_allclose(net.signals["Vsup"], ref.signals["Vsup"], rtol=0, atol=1e-6)     # pu
+
+
+# ------------------------------------------------------------------------------- command line
+def _cli(capsys, *argv):
+    from analysis.cli.main import main
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:
+        rc = exc.code
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_stream_arguments_are_checked(capsys):
+    rc, _, err = _cli(capsys, "estimate", "kundur2")
+    assert rc == 2 and "give --scenario NAME|FILE (simulated frames) or --listen HOST:PORT" in err
+    rc, _, err = _cli(capsys, "estimate", "kundur2", "--listen", "4712")
+    assert rc == 2 and "--listen '4712': expected HOST:PORT" in err
+    rc, _, err = _cli(capsys, "pmu-serve", "kundur2", "--scenario", "kundur2-fault", "--port", "0")
+    assert rc == 2 and "--port 0" in err
+    rc, _, err = _cli(capsys, "pmu-serve", "kundur2", "--scenario", "kundur2-fault", "--rate", "30")
+    assert rc == 2 and "must divide 100" in err
+
+
+def test_cli_two_terminals_on_loopback(capsys, tmp_path, kundur2_case):
+    """`factsdse estimate --listen` and `factsdse pmu-serve` (the README's two terminals) in one test."""
+    import json
+    import socket
+    pmus = tmp_path / "pmus.txt"
+    pmus.write_text("\n".join(str(int(b)) for b in kundur2_case.buses["number"]))
+    with socket.socket() as s:                      # a free port, chosen by the system
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = {}
+
+    def listen():
+        out["rc"] = _cli_rc("estimate", "kundur2", "--pmus", pmus, "--listen", f"127.0.0.1:{port}", "--max-snapshots",
+                            60, "--idle-timeout", 2, "--wait", 1.0, "--speed", 4, "--signal", "1-3", "--out-csv",
+                            tmp_path / "est.csv", "--json")
+    th = threading.Thread(target=listen, daemon=True)
+    th.start()
+    rc, sent, _ = _cli(capsys, "pmu-serve", "kundur2", "--pmus", pmus, "--scenario", "kundur2-fault", "--t-end", 0.6,
+                       "--allow-late-events", "--port", port, "--speed", 4, "--frames", 60, "--json",
+                       "--connect-timeout", 30)
+    th.join(60.0)
+    printed, _ = capsys.readouterr()
+    assert rc == 0 and json.loads(sent.strip().splitlines()[-1])["sent"]["data"] == 60 * 13
+    assert out["rc"] == 0
+    res = json.loads(printed.strip().splitlines()[-1])
+    assert res["snapshots"] == 60 and res["snapshots_complete"] == 60 and res["errors"] == {}
+    rows = (tmp_path / "est.csv").read_text().splitlines()
+    assert rows[0].startswith("t,key,predicted,pmus,dtheta1-3") and len(rows) == 61
+
+
+def _cli_rc(*argv):
+    from analysis.cli.main import main
+    return main([str(a) for a in argv])
