@@ -66,6 +66,28 @@ def test_ieeest_reduced_filter_orders(w):
     assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s) == pytest.approx(_ieeest_filter(d, s), rel=1e-10)
 
 
+@pytest.mark.parametrize("w", FREQS)
+@pytest.mark.parametrize("a", [
+    (1.013, 0.013, 0.0, 0.0, 1.013, 0.113),     # ACTIVSg2000's 434 IEEEST: 2nd-order numerator over section 1 only
+    (0.0, 0.0, 0.2, 0.0, 0.5, 0.0),             # a lead-lag in section 2
+    (0.05, 0.0, 0.1, 0.0, 0.0, 0.04),           # two first-order sections, 2nd-order numerator
+    (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),             # no filter (IEEE 39, Hawaii40)
+])
+def test_ieeest_every_filter_degree(w, a):
+    s = 1j * w
+    d = {**IEEEST, **dict(zip(("A1", "A2", "A3", "A4", "A5", "A6"), a))}
+    inst = instance("ieeest", Setup(d, v=V_T, inputs={"Pe": PE0}))
+    assert transfer(inst[0], *inst[2:], {"omega": 1.0}, "Vs", s) == pytest.approx(_ieeest_filter(d, s), rel=1e-10)
+
+
+def test_ieeest_improper_filter_is_refused():
+    from cases.errors import BadInputError
+    with pytest.raises(BadInputError, match=r"IEEEST: the filter .* with A1\.\.A6 = 0\.1, 0, 0, 0, 0, 0\.01 is "
+                                            r"improper"):
+        instance("ieeest", Setup({**IEEEST, "A1": 0.1, "A2": 0.0, "A3": 0.0, "A4": 0.0, "A5": 0.0, "A6": 0.01},
+                                 v=V_T, inputs={"Pe": PE0}))
+
+
 def test_ieeest_at_rest_and_cut_off_outside_the_voltage_band():
     inst = instance("ieeest", Setup({**IEEEST, "MODE": 3}, v=V_T, inputs={"Pe": PE0}))
     model, _, pvec, x0, y0, w0 = inst
@@ -363,7 +385,7 @@ def test_ieeest_st2cut_pss2a_in_kundur2_from_csv(tmp_path):
     op, res = _modes_of(folder)
     assert max(op.f_norm, op.g_norm) < 1e-8
     assert all(op.value(f"PSS{b}.Vs") == 0.0 for b in (1, 2, 11, 12))
-    assert op.value("PSS1.y1") == pytest.approx(op.value("G1.Pe"), rel=1e-12)
+    assert op.value("PSS1.f0") == pytest.approx(op.value("G1.Pe"), rel=1e-12)
     lam = res.eigenvalues
     assert len(lam) == len(op.system.differential)
     small = np.abs(lam) < 1e-6                       # rotor angle and speed (no governors)

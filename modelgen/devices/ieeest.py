@@ -15,18 +15,20 @@ and the output is cut off outside a terminal-voltage band: :math:`V_S = V_{SS}` 
 :math:`V_{CL} < |V_t| < V_{CU}`, else 0 (``VCU = 0`` / ``VCL = 0``: that bound unused).  The
 output limit is a plain (windup) clamp as drawn (no integrator behind it).
 
-Realization (``T * dx/dt = rhs``, a zero coefficient makes a block algebraic): the filter is two
-second-order sections.  :math:`1/(1+A_1 s+A_2 s^2)` has the states :math:`y_1` and
-:math:`z_1 = \\dot y_1` (:math:`\\dot y_1 = z_1`, :math:`A_2\\dot z_1 = u - y_1 - A_1 z_1`); with
-:math:`A_2 = 0` it is the lag :math:`A_1\\dot y_1 = u - y_1` (:math:`z_1 = 0`), with
-:math:`A_1 = A_2 = 0` the identity.  The second section likewise (:math:`y_2, z_2`; :math:`A_3, A_4`)
-with the numerator as an output :math:`y_2 + A_5 z_2 + A_6 \\dot z_2`; a numerator of higher order
-than its denominator (``A6 != 0`` with ``A4 = 0``, ``A5 != 0`` with ``A3 = A4 = 0``) is refused.
+Realization (``T * dx/dt = rhs``, a zero coefficient makes a block algebraic): the filter
+:math:`N(s)/D(s)`, :math:`D = (1 + A_1 s + A_2 s^2)(1 + A_3 s + A_4 s^2) = 1 + d_1 s + \\dots + d_n s^n`
+of degree :math:`n \\le 4`, in one controllable canonical form, :math:`D(s)\\,w = u` with the states
+:math:`f_k = w^{(k)}` (:math:`\\dot f_k = f_{k+1}` for :math:`k < n-1`,
+:math:`d_n\\dot f_{n-1} = u - \\sum_{j<n} d_j f_j`, the states :math:`k \\ge n` pinned to 0) and the
+output :math:`N(s)\\,w = \\sum_{j<n} N_j f_j + N_n w^{(n)}`, :math:`w^{(n)} = (u - \\sum_{j<n} d_j f_j)/d_n`.
+So every degree the A's give (ACTIVSg2000's IEEEST: :math:`A_3 = A_4 = 0` with :math:`A_6 > 0`) is
+realized exactly; a numerator of higher degree than :math:`D` is refused (improper).
 The washout :math:`K_S sT_5/(1+sT_6)`: :math:`T_6\\dot x_w = v - x_w`, output
 :math:`K_S (T_5/T_6)(v - x_w)`.
 
 All signals per unit on the machine base; the output V_S adds to the exciter's reference.
-Initialized at rest: every state at the input's value (unit DC gain up to the washout), V_S = 0.
+Initialized at rest: :math:`w = f_0` and the lead-lag and washout states at the input's value (unit
+DC gain up to the washout), the filter's derivative states 0, V_S = 0.
 """
 from __future__ import annotations
 
@@ -41,11 +43,6 @@ from modelgen.registry import register
 __all__ = ["IEEEST"]
 
 
-def _section_rhs(y, z, u, a1, second):
-    """(rhs of y, rhs of z) of :math:`1/(1 + a_1 s + a_2 s^2)` (``second`` = [a_2 > 0])."""
-    return second * z + (1 - second) * (u - y), second * (u - y - a1 * z) - (1 - second) * z
-
-
 @register
 class IEEEST(DeviceModel):
     role = Role.STABILIZER
@@ -53,10 +50,10 @@ class IEEEST(DeviceModel):
     table = "stabilizers"
     prefix = "PSS"
     states = (
-        Variable("y1", "pu", "filter section 1 output"),
-        Variable("z1", "pu/s", "filter section 1 output rate"),
-        Variable("y2", "pu", "filter section 2 state"),
-        Variable("z2", "pu/s", "filter section 2 state rate"),
+        Variable("f0", "pu", "filter state: derivative 0 of D(s)^-1 u"),
+        Variable("f1", "pu", "filter state: derivative 1 of D(s)^-1 u"),
+        Variable("f2", "pu", "filter state: derivative 2 of D(s)^-1 u"),
+        Variable("f3", "pu", "filter state: derivative 3 of D(s)^-1 u"),
         Variable("x1", "pu", "first lead-lag state"),
         Variable("x2", "pu", "second lead-lag state"),
         Variable("xw", "pu", "washout state"),
@@ -65,15 +62,27 @@ class IEEEST(DeviceModel):
     inputs = sig.INPUTS
     parameters = sig.weight_parameters("in", "MODE") + (
         Parameter("BUSR", "-", "-", "BUSR", "remote bus of a bus signal (0: own bus)", lo=0),
-        Parameter("A1", "s", "-", "A_1", "filter section 1, s coefficient", lo=0),
-        Parameter("A2", "s2", "-", "A_2", "filter section 1, s^2 coefficient", lo=0),
-        Parameter("A3", "s", "-", "A_3", "filter section 2, s coefficient", lo=0),
-        Parameter("A4", "s2", "-", "A_4", "filter section 2, s^2 coefficient", lo=0),
-        Parameter("A5", "s", "-", "A_5", "filter numerator, s coefficient"),
-        Parameter("s2", "-", "-", "[A_2>0]", "1 when section 1 is of second order", lo=0, hi=1),
-        Parameter("s4", "-", "-", "[A_4>0]", "1 when section 2 is of second order", lo=0, hi=1),
-        Parameter("c6", "-", "-", "A_6/A_4", "numerator s^2 coefficient over A_4 (0 when A_4 = 0)"),
-        Parameter("r5", "-", "-", "A_5/A_3", "first-order section 2 lead ratio (used when A_4 = 0)"),
+        Parameter("m0", "s", "-", "m_0", "filter state 0: derivative coefficient (1, d_n or 0)", lo=0),
+        Parameter("a0", "-", "-", "a_0", "filter state 0: 1 when its derivative is the next state", lo=0, hi=1),
+        Parameter("b0", "-", "-", "b_0", "filter state 0: 1 when it is the last (fed by u)", lo=0, hi=1),
+        Parameter("dd0", "-", "-", "d_0", "denominator coefficient d_0 (0 beyond the degree)"),
+        Parameter("cy0", "-", "-", "c_0", "output weight of filter state 0"),
+        Parameter("m1", "s", "-", "m_1", "filter state 1: derivative coefficient (1, d_n or 0)", lo=0),
+        Parameter("a1", "-", "-", "a_1", "filter state 1: 1 when its derivative is the next state", lo=0, hi=1),
+        Parameter("b1", "-", "-", "b_1", "filter state 1: 1 when it is the last (fed by u)", lo=0, hi=1),
+        Parameter("dd1", "-", "-", "d_1", "denominator coefficient d_1 (0 beyond the degree)"),
+        Parameter("cy1", "-", "-", "c_1", "output weight of filter state 1"),
+        Parameter("m2", "s", "-", "m_2", "filter state 2: derivative coefficient (1, d_n or 0)", lo=0),
+        Parameter("a2", "-", "-", "a_2", "filter state 2: 1 when its derivative is the next state", lo=0, hi=1),
+        Parameter("b2", "-", "-", "b_2", "filter state 2: 1 when it is the last (fed by u)", lo=0, hi=1),
+        Parameter("dd2", "-", "-", "d_2", "denominator coefficient d_2 (0 beyond the degree)"),
+        Parameter("cy2", "-", "-", "c_2", "output weight of filter state 2"),
+        Parameter("m3", "s", "-", "m_3", "filter state 3: derivative coefficient (1, d_n or 0)", lo=0),
+        Parameter("a3", "-", "-", "a_3", "filter state 3: 1 when its derivative is the next state", lo=0, hi=1),
+        Parameter("b3", "-", "-", "b_3", "filter state 3: 1 when it is the last (fed by u)", lo=0, hi=1),
+        Parameter("dd3", "-", "-", "d_3", "denominator coefficient d_3 (0 beyond the degree)"),
+        Parameter("cy3", "-", "-", "c_3", "output weight of filter state 3"),
+        Parameter("cu", "-", "-", "N_n/d_n", "filter feedthrough"),
         Parameter("T2", "s", "-", "T_2", "first lag", lo=0),
         Parameter("r1", "-", "-", "T_1/T_2", "first lead-lag ratio"),
         Parameter("T4", "s", "-", "T_4", "second lag", lo=0),
@@ -107,29 +116,28 @@ class IEEEST(DeviceModel):
         Parameter("VCU", "pu", "-", "V_CU", "cutoff: upper terminal voltage (0: none)", lo=0, default=0.0),
         Parameter("VCL", "pu", "-", "V_CL", "cutoff: lower terminal voltage (0: none)", lo=0, default=0.0),
     )
-    lead_lags = (("T1", "T2"), ("T3", "T4"), ("T5", "T6"), ("A6", "A4"))
+    lead_lags = (("T1", "T2"), ("T3", "T4"), ("T5", "T6"))
     ordered = (("LSMAX", "LSMIN"),)
     gives = {"Vs": "Vs"}
     takes = sig.TAKES
 
     @classmethod
     def mass(cls, p):
-        return {"y1": p["s2"] + (1 - p["s2"]) * p["A1"], "z1": p["A2"],
-                "y2": p["s4"] + (1 - p["s4"]) * p["A3"], "z2": p["A4"],
+        return {**{f"f{k}": p[f"m{k}"] for k in range(4)},
                 "x1": p["T2"], "x2": p["T4"], "xw": p["T6"]}
 
     @classmethod
     def equations(cls, x, y, w, p, flags):
         u = sig.signal(w, p, "in")
-        ry1, rz1 = _section_rhs(x["y1"], x["z1"], u, p["A1"], p["s2"])
-        v1 = x["y1"]
-        ry2, rz2 = _section_rhs(x["y2"], x["z2"], v1, p["A3"], p["s4"])
-        v2 = (x["y2"] + p["s4"] * (p["A5"] * x["z2"] + p["c6"] * (v1 - x["y2"] - p["A3"] * x["z2"]))
-              + (1 - p["s4"]) * p["r5"] * (v1 - x["y2"]))
+        f = [x[f"f{k}"] for k in range(4)]
+        top = u - sum(p[f"dd{k}"] * f[k] for k in range(4))               # d_n w^(n)
+        filt = {f"f{k}": p[f"a{k}"] * (f[k + 1] if k < 3 else 0) + p[f"b{k}"] * top
+                - (1 - p[f"a{k}"] - p[f"b{k}"]) * f[k] for k in range(4)}
+        v2 = sum(p[f"cy{k}"] * f[k] for k in range(4)) + p["cu"] * u
         v3 = blocks.lead_lag_output(x["x1"], v2, p["r1"])
         v4 = blocks.lead_lag_output(x["x2"], v3, p["r2"])
         vss = blocks.clamp(blocks.washout_output(x["xw"], v4, p["kw"]), p["LSMIN"], p["LSMAX"])
-        rhs = {"y1": ry1, "z1": rz1, "y2": ry2, "z2": rz2,
+        rhs = {**filt,
                "x1": blocks.lag_rhs(x["x1"], v2), "x2": blocks.lag_rhs(x["x2"], v3),
                "xw": blocks.lag_rhs(x["xw"], v4)}
         return rhs, {"Vs": sig.voltage_cutoff(vss, w, p["VCU"], p["VCL"]) - y["Vs"]}, None
@@ -137,17 +145,9 @@ class IEEEST(DeviceModel):
     @classmethod
     def parameters_from(cls, data, n, info):
         d = data
-        bad = np.flatnonzero((d["A5"] != 0) & (d["A3"] == 0) & (d["A4"] == 0))
-        if bad.size:
-            raise BadInputError(f"IEEEST: A5 = {d['A5'][bad[0]]:g} s with A3 = A4 = 0 is an improper filter "
-                                f"(numerator of higher order than its denominator)")
-        s4 = (d["A4"] > 0).astype(float)
+        filt = _filter_parameters(d, n)
         VCU, VCL = sig.cutoff_bounds(d["VCU"], d["VCL"])
-        out = {"MODE": d["MODE"], **sig.weights("in", d["MODE"]), "BUSR": d["BUSR"],
-               "A1": d["A1"], "A2": d["A2"], "A3": d["A3"], "A4": d["A4"], "A5": d["A5"],
-               "s2": (d["A2"] > 0).astype(float), "s4": s4,
-               "c6": np.where(s4 > 0, d["A6"] / np.where(s4 > 0, d["A4"], 1.0), 0.0),
-               "r5": np.where(d["A3"] > 0, d["A5"] / np.where(d["A3"] > 0, d["A3"], 1.0), 0.0),
+        out = {"MODE": d["MODE"], **sig.weights("in", d["MODE"]), "BUSR": d["BUSR"], **filt,
                "T2": d["T2"], "r1": blocks.lead_lag_ratio(d["T1"], d["T2"]),
                "T4": d["T4"], "r2": blocks.lead_lag_ratio(d["T3"], d["T4"]),
                "T6": d["T6"], "kw": d["KS"] * blocks.lead_lag_ratio(d["T5"], d["T6"]) * (d["T5"] > 0),
@@ -161,4 +161,31 @@ class IEEEST(DeviceModel):
         inputs, set_ = sig.initial_inputs(ctx)
         u = sig.signal_value(inputs, p, "in")
         z = np.zeros(ctx.n)
-        return InitResult({"y1": u, "z1": z, "y2": u, "z2": z, "x1": u, "x2": u, "xw": u, "Vs": z, **set_})
+        return InitResult({"f0": u, "f1": z, "f2": z, "f3": z, "x1": u, "x2": u, "xw": u, "Vs": z, **set_})
+
+
+def _filter_parameters(d, n: int) -> dict[str, np.ndarray]:
+    """The canonical-form parameters of :math:`N(s)/D(s)` (see the module docstring), per instance."""
+    A1, A2, A3, A4, A5, A6 = (np.asarray(d[k], float) for k in ("A1", "A2", "A3", "A4", "A5", "A6"))
+    den = np.stack([np.ones(n), A1 + A3, A2 + A4 + A1 * A3, A1 * A4 + A2 * A3, A2 * A4], axis=1)
+    num = np.stack([np.ones(n), A5, A6, np.zeros(n), np.zeros(n)], axis=1)
+    out = {f"{k}{j}": np.zeros(n) for k in ("m", "a", "b", "dd", "cy") for j in range(4)}
+    out["cu"] = np.zeros(n)
+    for i in range(n):
+        deg = int(np.flatnonzero(den[i] > 0).max())
+        if np.any(num[i, deg + 1:] != 0):
+            given = ", ".join(f"{v:g}" for v in (A1[i], A2[i], A3[i], A4[i], A5[i], A6[i]))
+            raise BadInputError(f"IEEEST: the filter (1 + A5 s + A6 s^2)/((1 + A1 s + A2 s^2)(1 + A3 s + A4 s^2)) "
+                                f"with A1..A6 = {given} is improper (numerator of higher degree than the "
+                                f"denominator)")
+        cu = num[i, deg] / den[i, deg]
+        out["cu"][i] = cu
+        for k in range(4):
+            if k < deg - 1:
+                out[f"m{k}"][i], out[f"a{k}"][i] = 1.0, 1.0
+            elif k == deg - 1:
+                out[f"m{k}"][i], out[f"b{k}"][i] = den[i, deg], 1.0
+            if k < deg:
+                out[f"dd{k}"][i] = den[i, k]
+                out[f"cy{k}"][i] = num[i, k] - cu * den[i, k]
+    return out
