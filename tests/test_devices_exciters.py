@@ -29,6 +29,12 @@ point, equals the block diagram's, written here from the standard:
   :math:`D = sT_E + (1 + k_H + k_B L H) K_E`:
   :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} k_B L/D`,
   :math:`E_{fd}/I_{fd} = -(1 + k_H + k_B L H) K_D/D - 0.577 K_C`
+* ESAC6A (421.5-2005 sec. 6.6), field current limiter idle,
+  :math:`A = K_A\\frac{1+sT_K}{1+sT_A}\\frac{1+sT_C}{1+sT_B}`:
+  :math:`E_{fd}/V_t = -\\frac{1}{1+sT_R} A/(sT_E + K_E)`, :math:`E_{fd}/I_{fd} = -K_D/(sT_E + K_E) - 0.577 K_C`
+* EXPIC1 (PSS/E), :math:`C = K_A(1+sT_{A1})/s`, :math:`F = \\frac{1+sT_{A3}}{(1+sT_{A2})(1+sT_{A4})}`,
+  :math:`H = sK_F/((1+sT_{F1})(1+sT_{F2}))`, :math:`V_R/V_t = -\\frac{1}{1+sT_R} CF/(1 + CFH)`:
+  :math:`E_{fd}/V_t = (V_{B0} V_R/V_t + V_{R0} K_P)/(sT_E + K_E)`
 * SCRX (PSS/E), bus fed: :math:`E_{fd}/V_t = E_{x0} - V_{t0}\\frac{1+sT_A}{1+sT_B}\\frac{K}{1+sT_E}`
 """
 from __future__ import annotations
@@ -75,6 +81,13 @@ ESAC1A = {**{k: v for k, v in EXAC1.items() if k not in ("VRMAX", "VRMIN")}, "VA
 EXAC2 = {**ESAC1A, "KB": 2.0, "KL": 4.0, "KH": 0.1, "VLR": 14.0}
 AC_MODELS = {"exac1": EXAC1, "esac1a": ESAC1A, "exac2": EXAC2}
 
+ESAC6A = {"TR": 0.02, "KA": 500.0, "TA": 10.0, "TK": 2.0, "TB": 0.15, "TC": 0.9, "VAMAX": 9.0, "VAMIN": -9.0,
+          "VRMAX": 9.0, "VRMIN": -9.0, "TE": 1.0, "VFELIM": 10.0, "KH": 2.0, "VHMAX": 10.0, "TH": 0.1, "TJ": 0.05,
+          "KC": 0.1, "KD": 0.5, "KE": 1.0, **AC_SAT}
+EXPIC1 = {"TR": 0.02, "KA": 3.0, "TA1": 1.0, "VR1": 2.0, "VR2": -1.0, "TA2": 0.2, "TA3": 0.1, "TA4": 0.05,
+          "VRMAX": 2.0, "VRMIN": -1.0, "KF": 0.05, "TF1": 1.0, "TF2": 0.1, "EFDMAX": 7.0, "EFDMIN": 0.0, "KE": 1.0,
+          "TE": 0.5, **DC_SAT, "KP": 6.0, "KI": 0.0, "KC": 0.08}
+
 #: model -> its operating point (E_fd and the field current the machine needs).
 SETUPS = {
     "esst4b": Setup(ESST4B, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
@@ -83,6 +96,8 @@ SETUPS = {
     **{name: Setup(d, v=V_T, required={"Efd": 1.8}) for name, d in DC_MODELS.items()},
     "esst1a": Setup(ESST1A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
     "scrx": Setup(SCRX, v=V_T, required={"Efd": 2.0}),
+    "esac6a": Setup(ESAC6A, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}),
+    "expic1": Setup(EXPIC1, v=V_T, required={"Efd": 1.8}, inputs={"XadIfd": IFD}),
     **{name: Setup(d, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD}) for name, d in AC_MODELS.items()},
 }
 
@@ -334,3 +349,70 @@ def test_rectifier_regulation_is_continuous_and_inverts():
     ve = blocks.rectifier_source_voltage(e, k)
     assert ve * blocks.rectifier_regulation_value(k / ve) == pytest.approx(e, rel=1e-12)
     assert set(np.digitize(k[1:] / ve[1:], [0.433, 0.75])) == {0, 1, 2}   # every branch is used
+
+
+# ------------------------------------------------------------------ ESAC6A
+@pytest.mark.parametrize("w", FREQS)
+def test_esac6a_voltage_stabilizer_and_field_current_to_field(w):
+    s, d = 1j * w, ESAC6A
+    A = d["KA"] * lead_lag(d["TK"], d["TA"], s) * lead_lag(d["TC"], d["TB"], s)
+    D = s * d["TE"] + d["KE"]
+    assert _tf("esac6a", magnitude_direction(V_T), s=s) == pytest.approx(-lag(d["TR"], s) * A / D, rel=1e-10)
+    assert _tf("esac6a", {"Vs": 1.0}, s=s) == pytest.approx(A / D, rel=1e-10)
+    assert _tf("esac6a", {"XadIfd": 1.0}, s=s) == pytest.approx(-d["KD"] / D - 0.577 * d["KC"], rel=1e-10)
+
+
+def test_esac6a_field_current_limiter_acting_is_refused():
+    setup = Setup({**ESAC6A, "VFELIM": 2.5}, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD})
+    with pytest.raises(DeviceInitError, match=r"ESAC6A X1: the operating point needs V_FE = 3\.39\d+ pu, 0\.89\d+ pu "
+                                              r"above the field current limiter's V_FELIM = 2\.5"):
+        instance("esac6a", setup)
+
+
+@pytest.mark.parametrize("point", [1, 2])
+def test_esac6a_saturation_in_the_steady_state(point):
+    d = ESAC6A
+    e, se = d[f"E{point}"], d[f"SE{point}"]
+    own, w, _ = _state("esac6a", Setup({**d, "VFELIM": 20.0}, v=V_T, required={"Efd": e - 0.577 * d["KC"] * IFD},
+                                       inputs={"XadIfd": IFD}))
+    vfe = (d["KE"] + se) * e + d["KD"] * IFD
+    assert own["VE"] == pytest.approx(e, rel=1e-12)
+    assert w["Vref"] - abs(V_T) == pytest.approx(vfe / d["KA"], rel=1e-12)
+
+
+# ------------------------------------------------------------------ EXPIC1
+@pytest.mark.parametrize("w", FREQS)
+def test_expic1_voltage_and_stabilizer_to_field(w):
+    s, d = 1j * w, EXPIC1
+    vt, efd = abs(V_T), 1.8                       # below the saturation knee A ~ 2.02
+    vb0 = d["KP"] * vt - 0.577 * d["KC"] * IFD
+    vr0 = d["KE"] * efd / vb0
+    C = d["KA"] * (1 + s * d["TA1"]) / s
+    F = lead_lag(d["TA3"], d["TA2"], s) * lag(d["TA4"], s)
+    H = s * d["KF"] / ((1 + s * d["TF1"]) * (1 + s * d["TF2"]))
+    vr_vt = -lag(d["TR"], s) * C * F / (1 + C * F * H)
+    exc_ = 1 / (s * d["TE"] + d["KE"])
+    assert _tf("expic1", magnitude_direction(V_T), s=s) == pytest.approx((vb0 * vr_vt + vr0 * d["KP"]) * exc_,
+                                                                          rel=1e-10)
+    assert _tf("expic1", {"Vs": 1.0}, s=s) == pytest.approx(vb0 * C * F / (1 + C * F * H) * exc_, rel=1e-10)
+
+
+@pytest.mark.parametrize("point", [1, 2])
+def test_expic1_saturation_in_the_steady_state(point):
+    """E_0 = (K_E + SE_i) E_i at E_fd = E_i, V_R = E_0/V_B."""
+    d = EXPIC1
+    e, se = d[f"E{point}"], d[f"SE{point}"]
+    own, _, _ = _state("expic1", Setup(d, v=V_T, required={"Efd": e}, inputs={"XadIfd": IFD}))
+    vb0 = d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD
+    assert own["VR"] == pytest.approx((d["KE"] + se) * e / vb0, rel=1e-12)
+
+
+def test_expic1_static_form_as_in_activsg2000():
+    """ACTIVSg2000's EXPIC1: T_E = 0 (E_fd = V_B V_R), no filter, no rate feedback: equilibrium holds."""
+    d = {**EXPIC1, "TR": 0.0, "TA2": 0.0, "TA3": 0.0, "TA4": 0.0, "KF": 0.0, "TF2": 0.0, "TE": 0.0, "KE": 0.0,
+         "VR1": 1.0, "VR2": -0.87, "VRMAX": 1.0, "VRMIN": -0.87, "E1": 1.0, "SE1": 0.0, "E2": 1.2, "SE2": 0.0}
+    setup = Setup(d, v=V_T, required={"Efd": 2.0}, inputs={"XadIfd": IFD})
+    model, _, pvec, x0, y0, w0 = instance("expic1", setup)
+    assert np.max(np.abs(evaluate(model, pvec, x0, y0, w0)[0])) < 1e-12
+    own, _, _ = _state("expic1", setup)
+    assert own["VR"] == pytest.approx(2.0 / (d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD), rel=1e-14)
