@@ -32,14 +32,17 @@ wait window has passed on the wall clock while no socket has data waiting (the r
 :class:`Aligner`): then the PMUs missing are NaN in it, and a snapshot that no PMU reported is
 emitted empty (``predicted``); a stalled stream gives one predicted snapshot per frame period
 (``1 / (rate * speed)`` wall seconds) after the wait window, at most ``max_predicted`` in a
-row.  A frame for a snapshot
-already emitted is *late* (counted, dropped); a second frame of one PMU for one snapshot a
-*duplicate*; a time tag more than ``skew_tolerance`` frames off the grid is *skewed*.
+row.  A frame for a snapshot already emitted is *late* (counted, dropped); a second frame of
+one PMU for one snapshot a *duplicate*; a time tag more than ``skew_tolerance`` frames off the
+grid is *skewed*.  A TCP stream running more than :attr:`Receiver.ahead` frames ahead of the
+oldest pending snapshot is not read until the others catch up, so TCP flow control holds its
+sender (the kernel buffers of the connections grow unevenly under load).
 
 Bad input never raises out of the receiver: CRC, size, unknown IDCODE, data before any
 configuration, a configuration whose channels differ from the layout, a STAT marking the data
 invalid are counted in :attr:`Ingest.errors` per kind, the first of each kind is logged with
-its IDCODE, and the PMU concerned is a missing measurement.  Every socket has a timeout, and
+its IDCODE, and the PMU concerned is a missing measurement.  The receiver's sockets are
+non-blocking behind a ``select`` with a timeout, the publisher's have timeouts, and
 :meth:`Receiver.run` stops after ``max_snapshots``, ``max_seconds`` or ``idle_timeout`` seconds
 without a byte.
 """
