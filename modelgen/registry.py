@@ -67,6 +67,30 @@ class Registry:
         return out
 
 
+    def dyr_targets(self) -> dict[str, dict]:
+        """DYR model name -> ``{"table", "model", "columns": {DYR name -> data column}}`` for the
+        PSS/E converter (:mod:`cases.psse.convert`, as ``cases/psse/dyr_targets.json``).
+
+        A model declares its DYR model and names (``dyr_model``, ``dyr``); a model that declares
+        none but whose key is a DYR model's name in lower case (``tgov1`` for TGOV1) and whose data
+        columns carry the DYR names (:data:`cases.psse.dyr.MODELS`) maps them one to one.
+        """
+        from cases.psse.dyr import MODELS
+        out: dict[str, dict] = {}
+        for m in self._models.values():
+            if not m.table:
+                continue
+            if m.dyr_model:
+                dyr_name, columns = m.dyr_model, dict(m.dyr)
+            elif m.name.upper() in MODELS:
+                dyr_name = m.name.upper()
+                data = {p.name for p in m.data}
+                columns = {n: n for n in MODELS[dyr_name].names if n in data}
+            else:
+                continue
+            out.setdefault(dyr_name, {"table": m.table, "model": m.name, "columns": columns})
+        return dict(sorted(out.items()))
+
     def markdown(self) -> str:
         """The *Device models* section of ``cases/FORMAT.md``: per case table, each model's columns."""
         out = [FORMAT_MARKER, "", "## Device models", "",

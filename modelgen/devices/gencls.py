@@ -40,7 +40,7 @@ class GENCLS(DeviceModel):
     prefix = "G"
     injects = True
     dyr_model = "GENCLS"
-    dyr = {"H": "H", "D": "D"}
+    dyr = {"gen:MBASE": "mva_base", "gen:ZR": "ra", "gen:ZX": "xd1", "H": "H", "D": "D"}
     states = (
         Variable("omega", "pu", "rotor speed deviation from synchronous"),
         Variable("delta", "rad", "rotor angle of the internal voltage"),

@@ -111,7 +111,8 @@ class GENROU(DeviceModel):
     prefix = "G"
     injects = True
     dyr_model = "GENROU"
-    dyr = {"Td10": "Td10", "Td20": "Td20", "Tq10": "Tq10", "Tq20": "Tq20", "H": "H", "D": "D", "Xd": "xd",
+    dyr = {"gen:MBASE": "mva_base", "gen:ZR": "ra",   # RAW generator fields, then the DYR CONs
+           "Td10": "Td10", "Td20": "Td20", "Tq10": "Tq10", "Tq20": "Tq20", "H": "H", "D": "D", "Xd": "xd",
            "Xq": "xq", "Xd1": "xd1", "Xq1": "xq1", "Xd2": "xd2", "Xl": "xl", "S10": "S10", "S12": "S12"}
     states = (
         Variable("omega", "pu", "rotor speed deviation from synchronous"),

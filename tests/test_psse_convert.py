@@ -1,0 +1,146 @@
+"""PSS/E RAW + DYR -> Case (cases/psse/convert.py): the power flow of the converted case against the
+solution stored in the RAW (a solved case), the per-unit conversions of transformers, multiple
+machines per bus, the DYR parameter names reaching the model columns, and the report of what
+was not converted (by type and count, an error unless skipped).
+
+Stored solutions: the RAW files of ``../shared/data`` (ANDES's ieee14, kundur, npcc; IEEE 39 of
+the PSS/E example set): VM is written with 5 decimals and VA with 4, so the agreement is bounded
+by that rounding (about 1e-5 pu and 3e-3 degrees).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.steady.operating_point import operating_point
+from analysis.steady.powerflow import solve_power_flow
+from cases.errors import CaseDataError
+from cases.model import Table
+from cases.psse.convert import DyrTarget, _Net, _two_winding, convert_psse, from_psse, load_targets
+from cases.psse.dyr import read_dyr
+from cases.psse.raw import read_raw
+from modelgen.devices import REGISTRY
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+pytestmark = pytest.mark.skipif(not (DATA / "andes" / "ieee14.raw").is_file(), reason="needs ../shared/data")
+
+
+def _stored_mismatch(case):
+    pf = solve_power_flow(case)
+    b = case.buses
+    return (float(np.max(np.abs(np.abs(pf.v) - b["v_mag"]))),
+            float(np.max(np.abs(np.degrees(np.angle(pf.v)) - b["v_ang_deg"]))))
+
+
+@pytest.mark.parametrize("raw", ["andes/ieee14.raw", "andes/kundur.raw", "psse/IEEE_39_bus.RAW", "andes/npcc.raw"])
+def test_power_flow_reproduces_the_stored_solution(raw):
+    dv, da = _stored_mismatch(from_psse(read_raw(DATA / raw)))
+    assert dv < 2e-5 and da < 3e-3
+
+
+def test_the_dyr_map_is_the_registry_s():
+    """cases/psse/dyr_targets.json is what python -m modelgen.devices writes from the models."""
+    stored = load_targets()
+    want = {k: DyrTarget(v["table"], v["model"], v["columns"]) for k, v in REGISTRY.dyr_targets().items()}
+    assert stored == want
+    assert stored["GENROU"].columns["Xd2"] == "xd2" and stored["GENCLS"].columns["gen:ZX"] == "xd1"
+
+
+def test_genrou_parameters_arrive_by_name_and_initialize():
+    raw, dyr = read_raw(DATA / "andes/kundur.raw"), read_dyr(DATA / "andes/kundur_full.dyr")
+    case = from_psse(raw, dyr)
+    m = case.machines
+    rec = [r for r in dyr.records if r.model == "GENROU"][0]
+    row = int(np.flatnonzero((m["bus"] == rec.bus))[0])
+    for dyr_name, col in load_targets()["GENROU"].columns.items():
+        if not dyr_name.startswith("gen:"):
+            assert m[col][row] == rec.named()[dyr_name]
+    gen = [g for g in raw.generators if g.I == rec.bus][0]
+    assert m["mva_base"][row] == gen.MBASE and m.where(row).startswith(f"{dyr.path} line {rec.line}")
+    bare = case.replace(exciters=Table("exciters", {"bus": [], "model": []}),
+                        governors=Table("governors", {"bus": [], "model": []}))
+    op = operating_point(bare)
+    assert max(op.f_norm, op.g_norm) < 1e-10
+
+
+def test_two_machines_at_a_bus_keep_their_ids():
+    raw, dyr = read_raw(DATA / "andes/npcc.raw"), read_dyr(DATA / "andes/npcc_full.dyr")
+    case = from_psse(raw, dyr)
+    m = case.machines
+    buses, counts = np.unique(m["bus"], return_counts=True)
+    shared = int(buses[counts > 1][0])
+    ids = sorted(str(i) for i in m["id"][m["bus"] == shared])
+    want = sorted(g.ID.strip() for g in raw.generators if g.I == shared and g.STAT == 1)
+    assert ids == want and len(ids) == 2
+
+
+def test_unsupported_models_are_listed_by_type_and_count_or_skipped():
+    raw = read_raw(DATA / "psse/Hawaii40_20231026.RAW")
+    dyr = read_dyr(DATA / "psse/Hawaii40_20231026.dyr")
+    with pytest.raises(CaseDataError, match=r"cannot convert everything: .*DYR model REECA1 \(no such model "
+                                            r"here\) x9.*in-service generator without a machine model.* x9.*"
+                                            r"on_unsupported='skip'"):
+        from_psse(raw, dyr)
+    conv = convert_psse(raw, dyr, on_unsupported="skip")
+    assert conv.unsupported["DYR model REGCA1 (no such model here)"] == 9
+    assert "skipped (unsupported)" in conv.summary()
+    # the skipped renewable plants became negative loads: the power flow still matches the RAW
+    dv, da = _stored_mismatch(conv.case)
+    assert dv < 2e-5 and da < 3e-3
+
+
+def test_a_stabilizer_without_exciter_is_dropped_with_a_note():
+    """ANDES issue #380: IEEE 39's DYR has IEEEST records and no exciters."""
+    conv = convert_psse(read_raw(DATA / "psse/IEEE_39_bus.RAW"), read_dyr(DATA / "psse/IEEE_39_bus.dyr"))
+    assert conv.case.stabilizers.rows == 0
+    assert sum("has no exciter to act on (ANDES #380): dropped" in n for n in conv.notes) == 10
+
+
+def test_bad_mode_is_refused():
+    with pytest.raises(ValueError, match="on_unsupported = 'maybe', must be 'error' or 'skip'"):
+        from_psse(read_raw(DATA / "andes/kundur.raw"), on_unsupported="maybe")
+
+
+def _net_with(tr):
+    raw = read_raw(DATA / "andes/ieee14.raw")
+    base = raw.two_winding[0]
+    raw = dataclasses.replace(raw, transformers=(dataclasses.replace(base, **tr),))
+    net = _Net(raw)
+    _two_winding(net)
+    return net, base
+
+
+@pytest.mark.parametrize("codes", [{"CW": 1, "CZ": 1, "CM": 1}, {"CW": 2, "CZ": 2, "CM": 2}, {"CW": 3, "CZ": 3}])
+def test_transformer_conversions(codes):
+    """CW/CZ/CM: winding ratios, impedance and magnetizing admittance on the system base, by hand."""
+    net0, base = _net_with({})
+    kv1, kv2 = net0.kv[base.I], net0.kv[base.J]
+    tr = {"SBASE1_2": 250.0, "MAG1": 0.0, "MAG2": 0.0, "R1_2": 0.004, "X1_2": 0.12, "WINDV1": 1.05,
+          "WINDV2": 0.98, "ANG1": 30.0, "NOMV1": 0.0, "NOMV2": 0.0, **codes}
+    if codes["CW"] == 2:
+        tr.update(WINDV1=1.05 * kv1, WINDV2=0.98 * kv2)
+    if codes["CW"] == 3:
+        tr.update(NOMV1=kv1 * 1.1, WINDV1=1.05 / 1.1)
+    if codes["CZ"] == 3:
+        tr.update(R1_2=0.004 * 250.0 * 1e6, X1_2=math.hypot(0.004, 0.12))
+    if codes.get("CM") == 2:
+        tr.update(MAG1=0.002 * 100e6, MAG2=0.01)
+    net, _ = _net_with(tr)
+    br = {k: v[0] for k, v in net.branches.items()}
+    z = complex(0.004, 0.12) * (100.0 / 250.0 if codes["CZ"] != 1 else 1.0)
+    if codes["CZ"] == 3:
+        z = complex(0.004, 0.12) * 100.0 / 250.0 * (1.1 if codes["CW"] == 3 else 1.0) ** 2
+    if codes["CZ"] == 1:
+        z = complex(0.004, 0.12)
+    assert br["tap"] == pytest.approx(1.05 / 0.98, rel=1e-12)
+    assert br["shift_deg"] == 30.0
+    assert complex(br["r"], br["x"]) == pytest.approx(z * 0.98 ** 2, rel=1e-9)
+    k = net.index[base.I]
+    if codes.get("CM") == 2:
+        g = 0.002
+        y = 0.01 * 250.0 / 100.0
+        assert complex(net.g[k], net.b[k]) == pytest.approx(complex(g, -math.sqrt(y * y - g * g)), rel=1e-12)
