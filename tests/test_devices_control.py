@@ -414,3 +414,41 @@ def test_ieeeg1_valve_limit_in_a_simulation(tmp_path):
     assert np.max(gv) <= 0.82 + 1e-9 and gv[-1] == pytest.approx(0.82, abs=1e-9)
     first = t[np.argmax(gv >= 0.82 - 1e-9)]
     assert first >= 0.2 + (0.82 - gv0) / d["UO"] - 0.02        # no faster than U_O allows
+
+
+def test_all_new_models_through_a_fault_in_kundur2(tmp_path):
+    """The nonlinear equations of the three governors and three stabilizers in a time-domain run:
+    a 50 ms bolted fault at bus 101 (on the tie between the areas); the stabilizers act, the governors respond
+    and the system settles back near synchronous speed."""
+    from analysis.dynamics.events import Fault
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    from cases.store import read_case
+    folder = _kundur_folder(tmp_path)
+    gov = {1: {"model": "ieeeg1", **IEEEG1}, 2: {"model": "hygov", **HYGOV},
+           11: {"model": "ggov1", **{**GGOV1, "Trate": 800.0}}, 12: {"model": "ggov1", **GGOV1}}
+    _write_rows(folder / "governors.csv", [{"bus": b, **row} for b, row in gov.items()])
+    ieeest = {**IEEEST, "MODE": 1, "A1": 0.01, "A2": 0.0, "A3": 0.0, "A4": 0.0, "A5": 0.0, "A6": 0.0,
+              "T1": 0.05, "T2": 0.01, "T3": 0.05, "T4": 0.01, "T5": 10.0, "T6": 10.0, "KS": 10.0, "VCU": 0.0,
+              "VCL": 0.0}
+    st2cut = {**ST2CUT, "K1": 10.0, "T1": 0.0, "K2": -0.2, "T2": 0.05, "T3": 10.0, "T4": 10.0, "T5": 0.05,
+              "T6": 0.01, "T7": 0.05, "T8": 0.01, "T9": 0.0, "T10": 0.0}
+    _write_rows(folder / "stabilizers.csv", [{"bus": 1, "model": "ieeest", **ieeest},
+                                             {"bus": 2, "model": "st2cut", **st2cut},
+                                             {"bus": 11, "model": "pss2a", **PSS2A},
+                                             {"bus": 12, "model": "pss2a", **PSS2A}])
+    op = operating_point(read_case(folder))
+    assert max(op.f_norm, op.g_norm) < 1e-8
+    tr = simulate(op, [Fault(101, 0.5, 0.05)], t_end=6.0, compiled=False)
+    for b, (hi, lo) in {1: (0.1, -0.1), 2: (0.1, -0.1), 11: (0.1, -0.1), 12: (0.1, -0.1)}.items():
+        vs = tr.channel(f"PSS{b}.Vs")[0]
+        assert 1e-3 < np.max(np.abs(vs)) and np.max(vs) <= hi + 1e-9 and np.min(vs) >= lo - 1e-9   # Newton tol.
+    for b in gov:
+        tm = tr.channel(f"GOV{b}.Tm")[0]
+        assert np.ptp(tm) > 1e-4
+        assert abs(tr.channel(f"G{b}.omega")[0][-1]) < 2e-3
+    # the generated C code of the six models (compiled=True) gives the same trajectory
+    short = simulate(op, [Fault(101, 0.5, 0.05)], t_end=1.5, compiled=True)
+    ref = simulate(op, [Fault(101, 0.5, 0.05)], t_end=1.5, compiled=False)
+    for ch in ("PSS1.Vs", "PSS2.Vs", "PSS11.Vs", "GOV1.Tm", "GOV2.Tm", "GOV11.Tm", "G12.omega"):
+        np.testing.assert_allclose(short.channel(ch)[0], ref.channel(ch)[0], rtol=0, atol=1e-10)
