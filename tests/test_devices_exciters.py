@@ -36,15 +36,24 @@ point, equals the block diagram's, written here from the standard:
   :math:`H = sK_F/((1+sT_{F1})(1+sT_{F2}))`, :math:`V_R/V_t = -\\frac{1}{1+sT_R} CF/(1 + CFH)`:
   :math:`E_{fd}/V_t = (V_{B0} V_R/V_t + V_{R0} K_P)/(sT_E + K_E)`
 * SCRX (PSS/E), bus fed: :math:`E_{fd}/V_t = E_{x0} - V_{t0}\\frac{1+sT_A}{1+sT_B}\\frac{K}{1+sT_E}`
+
+In a system: each model on all four machines of a kundur2 copy read from CSV (the machine's XadIfd
+port wired to the rectifier models) initializes to 1e-8 and gives its modes; a non-windup lag
+(IEEEX1) and a non-windup PI integral (ESST4B) are held at their limit by the simulator.
 """
 from __future__ import annotations
+
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 from devicekit import FREQS, INFO, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
 
+from cases.catalog import load_case
 from cases.errors import CaseDataError
 from cases.model import Table
+from cases.store import read_case
 from modelgen.device import DeviceInitError
 from modelgen.devices import REGISTRY
 
@@ -416,3 +425,56 @@ def test_expic1_static_form_as_in_activsg2000():
     assert np.max(np.abs(evaluate(model, pvec, x0, y0, w0)[0])) < 1e-12
     own, _, _ = _state("expic1", setup)
     assert own["VR"] == pytest.approx(2.0 / (d["KP"] * abs(V_T) - 0.577 * d["KC"] * IFD), rel=1e-14)
+
+
+# ------------------------------------------------------------------ in a system, from case files
+def _kundur_with(tmp_path, name: str, **changes: float) -> Path:
+    """A kundur2 copy whose four machines all have exciter ``name`` (the data of its SETUPS, with
+    ``changes``)."""
+    src = Path(load_case("kundur2").source).parent
+    folder = tmp_path / f"k2_{name}"
+    shutil.copytree(src, folder)
+    data = {**SETUPS[name].data, **changes}
+    buses = [ln.split(",")[0] for ln in (folder / "machines.csv").read_text().splitlines()[1:]]
+    (folder / "exciters.csv").write_text("bus,model," + ",".join(data) + "\n" + "".join(
+        f"{b},{name}," + ",".join(repr(float(v)) for v in data.values()) + "\n" for b in buses))
+    return folder
+
+
+@pytest.mark.parametrize("name", sorted(SETUPS))
+def test_exciter_on_every_kundur2_machine(tmp_path, name):
+    """The exciter on all four machines (with their PSS1A), read from CSV: the machine's field current
+    reaches the exciter through its XadIfd port, the equilibrium holds to 1e-8, every exciter feeds its
+    machine, and the linearization gives one eigenvalue per differential state."""
+    from analysis.smallsignal.linearize import linearize
+    from analysis.smallsignal.modal import modal_analysis
+    from analysis.steady.operating_point import operating_point
+    case = read_case(_kundur_with(tmp_path, name))
+    assert set(case.exciters["model"]) == {name}
+    op = operating_point(case)
+    assert max(op.f_norm, op.g_norm) < 1e-8
+    s = op.system
+    machine = [g for _, g in s.groups_of(REGISTRY.get("two_axis").role)][0]
+    for label, bind in zip(machine.labels, machine.bindings):
+        assert bind["Efd"] == f"AVR{label[1:]}.Efd"
+    if "XadIfd" in REGISTRY.get(name).takes:
+        exciter = [g for _, g in s.groups_of(REGISTRY.get(name).role) if g.model.name == name][0]
+        assert [b["XadIfd"] for b in exciter.bindings] == [f"{lab}.XadIfd" for lab in machine.labels]
+    res = modal_analysis(linearize(op))
+    assert len(res.eigenvalues) == len(s.differential) and np.all(np.isfinite(res.eigenvalues))
+    assert res.electromechanical()
+
+
+@pytest.mark.parametrize("name, state, limit, value", [("ieeex1", "VR", "VRMAX", 3.0), ("esst4b", "xR", "VRMAX", 0.4)])
+def test_nonwindup_regulator_limit_in_a_simulation(tmp_path, name, state, limit, value):
+    """A voltage-reference step that asks for more than the regulator's maximum: the simulator holds
+    the non-windup state (a lag's output, a PI block's integral) at its limit (limited_states/limits)."""
+    from analysis.dynamics.events import InputStep
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    op = operating_point(read_case(_kundur_with(tmp_path, name, **{limit: value})))
+    avr = [g for _, g in op.system.groups_of(REGISTRY.get(name).role)][0].labels[0]
+    tr = simulate(op, [InputStep(f"{avr}.Vref", 0.5, delta=0.3)], t_end=1.0, compiled=False)
+    assert f"{avr}.{state} -> upper" in [m for _, m in tr.log]
+    x = tr.channel(f"{avr}.{state}")[0]
+    assert np.max(x) <= value + 1e-9 and x[-1] == pytest.approx(value, abs=1e-9)
