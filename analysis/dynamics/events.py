@@ -388,5 +388,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     try:
         data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
     except (ValueError, RecursionError) as exc:       # TOML/JSON syntax, 4300-digit integers, deep nesting
-        raise BadInputError(f"{path}: cannot parse: {exc if not isinstance(exc, RecursionError) else 'nested too deeply'}") from None
+        why = "nested too deeply" if isinstance(exc, RecursionError) else exc
+        raise BadInputError(f"{path}: cannot parse: {why}") from None
     return scenario_from_dict(data, str(path))

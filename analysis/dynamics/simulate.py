@@ -737,7 +737,8 @@ def simulate_idas(op: OperatingPoint, scenario: Scenario | list, *, t_end: float
         if not grid or grid[-1] < t_next - EVENT_EPS:
             grid.append(t_next)
         F = ca.integrator("idas_segment", "idas", dae, sim.t, grid,
-                          {"abstol": atol, "reltol": rtol, "calc_ic": False, "max_num_steps": 100000, "suppress_algebraic": True})
+                          {"abstol": atol, "reltol": rtol, "calc_ic": False, "max_num_steps": 100000,
+                           "suppress_algebraic": True})
         out = F(x0=sim.z[d], z0=sim.z[a], p=sim.v[n:])
         xf, zf = np.asarray(out["xf"]), np.asarray(out["zf"])
         for k, tk in enumerate(grid):

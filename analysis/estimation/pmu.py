@@ -58,7 +58,8 @@ from cases.files import read_user_text
 from cases.model import Case
 from modelgen.network import branch_admittances
 
-__all__ = ["PmuSet", "read_pmu_file", "case_placement", "PLACEMENT_FILE", "MeasurementModel", "UnobservableError", "BadDatum",
+__all__ = ["PmuSet", "read_pmu_file", "case_placement", "PLACEMENT_FILE", "MeasurementModel", "UnobservableError",
+           "BadDatum",
            "state_from_voltages", "voltages_from_state", "rectangular_current_sigma",
            "channel_sigmas", "white_noise", "pink_noise", "synthesize_measurements", "NULL_SPACE_TOL"]
 
