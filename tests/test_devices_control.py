@@ -97,6 +97,15 @@ def test_ieeest_at_rest_and_cut_off_outside_the_voltage_band():
     assert transfer(low[0], *low[2:], {"omega": 1.0}, "Vs", 2j) == 0
 
 
+@pytest.mark.parametrize("name, limits", [("ieeest", ("LSMAX", "LSMIN")), ("st2cut", ("LSMAX", "LSMIN")),
+                                          ("pss2a", ("VSTMAX", "VSTMIN"))])
+def test_stabilizer_limits_that_exclude_rest_are_refused(name, limits):
+    data = {"ieeest": IEEEST, "st2cut": ST2CUT, "pss2a": PSS2A}[name]
+    with pytest.raises(DeviceInitError, match=rf"{name.upper()} X1: the output limits \[{limits[1]}, {limits[0]}\] = "
+                                              rf"\[0\.02, 0\.1\] exclude 0, its output at rest"):
+        instance(name, Setup({**data, limits[1]: 0.02}, v=V_T, inputs={"Pe": PE0}))
+
+
 @pytest.mark.parametrize("mode, match", [
     (2, r"IEEEST X1: MODE = 2 \(bus frequency deviation\) is not modelled"),
     (6, r"IEEEST X1: MODE = 6 \(derivative of the bus voltage\) is not modelled"),

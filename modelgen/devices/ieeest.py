@@ -158,6 +158,7 @@ class IEEEST(DeviceModel):
     def initialize(cls, p, ctx):
         """At rest: every state before the washout at the input signal's value, their rates 0, V_S = 0."""
         sig.check_codes("IEEEST", ctx, p["MODE"], "MODE", p["BUSR"], "BUSR", allow_none=False)
+        sig.check_rest_output("IEEEST", ctx, p["LSMAX"], p["LSMIN"], ("LSMAX", "LSMIN"))
         inputs, set_ = sig.initial_inputs(ctx)
         u = sig.signal_value(inputs, p, "in")
         z = np.zeros(ctx.n)

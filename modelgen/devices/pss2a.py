@@ -168,6 +168,7 @@ class PSS2A(DeviceModel):
         """At rest: the first washout of each path at its input's value, every other state 0."""
         sig.check_codes("PSS2A", ctx, p["IC1"], "IC1", p["REMBUS1"], "REMBUS1", allow_none=False)
         sig.check_codes("PSS2A", ctx, p["IC2"], "IC2", p["REMBUS2"], "REMBUS2", allow_none=True)
+        sig.check_rest_output("PSS2A", ctx, p["VSTMAX"], p["VSTMIN"], ("VSTMAX", "VSTMIN"))
         inputs, set_ = sig.initial_inputs(ctx)
         z = np.zeros(ctx.n)
         values = {v: z for v in cls.names("states") + cls.names("algebraics")}

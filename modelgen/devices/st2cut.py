@@ -129,6 +129,7 @@ class ST2CUT(DeviceModel):
         """At rest: the transducer lags at :math:`K_i u_i`, the washout state at their sum, V_S = 0."""
         sig.check_codes("ST2CUT", ctx, p["MODE"], "MODE", p["BUSR"], "BUSR", allow_none=False)
         sig.check_codes("ST2CUT", ctx, p["MODE2"], "MODE2", p["BUSR2"], "BUSR2", allow_none=True)
+        sig.check_rest_output("ST2CUT", ctx, p["LSMAX"], p["LSMIN"], ("LSMAX", "LSMIN"))
         inputs, set_ = sig.initial_inputs(ctx)
         xl1 = p["K1"] * sig.signal_value(inputs, p, "in1")
         xl2 = p["K2"] * sig.signal_value(inputs, p, "in2")

@@ -33,7 +33,7 @@ import numpy as np
 from modelgen.device import TERMINAL_IM, TERMINAL_RE, DeviceInitError, Parameter, Role, Variable, from_port
 
 __all__ = ["CODES", "MODELLED", "INPUTS", "TAKES", "weight_parameters", "weights", "signal", "signal_value",
-           "check_codes", "initial_inputs", "voltage_cutoff", "cutoff_bounds"]
+           "check_codes", "check_rest_output", "initial_inputs", "voltage_cutoff", "cutoff_bounds"]
 
 CODES = {0: "no input", 1: "rotor speed deviation", 2: "bus frequency deviation", 3: "electrical power",
          4: "accelerating power", 5: "bus voltage", 6: "derivative of the bus voltage"}
@@ -100,6 +100,17 @@ def check_codes(model: str, ctx, code: np.ndarray, code_name: str, remote: np.nd
         if c in (3, 4) and not bool(np.asarray(ctx.known["Pe"])[i]):
             raise DeviceInitError(f"{where}: {code_name} = {c} ({CODES[c]}) needs the electrical power Pe of the "
                                   f"machine at bus {int(ctx.bus[i])}, and no machine there gives it")
+
+
+def check_rest_output(model: str, ctx, hi: np.ndarray, lo: np.ndarray, names: tuple[str, str]) -> None:
+    """:class:`DeviceInitError` when the output limits exclude 0, the output at rest (the exciter was
+    initialized with V_S = 0)."""
+    hi, lo = np.asarray(hi, float), np.asarray(lo, float)
+    bad = np.flatnonzero((hi < 0) | (lo > 0))
+    if bad.size:
+        i = int(bad[0])
+        raise DeviceInitError(f"{model} {ctx.labels[i]}: the output limits [{names[1]}, {names[0]}] = "
+                              f"[{lo[i]:g}, {hi[i]:g}] exclude 0, its output at rest")
 
 
 def initial_inputs(ctx) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
