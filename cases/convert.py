@@ -3,6 +3,7 @@
 Usage::
 
     python -m cases.convert [--data-dir DIR] [--out DIR] [NAME ...]
+    python -m cases.convert --raw FILE [--dyr FILE] [--overlay FILE] [--on-unsupported skip] --out DIR
 
 ``--data-dir`` defaults to ``$FACTSDSE_DATA`` or, if unset, ``../shared/data``
 relative to the repository root; ``--out`` defaults to the ``cases`` package
@@ -345,7 +346,21 @@ def main(argv: list[str] | None = None) -> int:
                         help="folder receiving <name>/ case folders (default: the cases package)")
     parser.add_argument("names", nargs="*",
                         help=f"cases to build (default: all of {sorted(BUILDERS)})")
+    parser.add_argument("--raw", type=Path, help="convert this PSS/E RAW file instead (with --out DIR)")
+    parser.add_argument("--dyr", type=Path, help="its PSS/E DYR file (dynamic models)")
+    parser.add_argument("--overlay", type=Path,
+                        help="TOML overlay: SVCs, PMU placement, sweep (cases/psse/overlay.py)")
+    parser.add_argument("--on-unsupported", choices=("error", "skip"), default="error",
+                        help="content the converter cannot represent: stop (default) or go on without it")
     args = parser.parse_args(argv)
+    if args.raw:
+        from cases.psse.overlay import write_psse_case
+        if args.out == Path(__file__).resolve().parent:
+            parser.error("--raw needs --out DIR (the case folder to write, not the cases package)")
+        folder = write_psse_case(args.raw, args.dyr, args.out, overlay_path=args.overlay,
+                                 on_unsupported=args.on_unsupported)
+        print(f"{args.raw} -> {folder}")
+        return 0
     unknown = sorted(set(args.names) - set(BUILDERS))
     if unknown:
         parser.error(f"unknown case(s) {unknown}; known: {sorted(BUILDERS)}")

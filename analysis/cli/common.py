@@ -24,6 +24,13 @@ def add_case_args(sp, op: bool = True, case_default: str | None = DEFAULT_CASE,
     takes its case from elsewhere (``simulate``: the scenario's)."""
     sp.add_argument("case", nargs="?", default=case_default, help=case_help)
     sp.add_argument("--data", help="run on a PST or MATPOWER .m file instead of a built-in case")
+    sp.add_argument("--raw", help="run on a PSS/E RAW file (power flow) instead of a built-in case")
+    sp.add_argument("--dyr", help="with --raw: its PSS/E DYR file (machines, exciters, governors, stabilizers)")
+    sp.add_argument("--on-unsupported", choices=("error", "skip"), default="error",
+                    help="with --raw: PSS/E content that cannot be converted stops the run (default) or is "
+                         "left out (listed by type and count)")
+    sp.add_argument("--overlay", help="with --raw: TOML overlay adding what PSS/E lacks (SVCs, a sweep; "
+                                      "cases/psse/overlay.py)")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("-v", "--verbose", action="store_true")
     if op:
@@ -32,8 +39,13 @@ def add_case_args(sp, op: bool = True, case_default: str | None = DEFAULT_CASE,
 
 
 def load_case_arg(args):
-    """The case named by ``args.case``, or read from ``--data`` (a PST or MATPOWER ``.m`` file)."""
+    """The case named by ``args.case``, or read from ``--data`` (a PST or MATPOWER ``.m`` file), or
+    converted from ``--raw`` (and ``--dyr``) PSS/E files (:mod:`cases.psse.convert`)."""
     from cases.catalog import load_case
+    if getattr(args, "raw", None):
+        return _psse_case(args)
+    if getattr(args, "dyr", None):
+        raise BadInputError("--dyr needs --raw (the power-flow file the dynamic data belong to)")
     data = getattr(args, "data", None)
     if not data:
         return load_case(args.case)
@@ -46,6 +58,26 @@ def load_case_arg(args):
         log.warning("%s: PST exciters without AC4A data get the IEEE 421.5 ESAC4A sample values", path)
         return read_pst(path, ac4a_fallback=IEEE50_AC4A_FALLBACK)
     return load_case(path)
+
+
+def _psse_case(args):
+    """The case converted from ``--raw``/``--dyr``; the conversion's report is logged."""
+    from cases.psse.convert import DyrTarget, convert_psse
+    from cases.psse.dyr import read_dyr
+    from cases.psse.raw import read_raw
+    from modelgen.devices import REGISTRY
+    if getattr(args, "data", None):
+        raise BadInputError("give either --data or --raw, not both")
+    targets = {k: DyrTarget(v["table"], v["model"], v["columns"]) for k, v in REGISTRY.dyr_targets().items()}
+    conv = convert_psse(read_raw(args.raw), read_dyr(args.dyr) if args.dyr else None,
+                        on_unsupported=args.on_unsupported, targets=targets)
+    (log.warning if conv.unsupported else log.info)("%s: %s", args.raw, conv.summary())
+    for note in conv.notes:
+        log.info("%s", note)
+    if getattr(args, "overlay", None):
+        from cases.psse.overlay import apply_overlay, read_overlay
+        return apply_overlay(conv.case, read_overlay(args.overlay), args.overlay)[0]
+    return conv.case
 
 
 def check_op(args, case):

@@ -1,0 +1,89 @@
+"""``--raw/--dyr/--overlay`` on the commands and ``python -m cases.convert --raw``: PSS/E files
+through the whole pipeline (power flow, modes, signals), and the case folder the converter writes."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.cli.main import main
+from cases.convert import main as convert_main
+from cases.store import read_case
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "andes"
+pytestmark = pytest.mark.skipif(not (DATA / "kundur.raw").is_file(), reason="needs ../shared/data")
+OVERLAY = """
+[[svc]]
+bus = 7
+model = "svc_type1"
+mva_base = 200.0
+Bmax = 1.0
+Bmin = -1.0
+K = 100.0
+T5 = 0.05
+T1 = 0.0
+T2 = 0.0
+T3 = 0.0
+T4 = 0.0
+
+[pmus]
+buses = [1, 7, 9]
+source = "a test placement"
+"""
+
+
+def _cli(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_pf_and_modes_on_raw_dyr(capsys):
+    rc, out, _ = _cli(capsys, "pf", "--raw", DATA / "ieee14.raw", "--json")
+    assert rc == 0
+    rc, out, _ = _cli(capsys, "modes", "--raw", DATA / "kundur.raw", "--dyr", DATA / "kundur_gencls.dyr", "--json")
+    assert rc == 0
+    res = json.loads(out)
+    assert res["residual_g"] < 1e-10 and len(res["modes"]) == 3
+
+
+def test_signals_with_an_overlay_svc(capsys, tmp_path):
+    ov = tmp_path / "ov.toml"
+    ov.write_text(OVERLAY)
+    rc, out, _ = _cli(capsys, "signals", "--raw", DATA / "kundur.raw", "--dyr", DATA / "kundur_gencls.dyr",
+                      "--overlay", ov, "--mode-hz", "0.49")
+    assert rc == 0 and "mode-shape" in out
+
+
+def test_dyr_without_raw_is_refused(capsys):
+    rc, _, err = _cli(capsys, "modes", "--dyr", DATA / "kundur_gencls.dyr")
+    assert rc != 0 and "--dyr needs --raw" in err
+
+
+def test_convert_writes_a_case_folder(tmp_path):
+    ov = tmp_path / "ov.toml"
+    ov.write_text(OVERLAY)
+    out = tmp_path / "kundur_cls"
+    assert convert_main(["--raw", str(DATA / "kundur.raw"), "--dyr", str(DATA / "kundur_gencls.dyr"),
+                         "--overlay", str(ov), "--out", str(out)]) == 0
+    case = read_case(out)
+    assert case.machines.rows == 4 and set(case.machines["model"]) == {"gencls"}
+    assert case.svcs.rows == 1 and int(case.svcs["bus"][0]) == 7
+    assert [int(x) for x in (out / "pmus.txt").read_text().split() if x.isdigit()] == [1, 7, 9]
+    assert np.all(case.buses["v_mag"] > 0.9)
+
+
+def test_overlay_errors_name_the_file(tmp_path):
+    from cases.errors import CaseDataError
+    from cases.psse.overlay import apply_overlay, read_overlay
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[svcs]\nbus = 1\n")
+    with pytest.raises(CaseDataError, match=r"bad\.toml: unknown section\(s\) \['svcs'\]"):
+        read_overlay(bad)
+    from cases.psse.convert import from_psse
+    from cases.psse.raw import read_raw
+    case = from_psse(read_raw(DATA / "kundur.raw"))
+    with pytest.raises(CaseDataError, match=r"ov: \[pmus\] buses \[99\] are not buses"):
+        apply_overlay(case, {"pmus": {"buses": [99]}}, "ov")
