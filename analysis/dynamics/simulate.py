@@ -379,6 +379,8 @@ class Simulator:
             if float(np.max(np.abs(step))) < 1e-11:
                 return
         R = self._residual(self.z)
+        if np.all(np.isfinite(self.z)) and float(np.max(np.abs(np.where(d, 0.0, R)))) < 1e-10:
+            return                               # the last iteration converged
         raise SimulationDivergence(f"t = {self.t:.4f} s: re-solving the algebraic variables after a "
                                    f"discontinuity failed; largest residual in the equation of "
                                    f"{self._worst(np.where(d, 0.0, R))}")
