@@ -44,15 +44,18 @@ port wired to the rectifier models) initializes to 1e-8 and gives its modes; a n
 from __future__ import annotations
 
 import shutil
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA, needs_data
 from devicekit import FREQS, INFO, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
 
 from cases.catalog import load_case
 from cases.errors import CaseDataError
 from cases.model import Table
+from cases.psse.dyr import MODELS, read_dyr
 from cases.store import read_case
 from modelgen.device import DeviceInitError
 from modelgen.devices import REGISTRY
@@ -259,15 +262,40 @@ def test_dc2_limits_scale_with_the_terminal_voltage():
         instance("esdc2a", Setup(d, v=0.99, required={"Efd": efd}))
 
 
-def test_saturation_points_in_either_order_and_impossible_ones():
+def test_saturation_points_in_either_order_and_the_data_no_curve_fits(caplog):
+    """Points in either order give one curve; a zero point gives none and a falling E S_E(E) the
+    closed form whose knee lies above both points, as ANDES's ExcQuadSat computes them (its own
+    form: a = sqrt(SE1 E1/(SE2 E2)), A = E2 - (E1 - E2)/(a - 1), B = SE2 E2 (a - 1)^2/(E1 - E2)^2);
+    equal E S_E(E) at two distinct points is refused."""
     model = REGISTRY.get("ieeex1")
     cols = lambda d: {k: np.array([float(v)]) for k, v in d.items()}          # noqa: E731
     a = model.parameters_from(cols(IEEEX1), 1, INFO)
     b = model.parameters_from(cols({**IEEEX1, "E1": 3.4, "SE1": 0.3, "E2": 2.5, "SE2": 0.05}), 1, INFO)
     assert (a["SA"], a["SB"]) == (b["SA"], b["SB"])
-    with pytest.raises(CaseDataError, match=r"model ieeex1, .*\(E1, SE1\) = \(2\.5, 0\.3\), "
-                                            r"\(E2, SE2\) = \(3\.4, 0\.05\)"):
-        model.parameters_from(cols({**IEEEX1, "SE1": 0.3, "SE2": 0.05}), 1, INFO)
+    zero = model.parameters_from(cols({**IEEEX1, "E1": 0.0, "SE1": 0.0, "E2": 1.0, "SE2": 1.0}), 1, INFO)
+    assert (zero["SA"], zero["SB"]) == (0.0, 0.0)
+    e1, s1, e2, s2 = 4.5931, 0.0022, 3.4448, 0.0125                 # an ACTIVSg2000 EXAC2 record
+    fall = model.parameters_from(cols({**IEEEX1, "E1": e1, "SE1": s1, "E2": e2, "SE2": s2}), 1, INFO)
+    r = np.sqrt(s1 * e1 / (s2 * e2))
+    A = e2 - (e1 - e2) / (r - 1)
+    assert float(fall["SA"][0]) == pytest.approx(A, rel=1e-12) and A > max(e1, e2)
+    assert float(fall["SB"][0]) == pytest.approx(s2 * e2 * (r - 1) ** 2 / (e1 - e2) ** 2, rel=1e-12)
+    assert "E S_E(E) does not rise with E" in caplog.text and "a point with E S_E(E) = 0" in caplog.text
+    with pytest.raises(CaseDataError, match=r"model ieeex1: saturation points \(E1, SE1\) = \(1, 0\.5\), "
+                                            r"\(E2, SE2\) = \(2, 0\.25\) have the same E S_E\(E\)"):
+        model.parameters_from(cols({**IEEEX1, "E1": 1.0, "SE1": 0.5, "E2": 2.0, "SE2": 0.25}), 1, INFO)
+
+
+def test_dc_exciter_automatic_ceiling():
+    """V_Rmax = 0: PSS/E's ceiling (K_E + S_E(E2)) E2 that sustains E_fd = E2, V_Rmin = -V_Rmax."""
+    model = REGISTRY.get("esdc2a")
+    data = {k: np.array([float(v)]) for k, v in {**IEEEX1, "VRMAX": 0.0, "VRMIN": -3.0}.items()}
+    p = model.parameters_from(data, 1, INFO)
+    want = (IEEEX1["KE"] + IEEEX1["SE2"]) * IEEEX1["E2"]
+    assert (float(p["VRMAX"][0]), float(p["VRMIN"][0])) == pytest.approx((want, -want), rel=1e-15)
+    own, _, _ = _state("esdc2a", Setup({**IEEEX1, "VRMAX": 0.0, "VRMIN": -3.0}, v=V_T, required={"Efd": IEEEX1["E2"]}))
+    assert own["VR"] == pytest.approx(want, rel=1e-12)             # at E_fd = E2 the ceiling is just reached
+
 
 
 # ------------------------------------------------------------------ ESST1A
@@ -478,3 +506,39 @@ def test_nonwindup_regulator_limit_in_a_simulation(tmp_path, name, state, limit,
     assert f"{avr}.{state} -> upper" in [m for _, m in tr.log]
     x = tr.channel(f"{avr}.{state}")[0]
     assert np.max(x) <= value + 1e-9 and x[-1] == pytest.approx(value, abs=1e-9)
+
+
+# ------------------------------------------------------------------ the shared DYR files
+DYR_FILES = ["psse/ACTIVSg2000_dynamics.dyr", "psse/Hawaii40_20231026.dyr", "andes/ieee14.dyr",
+             "andes/npcc_full.dyr", "andes/wecc_full.dyr", "andes/kundur_full.dyr"]
+
+#: (file, model) -> records refused by name, with the reason (the compound source needs the machine's
+#: terminal current, which no machine port gives)
+REFUSED = {("psse/Hawaii40_20231026.dyr", "ESST4B"): (16, "field XL"),
+           ("andes/ieee14.dyr", "ESST3A"): (4, "field KI"), ("andes/wecc_full.dyr", "ESST3A"): (4, "field KI")}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=needs_data(*n.split("/"))) for n in DYR_FILES])
+def test_every_exciter_record_of_the_shared_dyr_files_reads(name):
+    """Each exciter record of the shared DYR files, mapped by parameter name, passes its model's data
+    checks and gives its parameters, except the compound-source records, refused by field name."""
+    dyr = read_dyr(SHARED_DATA / name)
+    read, refused = Counter(), Counter()
+    for rec in dyr.records:
+        spec = rec.spec
+        if spec is None or spec.family != "exciter":
+            continue
+        model = REGISTRY.get(rec.model.lower())
+        table = Table("exciters", {"bus": [rec.bus], "model": [model.name], **{k: [v] for k, v in rec.named().items()}},
+                      name, lines=[rec.line])
+        try:
+            model.parameters_from(model.read_data(table, np.array([0])), 1, INFO)
+        except CaseDataError as err:
+            count, field = REFUSED[(name, rec.model)]
+            assert field in str(err) and "not modelled" in str(err)
+            refused[rec.model] += 1
+            continue
+        read[rec.model] += 1
+    assert dict(refused) == {m: n for (f, m), (n, _) in REFUSED.items() if f == name}
+    assert sum(read.values()) + sum(refused.values()) == sum(
+        n for m, n in dyr.model_counts().items() if m in MODELS and MODELS[m].family == "exciter")

@@ -24,12 +24,15 @@ voltage, and the device contract's non-windup limits are constant, so they are a
 clamp of the regulator output (windup), a documented deviation from the standard's non-windup
 drawing that only matters while the limit is reached.
 
-PSS/E's rule for :math:`K_E = 0` in the data (PSS/E Program Application Guide vol. 2, sec. 15.2.4,
-as OpenIPSL implements it): the effective :math:`K_E = V_{Rmax}/(10 E_{fd0}) - S_E(E_{fd0})`, so that
-:math:`V_{R0} = V_{Rmax}/10`; it is set at initialization (a parameter update).  Not modelled:
-PSS/E's automatic :math:`V_{Rmax}` for :math:`V_{Rmax} = 0` (refused: V_Rmax must be > 0), the
-SWITCH alternative (0 only), load compensation (:math:`V_C = V_t`), the UEL/OEL inputs.  Per unit
-of the machine's voltage and field base.
+PSS/E's automatic values (PSS/E Program Application Guide vol. 2, sec. 15.2.4, as OpenIPSL's
+``calculate_dc_exciter_params`` implements it): :math:`V_{Rmax} = 0` in the data gives the ceiling
+that sustains :math:`E_{fd} = E_2`, :math:`V_{Rmax} = (\\max(K_E, 0) + S_E(E_2))\\,E_2`, and
+:math:`V_{Rmin} = -V_{Rmax}` (OpenIPSL writes :math:`S_E(E_2) + K_E` for :math:`K_E > 0`, without the
+factor :math:`E_2`; here the steady-state ceiling is used for both); :math:`K_E = 0` gives the
+effective :math:`K_E = V_{Rmax}/(10 E_{fd0}) - S_E(E_{fd0})`, so that :math:`V_{R0} = V_{Rmax}/10`, set
+at initialization (a parameter update).  ANDES differs on both (V_Rmax = 0 is no ceiling, K_E = 0
+is used as given).  Not modelled: the SWITCH alternative (0 only), load compensation
+(:math:`V_C = V_t`), the UEL/OEL inputs.  Per unit of the machine's voltage and field base.
 """
 from __future__ import annotations
 
@@ -54,8 +57,8 @@ def dc_data(*, lead_lag: bool, tf: str) -> tuple[Parameter, ...]:
         Parameter("KA", "pu", "-", "K_A", "regulator gain", lo=0, lo_open=True),
         Parameter("TA", "s", "-", "T_A", "regulator time constant", lo=0, default=0.0),
         *ll,
-        Parameter("VRMAX", "pu", "-", "V_Rmax", "regulator maximum (> 0: the automatic ceiling is not "
-                  "modelled)", lo=0, lo_open=True, finite=False),
+        Parameter("VRMAX", "pu", "-", "V_Rmax", "regulator maximum (0: PSS/E's automatic ceiling (K_E + S_E(E2)) E2)",
+                  lo=0, finite=False),
         Parameter("VRMIN", "pu", "-", "V_Rmin", "regulator minimum", finite=False),
         Parameter("KE", "pu", "-", "K_E", "exciter field self-excitation constant (0: PSS/E's automatic value)"),
         Parameter("TE", "s", "-", "T_E", "exciter field time constant", lo=0, lo_open=True),
@@ -141,9 +144,13 @@ class DCExciter(DeviceModel):
         tb, tc = data.get("TB", zero), data.get("TC", zero)
         a, b = exc.saturation_coefficients(cls.name, data)
         tf = data[cls.tf_column]
+        auto = data["VRMAX"] == 0
+        ceiling = (np.maximum(data["KE"], 0.0) + data["SE2"]) * data["E2"]
+        vrmax = np.where(auto, ceiling, data["VRMAX"])
+        vrmin = np.where(auto, -ceiling, data["VRMIN"])
         return {"TR": data["TR"], "TB": tb, "rTC": blocks.lead_lag_ratio(tc, tb), "KA": data["KA"],
-                "TA": data["TA"], "TA_zero": (data["TA"] == 0).astype(float), "VRMAX": data["VRMAX"],
-                "VRMIN": data["VRMIN"], "KE": data["KE"], "TE": data["TE"], "TF": tf,
+                "TA": data["TA"], "TA_zero": (data["TA"] == 0).astype(float), "VRMAX": vrmax,
+                "VRMIN": vrmin, "KE": data["KE"], "TE": data["TE"], "TF": tf,
                 "KF_TF": blocks.derivative_feedback_gain(data["KF"], tf), "SA": a, "SB": b}
 
     @classmethod

@@ -11,9 +11,16 @@ field current gives 1 pu air-gap voltage on the air-gap line).
 Saturation as PSS/E (:func:`modelgen.blocks.quadratic_saturation`): data columns E1, SE1, E2,
 SE2 (the exciter output E and the saturation factor :math:`S_E(E)` at two points; SE1 = SE2 = 0
 means none), fitted to :math:`S_E(E) = B (E - A)^2 / E`.  The two points may be given in either
-order (PSS/E does not require E1 < E2).
+order (PSS/E does not require E1 < E2).  Two cases of the shared data the fit through both points
+cannot meet, read as ANDES's ``ExcQuadSat`` reads them (its closed form is the same): a point with
+:math:`E S_E(E) = 0` while the other is not (ANDES's kundur EXDC2 gives E1 = SE1 = 0) means no
+saturation; points whose product :math:`E S_E(E)` does not rise with E (7 EXAC2 records of
+ACTIVSg2000) take the same closed form, whose knee A then lies above both points (no
+saturation up to A); both are logged as warnings.
 """
 from __future__ import annotations
+
+import logging
 
 import casadi as ca
 import numpy as np
@@ -33,6 +40,8 @@ INPUTS = (
     Variable("Vref", "pu", "voltage reference"),
 )
 TAKES = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Vs": from_port(Role.STABILIZER, "Vs"), "Vref": EXOGENOUS}
+_log = logging.getLogger(__name__)
+
 FIELD_CURRENT = Variable("XadIfd", "pu", "machine field current X_ad I_fd")
 FIELD_CURRENT_TAKE = from_port(Role.MACHINE, "XadIfd")
 
@@ -53,21 +62,35 @@ def saturation_data(what: str = "exciter output") -> tuple[Parameter, ...]:
 
 
 def saturation_coefficients(model: str, data) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of :math:`S_E(E) = B (E - A)^2/E` through (E1, SE1), (E2, SE2) in either order;
-    :class:`~cases.errors.CaseDataError` naming the model and the points when no such curve exists."""
+    """(A, B) of :math:`S_E(E) = B (E - A)^2/E` through (E1, SE1), (E2, SE2) in either order (see the
+    module docstring for the two readings of data no such curve fits); :class:`~cases.errors.CaseDataError`
+    naming the model and the points for two distinct points at the same E."""
     e1, s1, e2, s2 = (np.asarray(data[k], float) for k in ("E1", "SE1", "E2", "SE2"))
     swap = e1 > e2
     x1, y1 = np.where(swap, e2, e1), np.where(swap, s2, s1)
     x2, y2 = np.where(swap, e1, e2), np.where(swap, s1, s2)
-    try:
-        return blocks.quadratic_saturation_coefficients(x1, y1, x2, y2)
-    except ValueError as err:
-        none = (y1 == 0) & (y2 == 0)
-        bad = ~none & ~((x1 > 0) & (x2 > x1) & (y1 > 0) & (y2 * x2 > y1 * x1))
-        k = int(np.flatnonzero(bad)[0]) if np.any(bad) else 0
-        raise CaseDataError(f"model {model}, row {k + 1} of its rows: saturation points (E1, SE1) = "
-                            f"({e1[k]:g}, {s1[k]:g}), (E2, SE2) = ({e2[k]:g}, {s2[k]:g}) admit no curve "
-                            f"S_E(E) = B (E - A)^2 / E: {err}") from None
+    p1, p2 = x1 * y1, x2 * y2
+    none = (y1 == 0) & (y2 == 0)
+    zero_point = ~none & ((p1 == 0) | (p2 == 0))
+    same = ~none & ~zero_point & (p1 == p2)
+    if np.any(same):
+        k = int(np.flatnonzero(same)[0])
+        raise CaseDataError(f"model {model}: saturation points (E1, SE1) = ({e1[k]:g}, {s1[k]:g}), (E2, SE2) = "
+                            f"({e2[k]:g}, {s2[k]:g}) have the same E S_E(E): no curve S_E(E) = B (E - A)^2 / E")
+    falling = ~none & ~zero_point & (p2 < p1)
+    for mask, what in ((zero_point, "a point with E S_E(E) = 0: no saturation"),
+                       (falling, "E S_E(E) does not rise with E: the curve's knee A lies above both points")):
+        if np.any(mask):
+            k = int(np.flatnonzero(mask)[0])
+            _log.warning("model %s (%d row(s)): saturation points (E1, SE1) = (%g, %g), (E2, SE2) = (%g, %g): %s",
+                         model, int(np.sum(mask)), e1[k], s1[k], e2[k], s2[k], what)
+    fit = ~none & ~zero_point
+    one = np.ones_like(x1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.sqrt(np.where(fit, p2 / np.where(fit, p1, 1.0), 4.0))
+        A = np.where(fit, (x2 - r * x1) / np.where(fit, 1.0 - r, one), 0.0)
+        B = np.where(fit, p1 / np.where(fit, (x1 - A) ** 2, one), 0.0)
+    return A, B
 
 
 def require_within(model: str, labels, what: str, value, lo, hi, bounds: str) -> None:
