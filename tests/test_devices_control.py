@@ -4,8 +4,8 @@ Each model at its equilibrium (``devicekit.instance``), linearized exactly, agai
 function of its block diagram (limits inactive) at the three test frequencies:
 
 * IEEEST (PSS/E): :math:`V_s/u = \\frac{1+A_5s+A_6s^2}{(1+A_1s+A_2s^2)(1+A_3s+A_4s^2)}
-  \\frac{1+sT_1}{1+sT_2}\\frac{1+sT_3}{1+sT_4}\\frac{K_S sT_5}{1+sT_6}` for each modelled input code
-  (speed, electrical power, accelerating power, bus voltage)
+  \\frac{1+sT_1}{1+sT_2}\\frac{1+sT_3}{1+sT_4}\\frac{K_S sT_5}{1+sT_6}` for each input code
+  (speed, bus frequency, electrical power, accelerating power, bus voltage, its derivative)
 * ST2CUT (PSS/E): :math:`V_s = \\frac{sT_3}{1+sT_4}\\frac{1+sT_5}{1+sT_6}\\frac{1+sT_7}{1+sT_8}
   \\frac{1+sT_9}{1+sT_{10}}\\big(\\frac{K_1}{1+sT_1}u_1 + \\frac{K_2}{1+sT_2}u_2\\big)`
 * PSS2A (IEEE 421.5-2016 sec. 8.2): speed and electrical power through the washouts, the
@@ -106,13 +106,30 @@ def test_stabilizer_limits_that_exclude_rest_are_refused(name, limits):
         instance(name, Setup({**data, limits[1]: 0.02}, v=V_T, inputs={"Pe": PE0}))
 
 
-@pytest.mark.parametrize("mode, match", [
-    (2, r"IEEEST X1: MODE = 2 \(bus frequency deviation\) is not modelled"),
-    (6, r"IEEEST X1: MODE = 6 \(derivative of the bus voltage\) is not modelled"),
-])
-def test_ieeest_unmodelled_input_codes_are_refused(mode, match):
-    with pytest.raises(DeviceInitError, match=match):
-        instance("ieeest", Setup({**IEEEST, "MODE": mode}, v=V_T, inputs={"Pe": PE0}))
+@pytest.mark.parametrize("w", FREQS)
+@pytest.mark.parametrize("mode", [2, 6])
+def test_ieeest_bus_frequency_and_voltage_rate_inputs(w, mode):
+    """Codes 2 and 6 from the measured terminal voltage (stabilizer_inputs.T_MEASURE lag): the bus
+    frequency deviation :math:`s\\theta/(\\omega_0(1+sT_F))` of a rotation of the terminal voltage,
+    :math:`d|V|/dt = s|V|/(1+sT_F)` of a change of its magnitude."""
+    from modelgen.devices.stabilizer_inputs import T_MEASURE
+    s = 1j * w
+    inst = instance("ieeest", Setup({**IEEEST, "MODE": mode}, v=V_T, inputs={"Pe": PE0}))
+    meas = s * lag(T_MEASURE, s)
+    if mode == 2:
+        direction, want = {"Vre": -V_T.imag, "Vim": V_T.real}, meas / (2 * np.pi * 60.0)
+    else:
+        direction, want = magnitude_direction(V_T), meas
+    got = transfer(inst[0], *inst[2:], direction, "Vs", s)
+    assert got == pytest.approx(want * _ieeest_filter(IEEEST, s), rel=1e-10)
+    # the other direction does not reach it (rotation: no magnitude rate; magnitude: no frequency)
+    other = magnitude_direction(V_T) if mode == 2 else {"Vre": -V_T.imag, "Vim": V_T.real}
+    assert abs(transfer(inst[0], *inst[2:], other, "Vs", s)) < 1e-12
+
+
+def test_measurement_is_algebraic_without_bus_rate_inputs():
+    model, p, *_ = instance("ieeest", Setup(IEEEST, v=V_T, inputs={"Pe": PE0}))
+    assert float(p["TF"][0]) == 0.0                    # codes 1, 3, 4, 5: V_m = V, no extra state
 
 
 def test_ieeest_power_input_needs_the_machine_pe_and_a_remote_bus_is_refused():
@@ -148,8 +165,9 @@ def test_st2cut_two_inputs_to_output(w):
 def test_st2cut_at_rest():
     model, _, pvec, x0, y0, w0 = instance("st2cut", SETUPS["st2cut"])
     assert y0[0] == 0.0 and x0[1] == pytest.approx(ST2CUT["K2"] * PE0)
-    with pytest.raises(DeviceInitError, match=r"ST2CUT X1: MODE2 = 2 \(bus frequency deviation\) is not modelled"):
-        instance("st2cut", Setup({**ST2CUT, "MODE2": 2}, v=V_T, inputs={"Pe": PE0}))
+    with pytest.raises(DeviceInitError, match=r"ST2CUT X1: MODE2 = 2 \(bus frequency deviation\) at the remote "
+                                              r"bus BUSR2 = 9 is not modelled"):
+        instance("st2cut", Setup({**ST2CUT, "MODE2": 2, "BUSR2": 9}, v=V_T, inputs={"Pe": PE0}))
 
 
 # ------------------------------------------------------------------ PSS2A

@@ -3,8 +3,8 @@
 Block diagram (PSS/E Model Library, IEEEST; the IEEE 1981 "PSS" of Trans. PAS-100, the
 structure of PSS1A in IEEE Std 421.5-2016 sec. 8.1 with a fourth-order filter in front): the
 input signal :math:`u` chosen by the input code ``MODE``
-(:mod:`modelgen.devices.stabilizer_inputs`: 1 speed, 3 electrical power, 4 accelerating power,
-5 bus voltage; 2 bus frequency and 6 voltage derivative not modelled) passes
+(:mod:`modelgen.devices.stabilizer_inputs`: 1 speed, 2 bus frequency, 3 electrical power,
+4 accelerating power, 5 bus voltage, 6 its derivative) passes
 
 .. math::
     V_{SS} = \\mathrm{clamp}\\Big(\\frac{1 + A_5 s + A_6 s^2}{(1 + A_1 s + A_2 s^2)(1 + A_3 s + A_4 s^2)}
@@ -57,10 +57,10 @@ class IEEEST(DeviceModel):
         Variable("x1", "pu", "first lead-lag state"),
         Variable("x2", "pu", "second lead-lag state"),
         Variable("xw", "pu", "washout state"),
-    )
+    ) + sig.MEASUREMENT_STATES
     algebraics = (Variable("Vs", "pu", "stabilizer output (limited, cut off outside the voltage band)"),)
     inputs = sig.INPUTS
-    parameters = sig.weight_parameters("in", "MODE") + (
+    parameters = sig.weight_parameters("in", "MODE") + sig.MEASUREMENT_PARAMETERS + (
         Parameter("BUSR", "-", "-", "BUSR", "remote bus of a bus signal (0: own bus)", lo=0),
         Parameter("m0", "s", "-", "m_0", "filter state 0: derivative coefficient (1, d_n or 0)", lo=0),
         Parameter("a0", "-", "-", "a_0", "filter state 0: 1 when its derivative is the next state", lo=0, hi=1),
@@ -95,8 +95,8 @@ class IEEEST(DeviceModel):
         Parameter("VCL", "pu", "-", "V_CL", "cutoff: lower terminal voltage (-1e9: none)"),
     )
     data = (
-        Parameter("MODE", "-", "-", "ICS", "input signal code: 1 speed, 3 electrical power, 4 accelerating "
-                  "power, 5 bus voltage (2 bus frequency, 6 dV/dt: not modelled)", lo=1, hi=6),
+        Parameter("MODE", "-", "-", "ICS", "input signal code: 1 speed, 2 bus frequency, 3 electrical power, "
+                  "4 accelerating power, 5 bus voltage, 6 its derivative", lo=1, hi=6),
         Parameter("BUSR", "-", "-", "IB", "remote bus of a bus-voltage input (0: own bus)", lo=0, default=0.0),
         Parameter("A1", "s", "-", "A_1", "filter: denominator 1, s coefficient", lo=0, default=0.0),
         Parameter("A2", "s2", "-", "A_2", "filter: denominator 1, s^2 coefficient", lo=0, default=0.0),
@@ -123,12 +123,12 @@ class IEEEST(DeviceModel):
 
     @classmethod
     def mass(cls, p):
-        return {**{f"f{k}": p[f"m{k}"] for k in range(4)},
+        return {**{f"f{k}": p[f"m{k}"] for k in range(4)}, **sig.measurement_mass(p),
                 "x1": p["T2"], "x2": p["T4"], "xw": p["T6"]}
 
     @classmethod
     def equations(cls, x, y, w, p, flags):
-        u = sig.signal(w, p, "in")
+        u = sig.signal(w, p, "in", x)
         f = [x[f"f{k}"] for k in range(4)]
         top = u - sum(p[f"dd{k}"] * f[k] for k in range(4))               # d_n w^(n)
         filt = {f"f{k}": p[f"a{k}"] * (f[k + 1] if k < 3 else 0) + p[f"b{k}"] * top
@@ -137,7 +137,7 @@ class IEEEST(DeviceModel):
         v3 = blocks.lead_lag_output(x["x1"], v2, p["r1"])
         v4 = blocks.lead_lag_output(x["x2"], v3, p["r2"])
         vss = blocks.clamp(blocks.washout_output(x["xw"], v4, p["kw"]), p["LSMIN"], p["LSMAX"])
-        rhs = {**filt,
+        rhs = {**filt, **sig.measurement_rhs(x, w),
                "x1": blocks.lag_rhs(x["x1"], v2), "x2": blocks.lag_rhs(x["x2"], v3),
                "xw": blocks.lag_rhs(x["xw"], v4)}
         return rhs, {"Vs": sig.voltage_cutoff(vss, w, p["VCU"], p["VCL"]) - y["Vs"]}, None
@@ -147,7 +147,8 @@ class IEEEST(DeviceModel):
         d = data
         filt = _filter_parameters(d, n)
         VCU, VCL = sig.cutoff_bounds(d["VCU"], d["VCL"])
-        out = {"MODE": d["MODE"], **sig.weights("in", d["MODE"]), "BUSR": d["BUSR"], **filt,
+        out = {"MODE": d["MODE"], **sig.weights("in", d["MODE"]), **sig.measurement_parameters([d["MODE"]], info),
+               "BUSR": d["BUSR"], **filt,
                "T2": d["T2"], "r1": blocks.lead_lag_ratio(d["T1"], d["T2"]),
                "T4": d["T4"], "r2": blocks.lead_lag_ratio(d["T3"], d["T4"]),
                "T6": d["T6"], "kw": d["KS"] * blocks.lead_lag_ratio(d["T5"], d["T6"]) * (d["T5"] > 0),

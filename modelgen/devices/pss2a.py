@@ -2,7 +2,7 @@
 
 Block diagram (421.5-2016 Figure 8-2, PSS2A/PSS2B without PSS2B's third lead-lag and with
 PSS/E's input codes ``IC1``/``IC2``, :mod:`modelgen.devices.stabilizer_inputs`: 1 speed,
-3 electrical power, 4 accelerating power, 5 bus voltage; 2 and 6 not modelled):
+2 bus frequency, 3 electrical power, 4 accelerating power, 5 bus voltage, 6 its derivative):
 
 .. math::
     a &= \\frac{sT_{W1}}{1+sT_{W1}}\\frac{sT_{W2}}{1+sT_{W2}}\\frac{1}{1+sT_6}\\,V_{SI1},\\qquad
@@ -52,10 +52,11 @@ class PSS2A(DeviceModel):
     ) + tuple(Variable(f"xr{k}", "pu", f"ramp-tracking filter slot {k}") for k in range(1, RTF_SLOTS + 1)) + (
         Variable("x1", "pu", "first lead-lag state"),
         Variable("x2", "pu", "second lead-lag state"),
-    )
+    ) + sig.MEASUREMENT_STATES
     algebraics = (Variable("Vs", "pu", "stabilizer output V_ST (limited)"),)
     inputs = sig.INPUTS
-    parameters = sig.weight_parameters("in1", "IC1") + sig.weight_parameters("in2", "IC2") + (
+    parameters = (sig.weight_parameters("in1", "IC1") + sig.weight_parameters("in2", "IC2")
+                  + sig.MEASUREMENT_PARAMETERS) + (
         Parameter("REMBUS1", "-", "-", "REMBUS_1", "remote bus of input 1 (0: own bus)", lo=0),
         Parameter("REMBUS2", "-", "-", "REMBUS_2", "remote bus of input 2 (0: own bus)", lo=0),
         Parameter("TW1", "s", "-", "T_W1", "input 1 washout 1", lo=1e-9),
@@ -80,8 +81,8 @@ class PSS2A(DeviceModel):
         Parameter("VSTMIN", "pu", "-", "V_STmin", "output minimum"),
     )
     data = (
-        Parameter("IC1", "-", "-", "IC_1", "input 1 signal code: 1 speed, 3 electrical power, 4 accelerating "
-                  "power, 5 bus voltage (2, 6: not modelled)", lo=1, hi=6),
+        Parameter("IC1", "-", "-", "IC_1", "input 1 signal code: 1 speed, 2 bus frequency, 3 electrical power, "
+                  "4 accelerating power, 5 bus voltage, 6 its derivative", lo=1, hi=6),
         Parameter("REMBUS1", "-", "-", "REMBUS_1", "remote bus of a bus-voltage input 1 (0: own bus)", lo=0,
                   default=0.0),
         Parameter("IC2", "-", "-", "IC_2", "input 2 signal code (0: none; as IC1)", lo=0, hi=6),
@@ -115,11 +116,12 @@ class PSS2A(DeviceModel):
     @classmethod
     def mass(cls, p):
         return {"xw1": p["TW1"], "xw2": p["TW2"], "x6": p["T6"], "xw3": p["TW3"], "xw4": p["TW4"], "x7": p["T7"],
-                **{f"xr{k}": p[f"tr{k}"] for k in range(1, RTF_SLOTS + 1)}, "x1": p["T2"], "x2": p["T4"]}
+                **{f"xr{k}": p[f"tr{k}"] for k in range(1, RTF_SLOTS + 1)}, "x1": p["T2"], "x2": p["T4"],
+                **sig.measurement_mass(p)}
 
     @classmethod
     def equations(cls, x, y, w, p, flags):
-        u1, u2 = sig.signal(w, p, "in1"), sig.signal(w, p, "in2")
+        u1, u2 = sig.signal(w, p, "in1", x), sig.signal(w, p, "in2", x)
         w1 = blocks.washout_output(x["xw1"], u1)
         w2 = (1 - p["b2"]) * blocks.washout_output(x["xw2"], w1) + p["b2"] * w1
         w3 = blocks.washout_output(x["xw3"], u2)
@@ -127,7 +129,8 @@ class PSS2A(DeviceModel):
         a, b = x["x6"], x["x7"]
         rhs = {"xw1": blocks.lag_rhs(x["xw1"], u1), "xw2": blocks.lag_rhs(x["xw2"], w1),
                "x6": blocks.lag_rhs(x["x6"], w2), "xw3": blocks.lag_rhs(x["xw3"], u2),
-               "xw4": blocks.lag_rhs(x["xw4"], w3), "x7": blocks.lag_rhs(x["x7"], w4, p["KS2"])}
+               "xw4": blocks.lag_rhs(x["xw4"], w3), "x7": blocks.lag_rhs(x["x7"], w4, p["KS2"]),
+               **sig.measurement_rhs(x, w)}
         v = a + p["KS3"] * b
         for k in range(1, RTF_SLOTS + 1):                       # [(1+sT8)/(1+sT9)^M]^N
             rhs[f"xr{k}"] = blocks.lag_rhs(x[f"xr{k}"], v)
@@ -155,6 +158,7 @@ class PSS2A(DeviceModel):
             slots[f"tr{k + 1}"] = np.where(used, d["T9"], 0.0)
             slots[f"rr{k + 1}"] = np.where(first, lead, np.where(used, 0.0, 1.0))
         return {"IC1": d["IC1"], **sig.weights("in1", d["IC1"]), "IC2": d["IC2"], **sig.weights("in2", d["IC2"]),
+                **sig.measurement_parameters([d["IC1"], d["IC2"]], info),
                 "REMBUS1": d["REMBUS1"], "REMBUS2": d["REMBUS2"],
                 "TW1": d["TW1"], "TW2": d["TW2"], "b2": (d["TW2"] == 0).astype(float), "T6": d["T6"],
                 "TW3": d["TW3"], "TW4": d["TW4"], "b4": (d["TW4"] == 0).astype(float), "T7": d["T7"],

@@ -1,8 +1,8 @@
 """Dual-input stabilizer ST2CUT (PSS/E Model Library, "ST2CUT").
 
 Block diagram (PSS/E Model Library, ST2CUT): two input signals chosen by their codes ``MODE``
-and ``MODE2`` (:mod:`modelgen.devices.stabilizer_inputs`: 0 none, 1 speed, 3 electrical power,
-4 accelerating power, 5 bus voltage; 2 bus frequency and 6 voltage derivative not modelled),
+and ``MODE2`` (:mod:`modelgen.devices.stabilizer_inputs`: 0 none, 1 speed, 2 bus frequency, 3 electrical power,
+4 accelerating power, 5 bus voltage, 6 its derivative),
 each through its transducer lag, summed, then a washout and three lead-lags:
 
 .. math::
@@ -42,10 +42,11 @@ class ST2CUT(DeviceModel):
         Variable("x1", "pu", "first lead-lag state"),
         Variable("x2", "pu", "second lead-lag state"),
         Variable("x3", "pu", "third lead-lag state"),
-    )
+    ) + sig.MEASUREMENT_STATES
     algebraics = (Variable("Vs", "pu", "stabilizer output (limited, cut off outside the voltage band)"),)
     inputs = sig.INPUTS
-    parameters = sig.weight_parameters("in1", "MODE") + sig.weight_parameters("in2", "MODE2") + (
+    parameters = (sig.weight_parameters("in1", "MODE") + sig.weight_parameters("in2", "MODE2")
+                  + sig.MEASUREMENT_PARAMETERS) + (
         Parameter("BUSR", "-", "-", "BUSR", "remote bus of input 1 (0: own bus)", lo=0),
         Parameter("BUSR2", "-", "-", "BUSR2", "remote bus of input 2 (0: own bus)", lo=0),
         Parameter("K1", "pu", "-", "K_1", "transducer 1 gain"),
@@ -66,8 +67,8 @@ class ST2CUT(DeviceModel):
         Parameter("VCL", "pu", "-", "V_CL", "cutoff: lower terminal voltage (-1e9: none)"),
     )
     data = (
-        Parameter("MODE", "-", "-", "M_1", "input 1 signal code: 1 speed, 3 electrical power, 4 accelerating "
-                  "power, 5 bus voltage (2, 6: not modelled)", lo=1, hi=6),
+        Parameter("MODE", "-", "-", "M_1", "input 1 signal code: 1 speed, 2 bus frequency, 3 electrical power, "
+                  "4 accelerating power, 5 bus voltage, 6 its derivative", lo=1, hi=6),
         Parameter("BUSR", "-", "-", "IB_1", "remote bus of a bus-voltage input 1 (0: own bus)", lo=0, default=0.0),
         Parameter("MODE2", "-", "-", "M_2", "input 2 signal code (0: none; as MODE)", lo=0, hi=6, default=0.0),
         Parameter("BUSR2", "-", "-", "IB_2", "remote bus of a bus-voltage input 2 (0: own bus)", lo=0,
@@ -96,11 +97,12 @@ class ST2CUT(DeviceModel):
 
     @classmethod
     def mass(cls, p):
-        return {"xl1": p["T1"], "xl2": p["T2"], "xw": p["T4"], "x1": p["T6"], "x2": p["T8"], "x3": p["T10"]}
+        return {"xl1": p["T1"], "xl2": p["T2"], "xw": p["T4"], "x1": p["T6"], "x2": p["T8"], "x3": p["T10"],
+                **sig.measurement_mass(p)}
 
     @classmethod
     def equations(cls, x, y, w, p, flags):
-        u1, u2 = sig.signal(w, p, "in1"), sig.signal(w, p, "in2")
+        u1, u2 = sig.signal(w, p, "in1", x), sig.signal(w, p, "in2", x)
         v = x["xl1"] + x["xl2"]
         vw = blocks.washout_output(x["xw"], v, p["kw"])
         v1 = blocks.lead_lag_output(x["x1"], vw, p["r1"])
@@ -108,7 +110,7 @@ class ST2CUT(DeviceModel):
         v3 = blocks.lead_lag_output(x["x3"], v2, p["r3"])
         rhs = {"xl1": blocks.lag_rhs(x["xl1"], u1, p["K1"]), "xl2": blocks.lag_rhs(x["xl2"], u2, p["K2"]),
                "xw": blocks.lag_rhs(x["xw"], v), "x1": blocks.lag_rhs(x["x1"], vw),
-               "x2": blocks.lag_rhs(x["x2"], v1), "x3": blocks.lag_rhs(x["x3"], v2)}
+               "x2": blocks.lag_rhs(x["x2"], v1), "x3": blocks.lag_rhs(x["x3"], v2), **sig.measurement_rhs(x, w)}
         vss = blocks.clamp(v3, p["LSMIN"], p["LSMAX"])
         return rhs, {"Vs": sig.voltage_cutoff(vss, w, p["VCU"], p["VCL"]) - y["Vs"]}, None
 
@@ -117,7 +119,8 @@ class ST2CUT(DeviceModel):
         d = data
         VCU, VCL = sig.cutoff_bounds(d["VCU"], d["VCL"])
         return {"MODE": d["MODE"], **sig.weights("in1", d["MODE"]), "MODE2": d["MODE2"],
-                **sig.weights("in2", d["MODE2"]), "BUSR": d["BUSR"], "BUSR2": d["BUSR2"],
+                **sig.weights("in2", d["MODE2"]), **sig.measurement_parameters([d["MODE"], d["MODE2"]], info),
+                "BUSR": d["BUSR"], "BUSR2": d["BUSR2"],
                 "K1": d["K1"], "K2": d["K2"], "T1": d["T1"], "T2": d["T2"], "T4": d["T4"], "kw": d["T3"] / d["T4"],
                 "T6": d["T6"], "r1": blocks.lead_lag_ratio(d["T5"], d["T6"]),
                 "T8": d["T8"], "r2": blocks.lead_lag_ratio(d["T7"], d["T8"]),
