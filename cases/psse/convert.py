@@ -13,7 +13,8 @@ Conversions (POM v33 sec. 5.2; all to per unit on the system base SBASE):
 * buses: IDE 3 -> slack, 2 -> PV (PQ when no in-service generator is left there), 1 -> PQ, 4
   (isolated) dropped with everything connected to it; ``v_mag``/``v_ang_deg`` the stored VM/VA
   (the solved case: start values, and the PV set point -- a generator regulating a remote bus
-  (IREG) holds its own bus at the stored voltage instead; Q limits are not enforced);
+  (IREG) holds its own bus at the stored voltage instead; Q limits are not enforced;
+  ``pv_setpoint="vs"`` takes the generators' scheduled VS instead, as ANDES does);
 * loads (STATUS 1): the constant-power part PL + jQL into the bus's ``p_load``/``q_load``; the
   constant-admittance part YP, YQ (MW/Mvar at 1 pu, YQ > 0 capacitive) into the bus shunt; a
   constant-current part IP, IQ is taken at 1 pu voltage into ``p_load``/``q_load`` (reported);
@@ -278,8 +279,11 @@ def _generators(net: _Net, modelled: set | None, skip: bool) -> list:
     return kept
 
 
-def _bus_table(net: _Net, kept) -> Table:
+def _bus_table(net: _Net, kept, pv_setpoint: str = "stored") -> Table:
     has_gen = {g.I for g in kept}
+    vs = {}
+    for g in kept:
+        vs.setdefault(g.I, g.VS)
     kinds, notes = [], net.report.notes
     for b in net.buses:
         if b.IDE == 3:
@@ -293,7 +297,8 @@ def _bus_table(net: _Net, kept) -> Table:
     extra = net.extra_buses
     cols = {"number": [b.I for b in net.buses] + [e["number"] for e in extra],
             "kind": kinds + [BUS_PQ] * len(extra),
-            "v_mag": [b.VM for b in net.buses] + [e["v_mag"] for e in extra],
+            "v_mag": [vs.get(b.I, b.VM) if pv_setpoint == "vs" and k != BUS_PQ else b.VM
+                      for b, k in zip(net.buses, kinds)] + [e["v_mag"] for e in extra],
             "v_ang_deg": [b.VA for b in net.buses] + [e["v_ang_deg"] for e in extra],
             "p_gen": net.p_gen, "q_gen": net.q_gen, "p_load": net.p_load, "q_load": net.q_load,
             "g_shunt": net.g, "b_shunt": net.b,
@@ -373,7 +378,8 @@ def _dynamics(net: _Net, dyr: DyrData, targets: Mapping[str, DyrTarget], kept) -
 
 
 def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "error",
-                 targets: Mapping[str, DyrTarget] | None = None, name: str | None = None) -> Conversion:
+                 targets: Mapping[str, DyrTarget] | None = None, name: str | None = None,
+                 pv_setpoint: str = "stored") -> Conversion:
     """The :class:`Conversion` of a RAW (and DYR) into a case (see the module docstring).
 
     Parameters
@@ -387,7 +393,13 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
         DYR model name -> :class:`DyrTarget`; default :func:`load_targets`.
     name : str, optional
         Case name (default: the RAW file's stem).
+    pv_setpoint : {"stored", "vs"}
+        The voltage a PV (and the slack) bus holds: the stored VM of the solved case (default:
+        the RAW's own solution is reproduced) or the generator's scheduled VS (as ANDES does;
+        the two differ where the stored case is Q-limited or was not re-solved).
     """
+    if pv_setpoint not in ("stored", "vs"):
+        raise ValueError(f"pv_setpoint = {pv_setpoint!r}, must be 'stored' or 'vs'")
     if on_unsupported not in ("error", "skip"):
         raise ValueError(f"on_unsupported = {on_unsupported!r}, must be 'error' or 'skip'")
     skip = on_unsupported == "skip"
@@ -425,7 +437,7 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
         raise CaseDataError(f"{raw.path}{' + ' + str(dyr.path) if dyr is not None else ''}: cannot convert "
                             f"everything: {listing}. Pass on_unsupported='skip' (--on-unsupported skip) to go on "
                             f"without them")
-    buses = _bus_table(net, kept)
+    buses = _bus_table(net, kept, pv_setpoint)
     branches = Table("branches", net.branches, str(raw.path))
     empty = {t: Table(t, {"bus": [], "model": [], **({"mva_base": []} if t == "machines" else {})}, str(raw.path))
              for t in (*_FAMILY_TABLE.values(), "svcs")}
@@ -444,6 +456,8 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
 
 
 def from_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "error",
-              targets: Mapping[str, DyrTarget] | None = None, name: str | None = None) -> Case:
+              targets: Mapping[str, DyrTarget] | None = None, name: str | None = None,
+              pv_setpoint: str = "stored") -> Case:
     """The :class:`~cases.model.Case` of a RAW (and DYR): :func:`convert_psse` without the report."""
-    return convert_psse(raw, dyr, on_unsupported=on_unsupported, targets=targets, name=name).case
+    return convert_psse(raw, dyr, on_unsupported=on_unsupported, targets=targets, name=name,
+                        pv_setpoint=pv_setpoint).case

@@ -167,8 +167,8 @@ class GENROU(DeviceModel):
         Parameter("S10", "-", "-", "S(1.0)", "saturation at 1.0 pu air-gap flux", lo=0, default=0.0),
         Parameter("S12", "-", "-", "S(1.2)", "saturation at 1.2 pu air-gap flux", lo=0, default=0.0),
     )
-    ordered = (("xd", "xd1"), ("xq", "xq1"), ("xd1", "xd2"), ("xq1", "xd2"), ("xd2", "xl"),
-               ("Td10", "Td20"), ("Tq10", "Tq20"))
+    # T'q0 > T''q0 is not required: PSS/E and ANDES accept (and IEEE 39's DYR has) T'q0 < T''q0
+    ordered = (("xd", "xd1"), ("xq", "xq1"), ("xd1", "xd2"), ("xq1", "xd2"), ("xd2", "xl"), ("Td10", "Td20"))
     gives = {"omega": "omega", "delta": "delta", "Pe": "Pe", "XadIfd": "XadIfd"}
     takes = {"Vre": TERMINAL_RE, "Vim": TERMINAL_IM, "Efd": from_port(Role.EXCITER, "Efd"),
              "Tm": from_port(Role.GOVERNOR, "Tm")}
