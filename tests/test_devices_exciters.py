@@ -542,3 +542,36 @@ def test_every_exciter_record_of_the_shared_dyr_files_reads(name):
     assert dict(refused) == {m: n for (f, m), (n, _) in REFUSED.items() if f == name}
     assert sum(read.values()) + sum(refused.values()) == sum(
         n for m, n in dyr.model_counts().items() if m in MODELS and MODELS[m].family == "exciter")
+
+
+def test_esac1a_alternator_floor_in_a_simulation(tmp_path):
+    """ESAC1A: a voltage-reference step down drives the regulator to V_Amin and the alternator
+    voltage V_E to its non-windup floor 0, where the simulator holds it."""
+    from analysis.dynamics.events import InputStep
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    op = operating_point(read_case(_kundur_with(tmp_path, "esac1a")))
+    tr = simulate(op, [InputStep("AVR1.Vref", 0.2, delta=-0.5)], t_end=1.0, compiled=False)
+    log = [m for _, m in tr.log]
+    assert "AVR1.VA -> lower" in log and "AVR1.VE -> lower" in log
+    ve = tr.channel("AVR1.VE")[0]
+    assert np.min(ve) >= -1e-12 and ve[-1] == 0.0
+
+
+@needs_data("andes", "kundur_full.dyr")
+def test_andes_kundur_with_its_exdc2_exciters():
+    """ANDES's kundur RAW + DYR (GENROU + EXDC2 + TGOV1), converted: the four EXDC2 records (their
+    E1 = SE1 = 0 point: no saturation) initialize with their machines to 1e-8 and the system has
+    its inter-area mode."""
+    from analysis.smallsignal.linearize import linearize
+    from analysis.smallsignal.modal import modal_analysis
+    from analysis.steady.operating_point import operating_point
+    from cases.psse.convert import from_psse
+    from cases.psse.raw import read_raw
+    andes = SHARED_DATA / "andes"
+    case = from_psse(read_raw(andes / "kundur.raw"), read_dyr(andes / "kundur_full.dyr"))
+    assert list(case.exciters["model"]) == ["exdc2"] * 4
+    op = operating_point(case)
+    assert max(op.f_norm, op.g_norm) < 1e-8
+    res = modal_analysis(linearize(op))
+    assert [m for m in res.electromechanical() if m.kind == "inter-area"]
