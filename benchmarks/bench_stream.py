@@ -127,6 +127,7 @@ def main() -> None:
     ap.add_argument("--speeds", default="10", help="comma-separated speeds (times real time) of the loopback")
     ap.add_argument("--engine", choices=("c", "python"), help="default: c when a compiler is present")
     ap.add_argument("--no-loopback", action="store_true", help="only the per-snapshot timing")
+    ap.add_argument("--fast", action="store_true", help="the estimator's fast mode (frozen gain) instead of exact")
     args = ap.parse_args()
     engine = args.engine or ("c" if find_compiler() else "python")
     case = load_case("ieee50")
@@ -135,14 +136,14 @@ def main() -> None:
     x0 = state_from_voltages(v)
     z, _ = synthesize_measurements(model, np.repeat(np.asarray(v)[None], 1000, axis=0), SIGMA, seed=1)
     layout = StreamLayout(model)
-    kw = dict(alpha=0.8, beta=0.1, P0=SIGMA ** 2, Q=SIGMA ** 2, R=SIGMA ** 2)
+    kw = dict(alpha=0.8, beta=0.1, P0=SIGMA ** 2, Q=SIGMA ** 2, R=SIGMA ** 2, fast=args.fast)
     lib = None
     if engine == "c":
         lib = build_c_library(model, EstimatorConfig.build(model, x0, Q=SIGMA ** 2, R=SIGMA ** 2, P0=SIGMA ** 2))
     frame_bytes = len(encoded_frames(layout, z, 1)[1][0][0])
     print(f"ieee50, {layout.n_pmus} PMUs (thesis placement), n = {model.n_states}, m = {model.n_measurements}; "
           f"one TCP stream per PMU, float32 polar phasors, {frame_bytes}-byte data frames, 100 frames/s; "
-          f"{engine} estimator, exact mode")
+          f"{engine} estimator, {'fast' if args.fast else 'exact'} mode")
     print(f"load average {tuple(round(x, 2) for x in os.getloadavg())}, OPENBLAS_NUM_THREADS = "
           f"{os.environ.get('OPENBLAS_NUM_THREADS')}")
 
@@ -153,7 +154,9 @@ def main() -> None:
         p99.append(np.percentile(ms, 99))
         dec.append(np.median(dms))
         dec99.append(np.percentile(dms, 99))
-    print(f"\ndecode 34 frames + align + exact EKF step, per snapshot ({args.snapshots} snapshots x {args.runs} runs):")
+    mode = "fast" if args.fast else "exact"
+    print(f"\ndecode 34 frames + align + {mode} EKF step, per snapshot ({args.snapshots} snapshots x "
+          f"{args.runs} runs):")
     print(f"  median {np.median(med):.3f} ms (runs {', '.join(f'{x:.3f}' for x in med)}), "
           f"p99 {np.median(p99):.3f} ms (runs {', '.join(f'{x:.3f}' for x in p99)});  targets 5 / 10 ms")
     print(f"  of which decode + align: median {np.median(dec):.3f} ms, p99 {np.median(dec99):.3f} ms")
