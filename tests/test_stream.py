@@ -451,3 +451,34 @@ def test_cli_two_terminals_on_loopback(capsys, tmp_path, kundur2_case):
 def _cli_rc(*argv):
     from analysis.cli.main import main
     return main([str(a) for a in argv])
+
+
+def test_receiver_asks_for_the_configuration_when_data_come_first(setup):
+    """Data before any configuration on TCP: counted, and the receiver answers with a CFG-2
+    request (command 5) on that connection; once the configuration comes the data are used."""
+    import socket
+
+    from analysis.estimation.c37118 import CMD_CFG2, CommandFrame, Framer, decode_frame
+    model, _, z = setup
+    lay = StreamLayout(model)
+    snaps = []
+    rx = Receiver(lay, snaps.append, protocol="tcp", wait=0.2, max_snapshots=1, max_seconds=20.0, idle_timeout=2.0)
+    th = threading.Thread(target=rx.run, daemon=True)
+    th.start()
+    cfgs = lay.configs()
+    conns = [socket.create_connection(rx.address, timeout=5.0) for _ in cfgs]
+    try:
+        conns[0].sendall(_stream_bytes(lay, z, [0])[0])
+        cmd = None
+        while cmd is None:
+            for raw in Framer().feed(conns[0].recv(4096)):
+                cmd = decode_frame(raw)
+        assert isinstance(cmd, CommandFrame) and cmd.command == CMD_CFG2 and cmd.idcode == lay.idcodes[0]
+        for c, frame, conn in zip(cfgs, _stream_bytes(lay, z, [1]), conns):
+            conn.sendall(encode_config(c) + frame)
+        th.join(20.0)
+    finally:
+        for conn in conns:
+            conn.close()
+    assert not th.is_alive() and len(snaps) == 1 and snaps[0].present.all()
+    assert rx.ingest.errors["no_config"] == 1
