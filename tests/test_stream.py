@@ -482,3 +482,31 @@ def test_receiver_asks_for_the_configuration_when_data_come_first(setup):
             conn.close()
     assert not th.is_alive() and len(snaps) == 1 and snaps[0].present.all()
     assert rx.ingest.errors["no_config"] == 1
+
+
+def test_loopback_stall_is_predicted_live_and_the_estimator_recovers(setup):
+    """The publisher stops for 0.8 s (80 frames at real time), longer than the 0.5 s wait window:
+    the receiver emits predicted snapshots while the stream is silent, the estimator steps through
+    them by Holt prediction (flagged predicted), and tracks again when the stream resumes."""
+    model, x0, z = setup
+    lay = StreamLayout(model)
+    est = StreamEstimator(model, x0, engine="python", P0=SIGMA ** 2, Q=SIGMA ** 2, R=SIGMA ** 2)
+    steps, live = [], []
+
+    def on(snap):
+        live.append((snap.key, snap.predicted))
+        steps.extend(est(snap))
+    rx = Receiver(lay, on, protocol="udp", wait=0.5, speed=1.0, max_snapshots=160, max_seconds=30.0,
+                  idle_timeout=3.0)
+    th = threading.Thread(target=rx.run, daemon=True)
+    th.start()
+    Publisher(lay, z, port=rx.address[1], protocol="udp", speed=1.0, t0=T0, n_frames=160,
+              faults=Faults(stall=(40, 80))).run(max_seconds=30.0)
+    th.join(30.0)
+    k0 = round(T0 * 100)
+    assert [s.key - k0 for s in steps] == list(range(160))
+    predicted = [s.key - k0 for s in steps if s.predicted]
+    assert predicted == list(range(40, 120))
+    assert sum(p for _, p in live) > 0                     # some were emitted during the silence itself
+    assert rx.summary()["errors"] == {}
+    assert np.abs(steps[-1].x_hat - x0).max() < 5 * SIGMA   # recovered
