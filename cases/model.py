@@ -157,12 +157,17 @@ SCHEMAS: dict[str, tuple[Column, ...]] = {
         _c("bus", "-", "bus number", lo=1, hi=ID_MAX, integer=True),
         _c("model", "-", "SVC model (svc_type1, ...)", text=True),
     ),
+    "loads": (
+        _c("bus", "-", "bus number", lo=1, hi=ID_MAX, integer=True),
+        _c("model", "-", "load model (zip, ...)", text=True),
+        _c("id", "-", "load identifier at its bus (PSS/E load ID)", text=True, default="1"),
+    ),
 }
 
 
 #: Device tables (generic: bus, model, parameter columns) -> what one row is, for messages.
 DEVICE_TABLES: dict[str, str] = {"machines": "machine", "exciters": "exciter", "governors": "governor",
-                                 "stabilizers": "stabilizer", "svcs": "SVC"}
+                                 "stabilizers": "stabilizer", "svcs": "SVC", "loads": "load"}
 #: Name of a parameter column of a device table.
 PARAMETER_COLUMN = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
 #: A device model name in a ``model`` column.
@@ -416,6 +421,7 @@ class Case:
     sweep: Mapping[str, object] = field(default_factory=dict)
     source: str = "<memory>"
     governors: Table = field(default_factory=lambda: Table("governors", {"bus": [], "model": []}))
+    loads: Table = field(default_factory=lambda: Table("loads", {"bus": [], "model": []}))
 
     def __post_init__(self):
         _validate_case(self)

@@ -51,7 +51,7 @@ __all__ = ["write_case", "read_case", "read_case_meta", "schema_markdown", "TABL
 TABLE_FILES: dict[str, str] = {"buses": "buses.csv", "branches": "branches.csv",
                                "machines": "machines.csv", "exciters": "exciters.csv",
                                "governors": "governors.csv", "stabilizers": "stabilizers.csv",
-                               "svcs": "svcs.csv"}
+                               "svcs": "svcs.csv", "loads": "loads.csv"}
 #: Tables whose CSV file a case folder must hold (the others may be left out when empty).
 REQUIRED_TABLES = ("buses", "branches")
 #: A CSV number: plain decimal text, or inf / nan (any case, optional sign), with spaces or tabs

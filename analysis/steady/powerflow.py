@@ -10,7 +10,10 @@ With bus voltages :math:`V = V_m e^{j V_a}` the net complex injection is
 .. math::
     S(V) = \\operatorname{diag}(V)\\, \\overline{I}, \\qquad I = Y V .
 
-Loads are constant power.  The specified injection of bus :math:`k` is
+Loads of the bus table are constant power; the rows of the case's ``loads`` table (ZIP loads
+of imported grids) draw the voltage-dependent demand :math:`S_D(|V|)` their model states
+(``power_flow_demand``, e.g. :mod:`modelgen.devices.zip_load`), added to the mismatch and, with
+:math:`\\partial S_D/\\partial V_m`, to the Jacobian.  The specified injection of bus :math:`k` is
 :math:`S^{sp}_k = (P_{G,k} - P_{L,k}) + j (Q_{G,k} - Q_{L,k})` (bus table columns
 ``p_gen, p_load, q_gen, q_load``).  Bus kinds (:data:`cases.model.BUS_SLACK` etc.):
 
@@ -162,6 +165,33 @@ def power_flow_jacobian(ybus: sp.spmatrix, v: np.ndarray, pvpq: np.ndarray,
     return sp.bmat([[j11, j12], [j21, j22]], format="csc")
 
 
+def device_demand(case: Case):
+    """``demand(vm) -> (S_D, dS_D/dVm)`` per bus of the ``loads`` table's devices, or None when it is empty."""
+    table = case.loads
+    if table.rows == 0:
+        return None
+    from modelgen.devices import REGISTRY
+    pos = case.bus_index()
+    groups = []
+    for name in dict.fromkeys(table["model"]):
+        model = REGISTRY.get(name)
+        rows = table.rows_of_model(name)
+        if not hasattr(model, "power_flow_demand"):
+            raise CaseDataError(f"{table.where(int(rows[0]))}: load model {name!r} states no power-flow demand")
+        groups.append((model, model.read_data(table, rows),
+                       np.array([pos[int(b)] for b in table["bus"][rows]], dtype=np.int64)))
+    nb = case.buses.rows
+
+    def demand(vm):
+        s, ds = np.zeros(nb, complex), np.zeros(nb, complex)
+        for model, data, idx in groups:
+            si, dsi = model.power_flow_demand(data, vm[idx])
+            np.add.at(s, idx, si)
+            np.add.at(ds, idx, dsi)
+        return s, ds
+    return demand
+
+
 def _start_voltage(case: Case, v0, flat_start: bool) -> np.ndarray:
     b = case.buses
     nb = b.rows
@@ -238,7 +268,13 @@ def solve_power_flow(case: Case, *, v0=None, tol: float = 1e-10, max_iter: int =
     vm = np.abs(v)
     label = f"power flow of case {case.name!r}"
 
-    f = power_mismatch(ybus, v, s_spec, pvpq, pq)
+    demand = device_demand(case)
+
+    def mismatch(v):
+        spec = s_spec if demand is None else s_spec - demand(np.abs(v))[0]
+        return power_mismatch(ybus, v, spec, pvpq, pq)
+
+    f = mismatch(v)
     it = 0
     while True:
         if not np.all(np.isfinite(f)):
@@ -252,6 +288,10 @@ def solve_power_flow(case: Case, *, v0=None, tol: float = 1e-10, max_iter: int =
             raise PowerFlowDivergence(f"{label}: did not converge in {it} iteration(s) "
                                       f"(tol {tol:g} pu); {_worst(case, f, pvpq, pq)}")
         jac = power_flow_jacobian(ybus, v, pvpq, pq)
+        if demand is not None:
+            dd = sp.csr_matrix(sp.diags(demand(np.abs(v))[1]))
+            jac = jac + sp.bmat([[sp.csr_matrix((npvpq, npvpq)), dd[pvpq][:, pq].real],
+                                 [sp.csr_matrix((pq.size, npvpq)), dd[pq][:, pq].imag]], format="csc")
         try:
             dx = spla.splu(jac).solve(-f)
         except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
@@ -264,11 +304,13 @@ def solve_power_flow(case: Case, *, v0=None, tol: float = 1e-10, max_iter: int =
         va[pvpq] += dx[:npvpq]
         vm[pq] += dx[npvpq:]
         v = vm * np.exp(1j * va)
-        f = power_mismatch(ybus, v, s_spec, pvpq, pq)
+        f = mismatch(v)
 
     s_bus = v * np.conj(ybus @ v)
     b = case.buses
     s_gen = s_bus + b["p_load"] + 1j * b["q_load"]
+    if demand is not None:
+        s_gen = s_gen + demand(np.abs(v))[0]
     for arr in (v, s_bus, s_gen):
         arr.setflags(write=False)
     log.debug("%s converged in %d iteration(s), max mismatch %.3e pu", label, it, worst)

@@ -15,9 +15,11 @@ Conversions (POM v33 sec. 5.2; all to per unit on the system base SBASE):
   (the solved case: start values, and the PV set point -- a generator regulating a remote bus
   (IREG) holds its own bus at the stored voltage instead; Q limits are not enforced;
   ``pv_setpoint="vs"`` takes the generators' scheduled VS instead, as ANDES does);
-* loads (STATUS 1): the constant-power part PL + jQL into the bus's ``p_load``/``q_load``; the
-  constant-admittance part YP, YQ (MW/Mvar at 1 pu, YQ > 0 capacitive) into the bus shunt; a
-  constant-current part IP, IQ is taken at 1 pu voltage into ``p_load``/``q_load`` (reported);
+* loads (STATUS 1), ``loads="bus"`` (default): the constant-power part PL + jQL into the bus's
+  ``p_load``/``q_load``; the constant-admittance part YP, YQ (MW/Mvar at 1 pu, YQ > 0
+  capacitive) into the bus shunt; a constant-current part IP, IQ is taken at 1 pu voltage into
+  ``p_load``/``q_load`` (reported).  ``loads="zip"``: one row per load in the case's ``loads``
+  table (model ``zip``, the three parts kept apart, keyed by bus and load ID);
 * fixed shunts (STATUS 1): GL + jBL into the bus shunt; switched shunts (STAT 1) at their
   initial susceptance BINIT (their voltage control is not modelled);
 * generators (STAT 1): PG, QG summed per bus into ``p_gen``/``q_gen``; one machine row per
@@ -131,6 +133,7 @@ class _Net:
         self.p_gen, self.q_gen = np.zeros(n), np.zeros(n)
         self.branches: dict[str, list] = {c.name: [] for c in SCHEMAS["branches"]}
         self.extra_buses: list[dict] = []
+        self.zip_lines: list[int] = []
         self.report = Conversion(case=None)  # type: ignore[arg-type]
 
     def live(self, *buses) -> bool:
@@ -150,10 +153,17 @@ class _Net:
         self.b[k] += y.imag
 
 
-def _loads(net: _Net) -> None:
+def _loads(net: _Net, zip_rows: dict | None = None) -> None:
+    """Loads into the bus table (constant power + shunt), or (``zip_rows``) as ZIP rows of ``loads``."""
     for ld in net.raw.loads:
         if ld.STATUS != 1 or not net.live(ld.I):
             net.report.dropped["load"] += 1
+            continue
+        if zip_rows is not None:
+            s = net.sbase
+            _row(zip_rows, {"bus": ld.I, "id": ld.ID.strip(), "model": "zip", "PL": ld.PL / s, "QL": ld.QL / s,
+                            "IP": ld.IP / s, "IQ": ld.IQ / s, "YP": ld.YP / s, "YQ": ld.YQ / s})
+            net.zip_lines.append(ld.line)
             continue
         k = net.index[ld.I]
         net.p_load[k] += (ld.PL + ld.IP) / net.sbase
@@ -377,9 +387,15 @@ def _dynamics(net: _Net, dyr: DyrData, targets: Mapping[str, DyrTarget], kept) -
     return out
 
 
+def _zip_table(rows: dict | None, path, lines) -> Table:
+    if not rows or not rows["bus"]:
+        return Table("loads", {"bus": [], "model": []}, str(path))
+    return Table("loads", rows, str(path), lines=lines)
+
+
 def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "error",
                  targets: Mapping[str, DyrTarget] | None = None, name: str | None = None,
-                 pv_setpoint: str = "stored") -> Conversion:
+                 pv_setpoint: str = "stored", loads: str = "bus") -> Conversion:
     """The :class:`Conversion` of a RAW (and DYR) into a case (see the module docstring).
 
     Parameters
@@ -397,7 +413,14 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
         The voltage a PV (and the slack) bus holds: the stored VM of the solved case (default:
         the RAW's own solution is reproduced) or the generator's scheduled VS (as ANDES does;
         the two differ where the stored case is Q-limited or was not re-solved).
+    loads : {"bus", "zip"}
+        ``"bus"`` (default): each load's constant-power part into the bus table (a constant
+        impedance in the dynamics, as ANDES converts PQ loads), its admittance part into the bus
+        shunt; ``"zip"``: one ``loads`` row per load with its P, I and Z parts kept apart
+        (:mod:`modelgen.devices.zip_load`: constant power down to PQBRAK 0.7 pu).
     """
+    if loads not in ("bus", "zip"):
+        raise ValueError(f"loads = {loads!r}, must be 'bus' or 'zip'")
     if pv_setpoint not in ("stored", "vs"):
         raise ValueError(f"pv_setpoint = {pv_setpoint!r}, must be 'stored' or 'vs'")
     if on_unsupported not in ("error", "skip"):
@@ -409,7 +432,8 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
     dropped_buses = [b.I for b in raw.buses if b.IDE == 4]
     if dropped_buses:
         net.report.dropped["isolated bus"] += len(dropped_buses)
-    _loads(net)
+    zip_rows = {"bus": []} if loads == "zip" else None
+    _loads(net, zip_rows)
     _shunts(net)
     _branches(net)
     _two_winding(net)
@@ -450,14 +474,12 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
                 citation={"reference": f"PSS/E RAW {Path(str(raw.path)).name}"
                                        + (f" + DYR {Path(str(dyr.path)).name}" if dyr is not None else ""),
                           "note": net.report.summary()},
-                source=str(raw.path), governors=devices["governors"])
+                source=str(raw.path), governors=devices["governors"], loads=_zip_table(zip_rows, raw.path, net.zip_lines))
     net.report.case = case
     return net.report
 
 
-def from_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "error",
-              targets: Mapping[str, DyrTarget] | None = None, name: str | None = None,
-              pv_setpoint: str = "stored") -> Case:
-    """The :class:`~cases.model.Case` of a RAW (and DYR): :func:`convert_psse` without the report."""
-    return convert_psse(raw, dyr, on_unsupported=on_unsupported, targets=targets, name=name,
-                        pv_setpoint=pv_setpoint).case
+def from_psse(raw, dyr: DyrData | None = None, **options) -> Case:
+    """The :class:`~cases.model.Case` of a RAW (and DYR): :func:`convert_psse` (same options) without
+    the report."""
+    return convert_psse(raw, dyr, **options).case

@@ -38,6 +38,7 @@ from modelgen.devices import (
     svc_type1,  # noqa: F401  facts "svc_type1"
     tgov1,  # noqa: F401  governor "tgov1"
     two_axis,  # noqa: F401  machine "two_axis"
+    zip_load,  # noqa: F401  load "zip"
 )
 from modelgen.registry import REGISTRY
 
