@@ -504,7 +504,13 @@ def _validate_case(case: Case) -> None:
 
 
 def device_keys(table: Table) -> list[tuple[int, str]]:
-    """``(bus, id)`` of every row of a device table (id ``"1"`` where the table has none)."""
+    """``(bus, id)`` of every row of a device table (id ``"1"`` where the table has none).
+
+    Parameters
+    ----------
+    table : Table
+        A device table (machines, exciters, governors, stabilizers, svcs).
+    """
     ids = table["id"] if "id" in table else ["1"] * table.rows
     return [(int(b), str(i)) for b, i in zip(table["bus"], ids)]
 
