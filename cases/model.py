@@ -209,6 +209,8 @@ def _row_where(kind: str, source: str, lines, cols: Mapping, i: int) -> str:
         for key in ("bus", "number"):
             if key in cols and _valid_id(cols[key], i):
                 ident = f"bus {_valid_id(cols[key], i)}"
+                if "id" in cols and str(cols["id"][i]) != "1":      # several machines at a bus
+                    ident += f", id {cols['id'][i]}"
                 break
     tail = f" ({ident})" if ident else ""
     if lines is not None:

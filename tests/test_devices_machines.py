@@ -171,3 +171,18 @@ def _table(model, **over):
 def test_out_of_range_parameters_name_the_field(model, over, match):
     with pytest.raises(CaseDataError, match=match):
         REGISTRY.get(model).read_data(_table(model, **over), np.array([0]))
+
+
+def test_saturation_with_no_saturation_at_1_0():
+    """S10 = 0 < S12: no saturation up to 1.0 pu, S12 at 1.2 pu (A = 1.0)."""
+    model, p, *_ = instance("genrou", Setup({**GENROU, "S10": 0.0, "S12": 0.2}, v=V_T, s=S_GEN))
+    assert saturation_value(1.0, p["satA"], p["satB"]) == 0.0
+    assert saturation_value(1.2, p["satA"], p["satB"]) == pytest.approx(0.2, rel=1e-12)
+
+
+def test_a_second_machine_s_errors_name_its_id():
+    t = Table("machines", {"bus": [7, 7], "id": ["1", "G2"], "model": ["genrou"] * 2,
+                           **{k: [v, v] for k, v in GENROU.items()}}, source="m.dyr", lines=[3, 9])
+    t = t.replace(Td20=[0.03, 9.0])
+    with pytest.raises(CaseDataError, match=r"m\.dyr line 9 \(bus 7, id G2\): Td10 = 7 < Td20 = 9"):
+        REGISTRY.get("genrou").read_data(t, np.array([0, 1]))

@@ -64,5 +64,5 @@ def test_two_machines_at_one_bus_share_its_generation(tmp_path):
 
 
 def test_an_exciter_for_a_missing_machine_id_is_named(tmp_path):
-    with pytest.raises(CaseDataError, match=r"exciters\.csv line 6 \(bus 2\): no machine at bus 2 with id 3"):
+    with pytest.raises(CaseDataError, match=r"exciters\.csv line 6 \(bus 2, id 3\): no machine at bus 2 with id 3"):
         read_case(_split(tmp_path, exciter_id="3"))

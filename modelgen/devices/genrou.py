@@ -66,7 +66,15 @@ def swing_rhs(Pm, Te, D, omega):
 
 
 def saturation_coefficients(S10, S12, model: str) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of the machine saturation through S(1.0) = S10, S(1.2) = S12 (errors name the model)."""
+    """(A, B) of the machine saturation through S(1.0) = S10, S(1.2) = S12 (errors name the model).
+
+    ``S10 = 0 < S12`` (no saturation up to 1.0 pu) is the curve with A = 1.0 through (1.2, S12).
+    """
+    S10, S12 = np.asarray(S10, float), np.asarray(S12, float)
+    knee = (S10 == 0) & (S12 > 0)
+    if np.any(knee):
+        A, B = saturation_coefficients(np.where(knee, 0.0, S10), np.where(knee, 0.0, S12), model)
+        return np.where(knee, 1.0, A), np.where(knee, S12 * 1.2 / 0.2 ** 2, B)
     try:
         return blocks.quadratic_saturation_coefficients(np.ones_like(S10), S10, np.full_like(S10, 1.2), S12)
     except ValueError as exc:
