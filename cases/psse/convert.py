@@ -474,7 +474,8 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
                 citation={"reference": f"PSS/E RAW {Path(str(raw.path)).name}"
                                        + (f" + DYR {Path(str(dyr.path)).name}" if dyr is not None else ""),
                           "note": net.report.summary()},
-                source=str(raw.path), governors=devices["governors"], loads=_zip_table(zip_rows, raw.path, net.zip_lines))
+                source=str(raw.path), governors=devices["governors"],
+                loads=_zip_table(zip_rows, raw.path, net.zip_lines))
     net.report.case = case
     return net.report
 
