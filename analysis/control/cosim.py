@@ -97,7 +97,7 @@ class LoopConfig:
     alpha: float = HOLT_ALPHA                   # estimator (case C): Holt's parameters
     beta: float = HOLT_BETA
     p0: float = 0.001 ** 2
-    q: float = 0.001 ** 2
+    q: float | None = None                     # None: noise_sigma**2, Q = R as in factsdse estimate
     lambda_max: float = np.inf
     fast_estimator: bool = False
     pmus: tuple[int, ...] | None = None     # None: the case's own placement (pmus.txt)
@@ -180,8 +180,12 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         noise = z_noisy - z_clean
     if cfg.kind == "C":
         from analysis.estimation.estimator import TrackingEstimator
+        r = max(cfg.noise_sigma, 1e-6) ** 2
+        # Q = R unless given: the thesis's ratio (both 0.001^2 at sigma = 0.001).  A Q fixed at 0.001^2
+        # under sigma = 0.05 made the filter trust its Holt prediction 2500 times more than the PMUs:
+        # the estimate lagged the swing and the SDC lost the mode (docs/validation.md section 6).
         est = TrackingEstimator(model, state_from_voltages(v0), alpha=cfg.alpha, beta=cfg.beta, P0=cfg.p0,
-                                Q=cfg.q, R=max(cfg.noise_sigma, 1e-6) ** 2, lambda_max=cfg.lambda_max,
+                                Q=cfg.q if cfg.q is not None else r, R=r, lambda_max=cfg.lambda_max,
                                 fast=cfg.fast_estimator)
     local_channels = {}
     if model is not None:

@@ -147,13 +147,16 @@ def run_stream_closed_loop(op, events, cfg: LoopConfig, *, t_end: float, ts: flo
     x0 = state_from_voltages(v0)
     ready, address, result = threading.Event(), [], {}
 
+    r_var = max(cfg.noise_sigma, 1e-6) ** 2
+    q_var = cfg.q if cfg.q is not None else r_var           # Q = R unless given, as in the co-simulation
+
     def estimator_side():
         try:
             result.update(listen_and_estimate(
                 layout, model, x0, protocol=protocol, wait=timeout, speed=1.0, engine="python", signals=signals,
                 signal_to=inbox.address, max_snapshots=n_frames, max_seconds=3600.0, idle_timeout=2 * timeout,
-                keep_states=False, alpha=cfg.alpha, beta=cfg.beta, P0=cfg.p0, Q=cfg.q,
-                R=max(cfg.noise_sigma, 1e-6) ** 2, lambda_max=cfg.lambda_max, fast=cfg.fast_estimator,
+                keep_states=False, alpha=cfg.alpha, beta=cfg.beta, P0=cfg.p0, Q=q_var, R=r_var,
+                lambda_max=cfg.lambda_max, fast=cfg.fast_estimator,
                 on_listening=lambda a: (address.append(a), ready.set())))
         except Exception as exc:          # reported by the loop below
             result["error"] = exc
