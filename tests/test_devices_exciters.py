@@ -575,3 +575,29 @@ def test_andes_kundur_with_its_exdc2_exciters():
     assert max(op.f_norm, op.g_norm) < 1e-8
     res = modal_analysis(linearize(op))
     assert [m for m in res.electromechanical() if m.kind == "inter-area"]
+
+
+#: cases where our exciter and ANDES's are the same model (docs/validation.md explains the others)
+ANDES_AGREE = ("npcc_ieeex1", "ieee14_exst1", "kundur_exst1_x4", "kundur_ieeex1_x4", "kundur_ieeet1_x4",
+               "kundur_exac1_tr0_x4")
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=needs_data("andes", "npcc.raw")) for c in ANDES_AGREE])
+def test_modes_with_exciters_match_andes(case, tmp_path):
+    """Our modes in 0.1-2.5 Hz (machines in ANDES's constant-torque form) equal ANDES 2.0's, stored in
+    docs/studies/andes_exciter_modes.csv by docs/studies/andes_exciter_modes.py, to the CSV's rounding."""
+    import csv
+    import importlib.util
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("_andes_exciter_modes", root / "docs/studies/andes_exciter_modes.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    with (root / "docs/studies/andes_exciter_modes.csv").open() as fh:
+        ref = [(float(r["freq_hz"]), float(r["damping_pct"]))
+               for r in csv.DictReader(ln for ln in fh if not ln.startswith("#")) if r["case"] == case]
+    raw, dyr = study.cases(tmp_path)[case]
+    machines = study._module(root / "docs/studies/andes_modes.py", "_andes_modes")
+    _, ours = machines.ours(raw, dyr)
+    assert len(ours) == len(ref) > 0
+    for (fo, zo), (fa, za) in zip(ours, ref):
+        assert fo == pytest.approx(fa, rel=1e-5) and zo == pytest.approx(za, abs=1e-3)
