@@ -243,8 +243,13 @@ def test_ieeeg1_operating_point_and_its_limits():
     own = dict(zip(model.names("states"), x0))
     assert own["GV"] == pytest.approx(TM0 / ksum) and w0[1] == pytest.approx(TM0 / ksum)
     with pytest.raises(DeviceInitError, match=r"IEEEG1 X1: the operating point needs a valve position GV = "
-                                              r"0\.7000 pu, outside \[PMIN, PMAX\] = \[0, 0\.6\]"):
+                                              r"T_m/\(K1 \+ \.\.\. \+ K8\) = 0\.7000 pu, outside \[PMIN, PMAX\] = "
+                                              r"\[0, 0\.6\] \(0\.1000 pu above PMAX\)"):
         instance("ieeeg1", Setup({**IEEEG1, "PMAX": 0.6}, required={"Tm": TM0}))
+    few = {**IEEEG1, **{f"K{i}": 0.0 for i in range(2, 9)}, "K1": 0.27}       # ACTIVSg2000 bus 4094's fractions
+    with pytest.raises(DeviceInitError, match=r"GV = T_m/\(K1 \+ \.\.\. \+ K8\) = 2\.5926 pu, outside .* "
+                                              r"\(1\.5926 pu above PMAX; K1 \+ \.\.\. \+ K8 = 0\.27, not 1\)"):
+        instance("ieeeg1", Setup(few, required={"Tm": TM0}))
     with pytest.raises(DeviceInitError, match=r"IEEEG1 X1: JBUS = 5: a cross-compound unit"):
         instance("ieeeg1", Setup({**IEEEG1, "JBUS": 5}, required={"Tm": TM0}))
 
@@ -281,7 +286,7 @@ def test_hygov_operating_point_and_its_limits():
     assert dict(zip(model.names("states"), x0))["q"] == pytest.approx(g0)
     assert w0[1] == pytest.approx(HYGOV["R"] * g0)
     with pytest.raises(DeviceInitError, match=r"HYGOV X1: the operating point needs a gate opening 0\.6633 pu .* "
-                                              r"outside \[GMIN, GMAX\] = \[0, 0\.6\]"):
+                                              r"outside \[GMIN, GMAX\] = \[0, 0\.6\] \(0\.0633 pu above GMAX\)"):
         instance("hygov", Setup({**HYGOV, "GMAX": 0.6}, required={"Tm": TM0}))
 
 
@@ -331,18 +336,18 @@ def test_ggov1_operating_point_and_what_it_refuses():
     assert own["xa"] == pytest.approx(wf) and own["fsr"] == pytest.approx(wf)
     assert own["fsrt"] > own["fsr"]                               # the governor, not the load limiter, in control
     assert dict(zip(model.names("inputs"), w0))["Pref"] == pytest.approx(GGOV1["R"] * TM0)
-    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: the operating point needs a fuel flow 0\.6667 pu above "
-                                              r"the load limit Ldref/Kturb \+ Wfnl = 0\.6000 pu"):
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: the operating point needs a fuel flow 0\.6667 pu, "
+                                              r"0\.0667 pu above the load limit Ldref/Kturb \+ Wfnl = 0\.6000 pu"):
         instance("ggov1", Setup({**GGOV1, "Ldref": 0.6}, inputs={"Pe": TM0}, required={"Tm": TM0}))
     with pytest.raises(DeviceInitError, match=r"GGOV1 X1: the operating point needs a valve stroke 0\.6667 pu, "
-                                              r"outside \[Vmin, Vmax\] = \[0\.15, 0\.6\]"):
+                                              r"outside \[Vmin, Vmax\] = \[0\.15, 0\.6\] \(0\.0667 pu above Vmax"):
         instance("ggov1", Setup({**GGOV1, "Vmax": 0.6}, inputs={"Pe": TM0}, required={"Tm": TM0}))
     with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Teng = 0\.1 s: the engine transport delay is not modelled"):
         instance("ggov1", Setup({**GGOV1, "Teng": 0.1}, inputs={"Pe": TM0}, required={"Tm": TM0}))
     with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Rselect = 1 \(electrical power droop\) needs the "
                                               r"electrical power Pe"):
         instance("ggov1", Setup(GGOV1, required={"Tm": TM0}))
-    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Trate = 800 MW needs the MVA base of the machine"):
+    with pytest.raises(DeviceInitError, match=r"GGOV1 X1: Trate = 800 MW needs the MVA base of the machine it serves"):
         instance("ggov1", Setup({**GGOV1, "Trate": 800.0}, inputs={"Pe": TM0}, required={"Tm": TM0}))
 
 

@@ -28,8 +28,8 @@ when 0); :math:`\\Delta\\omega` the speed deviation, :math:`P_e` the machine's e
 with :math:`y_R` chosen by ``Rselect``: 1 the measured power :math:`x_{pe}`, 0 none (isochronous),
 -1 the governor output :math:`f_{sr}`, -2 the valve stroke :math:`x_a`; the deadband
 :math:`\\mathrm{db}(x) = x - \\mathrm{clamp}(x, -db, db)`; :math:`T_m = P_m / k_b` on the machine base
-(:math:`k_b = S_{mach}/T_{rate}`, 1 when ``Trate = 0``; the machine's MVA base is read from the machine
-at the bus when ``Trate > 0``).  The load limiter's integrator is written in its reset form (its
+(:math:`k_b = S_{mach}/T_{rate}`, 1 when ``Trate = 0``; the MVA base is read from the machine the governor
+serves when ``Trate > 0``).  The load limiter's integrator is written in its reset form (its
 input carries :math:`f_{sr} - f_{srt}`), so while the governor is in control it follows
 :math:`f_{sr} + K_{pload}(\\dots)` and takes over without windup; the governor's integrator is
 non-windup in the valve range.  ``Kimw = 0`` / ``Kigov = 0`` make those integrators constants
@@ -245,23 +245,28 @@ class GGOV1(DeviceModel):
 
     @classmethod
     def _machine_base_factor(cls, p, ctx) -> np.ndarray:
-        """:math:`k_b = S_{mach}/T_{rate}` (1 where ``Trate = 0``), the machine's base read from the machine."""
+        """:math:`k_b = S_{mach}/T_{rate}` (1 where ``Trate = 0``): the MVA base of the machine whose speed
+        this governor takes (its ``omega`` binding; several machines may share a bus)."""
         kb = np.ones(ctx.n)
         need = np.flatnonzero(np.asarray(p["Trate"], float) > 0)
         if not need.size:
             return kb
-        bases = {}
+        bases, machine_of = {}, {}
         system = ctx.system
         if system is not None:
             for _, g in system.groups_of(Role.MACHINE):
                 if "s_ratio" in g.params:
                     ratio = np.broadcast_to(np.asarray(g.params["s_ratio"], float), (g.n,))
-                    bases.update({int(b): r * system.base_mva for b, r in zip(g.bus, ratio)})
+                    bases.update({lab: r * system.base_mva for lab, r in zip(g.labels, ratio)})
+            for g in system.groups:
+                if g.model is cls:
+                    machine_of.update({lab: b["omega"].split(".")[0] for lab, b in zip(g.labels, g.bindings)})
         for i in need:
-            if int(ctx.bus[i]) not in bases:
+            machine = machine_of.get(ctx.labels[i])
+            if machine not in bases:
                 raise DeviceInitError(f"GGOV1 {ctx.labels[i]}: Trate = {p['Trate'][i]:g} MW needs the MVA base of "
-                                      f"the machine at bus {int(ctx.bus[i])}, and none states it")
-            kb[i] = bases[int(ctx.bus[i])] / p["Trate"][i]
+                                      f"the machine it serves at bus {int(ctx.bus[i])}, and none states it")
+            kb[i] = bases[machine] / p["Trate"][i]
         return kb
 
     @classmethod
@@ -293,14 +298,17 @@ class GGOV1(DeviceModel):
         bad = (xa > p["Vmax"] + 1e-12) | (xa < p["Vmin"] - 1e-12)
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
+            by = (f"{xa[i] - p['Vmax'][i]:.4f} pu above Vmax" if xa[i] > p["Vmax"][i]
+                  else f"{p['Vmin'][i] - xa[i]:.4f} pu below Vmin")
             raise DeviceInitError(f"GGOV1 {lab[i]}: the operating point needs a valve stroke {xa[i]:.4f} pu, outside "
-                                  f"[Vmin, Vmax] = [{p['Vmin'][i]:g}, {p['Vmax'][i]:g}]")
+                                  f"[Vmin, Vmax] = [{p['Vmin'][i]:g}, {p['Vmax'][i]:g}] ({by}; T_m = {tm[i]:.4f} pu "
+                                  f"on the machine base, {pm[i]:.4f} pu on the turbine base)")
         over = wf > p["tlim"] + 1e-12
         if np.any(over):
             i = int(np.flatnonzero(over)[0])
-            raise DeviceInitError(f"GGOV1 {lab[i]}: the operating point needs a fuel flow {wf[i]:.4f} pu above the "
-                                  f"load limit Ldref/Kturb + Wfnl = {p['tlim'][i]:.4f} pu (the load limiter, not the "
-                                  f"governor, would be in control)")
+            raise DeviceInitError(f"GGOV1 {lab[i]}: the operating point needs a fuel flow {wf[i]:.4f} pu, "
+                                  f"{wf[i] - p['tlim'][i]:.4f} pu above the load limit Ldref/Kturb + Wfnl = "
+                                  f"{p['tlim'][i]:.4f} pu (the load limiter, not the governor, would be in control)")
         xpe = kb * pe
         fb = (p["Rselect"] == 1) * xpe + (p["Rselect"] == -1) * xa + (p["Rselect"] == -2) * xa
         z = np.zeros(n)

@@ -124,7 +124,10 @@ class HYGOV(DeviceModel):
         bad = (q > p["GMAX"] + 1e-12) | (q < p["GMIN"] - 1e-12) | (q <= 0)
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
+            by = (f"{q[i] - p['GMAX'][i]:.4f} pu above GMAX" if q[i] > p["GMAX"][i]
+                  else f"{p['GMIN'][i] - q[i]:.4f} pu below GMIN")
             raise DeviceInitError(f"HYGOV {ctx.labels[i]}: the operating point needs a gate opening "
                                   f"{q[i]:.4f} pu (T_m = {tm[i]:.4f} pu, At = {p['At'][i]:g}, qNL = "
-                                  f"{p['qNL'][i]:g}), outside [GMIN, GMAX] = [{p['GMIN'][i]:g}, {p['GMAX'][i]:g}]")
+                                  f"{p['qNL'][i]:g}), outside [GMIN, GMAX] = [{p['GMIN'][i]:g}, {p['GMAX'][i]:g}] "
+                                  f"({by})")
         return InitResult({"xf": np.zeros(ctx.n), "xi": q, "g": q, "q": q, "Tm": tm, "nref": omega + p["R"] * q})

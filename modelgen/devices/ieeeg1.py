@@ -154,7 +154,11 @@ class IEEEG1(DeviceModel):
         bad = (gv > p["PMAX"] + 1e-12) | (gv < p["PMIN"] - 1e-12)
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
+            by = (f"{gv[i] - p['PMAX'][i]:.4f} pu above PMAX" if gv[i] > p["PMAX"][i]
+                  else f"{p['PMIN'][i] - gv[i]:.4f} pu below PMIN")
+            ks = "" if abs(ksum[i] - 1) < 1e-9 else f"; K1 + ... + K8 = {ksum[i]:g}, not 1"
             raise DeviceInitError(f"IEEEG1 {ctx.labels[i]}: the operating point needs a valve position GV = "
-                                  f"{gv[i]:.4f} pu, outside [PMIN, PMAX] = [{p['PMIN'][i]:g}, {p['PMAX'][i]:g}]")
+                                  f"T_m/(K1 + ... + K8) = {gv[i]:.4f} pu, outside [PMIN, PMAX] = [{p['PMIN'][i]:g}, "
+                                  f"{p['PMAX'][i]:g}] ({by}{ks})")
         return InitResult({"xll": omega, "GV": gv, "x4": gv, "x5": gv, "x6": gv, "x7": gv, "Tm": tm,
                            "Pref": gv + p["K"] * omega})
