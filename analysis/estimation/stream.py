@@ -837,9 +837,31 @@ class Aligner:
 class Receiver:
     """Listen on ``host:port`` (TCP or UDP), decode, check and align (module docstring).
 
-    ``on_snapshot(snapshot)`` is called for every snapshot, in order.  ``run`` returns when
-    ``max_snapshots`` snapshots were emitted, after ``max_seconds`` (wall), or after
-    ``idle_timeout`` seconds without any byte (after the first one; before it, ``max_seconds``).
+    Parameters
+    ----------
+    layout : StreamLayout
+        The PMUs expected (IDCODEs, phasor names, rate).
+    on_snapshot : callable(Snapshot)
+        Called for every snapshot, in order of frame number, from :meth:`run`'s thread.
+    host, port : str, int
+        Address to bind (port 0: any free port; the one chosen is :attr:`address`).
+    protocol : {"tcp", "udp"}
+    wait : float
+        Wait window, wall seconds (:class:`Aligner`).
+    speed : float
+        The sender's stream seconds per wall second.
+    max_snapshots : int
+        :meth:`run` returns after this many snapshots.
+    max_seconds : float
+        ... or after this many wall seconds.
+    idle_timeout : float
+        ... or after this many seconds without a byte (counted from the first byte).
+    max_connections : int, optional
+        TCP connections accepted at most (default ``2 * n_pmus + 4``).
+    request_config : bool
+        On TCP, answer data that come before any configuration with a CFG-2 request.
+    max_predicted : int, optional
+        Predicted snapshots emitted in a row during a silence (default 5 s of frames).
     """
 
     def __init__(self, layout: StreamLayout, on_snapshot, *, host: str = "127.0.0.1", port: int = 0,

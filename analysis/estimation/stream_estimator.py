@@ -455,9 +455,36 @@ def listen_and_estimate(layout, model, x0, *, host: str = "127.0.0.1", port: int
                         **est_kw) -> dict:
     """Receiver -> aligner -> estimator (worker thread) -> CSV/NPZ and optional signal stream.
 
-    ``on_listening((host, port))`` is called once the socket is bound (port 0: the one chosen).
-    Returns the receiver summary with the estimator's counts (``steps``, ``predicted_steps``,
-    ``filled``, ``queue_dropped``, ``step_ms_median``/``p99``, ``latency_ms_median``/``p99``).
+    Parameters
+    ----------
+    layout : StreamLayout
+    model : MeasurementModel
+    x0 : (n,) array
+        Initial estimate (e.g. the power-flow state of the operating point).
+    host, port, protocol, wait, speed, max_snapshots, max_seconds, idle_timeout :
+        As :class:`~analysis.estimation.stream.Receiver`.
+    engine : {"python", "c"}
+    signals : sequence of (name, function of x)
+        Wide-area signals computed from every estimate.
+    csv_path, npz_path : path, optional
+        Outputs of :class:`EstimateWriter`; ``keep_states`` writes the states too.
+    signal_to : (host, port), optional
+        Publish the signals as a C37.118 stream there (:class:`SignalStream`, ``signal_protocol``).
+    max_queue : int
+        Snapshots waiting for the estimator at most (:class:`EstimatorThread`).
+    on_listening : callable((host, port)), optional
+        Called once the socket is bound (port 0: the one chosen).
+    c_library : path, optional
+        A shared library of :func:`build_c_library` (else built here for ``engine="c"``).
+    est_kw :
+        ``alpha, beta, P0, Q, R, lambda_max, fast, max_blind_frames`` of :class:`StreamEstimator`.
+
+    Returns
+    -------
+    dict
+        The receiver summary with the estimator's counts (``steps``, ``predicted_steps``,
+        ``filled``, ``queue_dropped``, ``step_ms_median``/``p99``, ``latency_ms_median``/``p99``)
+        and ``arrays`` (:meth:`EstimateWriter.arrays`).
     """
     from analysis.estimation.stream import Receiver
     est = StreamEstimator(model, x0, engine=engine, signals=signals, c_library=c_library, **est_kw)
