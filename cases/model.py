@@ -390,7 +390,7 @@ class Case:
     has a machine, ``sweep`` as in :data:`SWEEP_RULES`.  A device's own parameters
     (and whether its machine model takes what it gives) are checked by its model when
     a system is built.  Errors name the file and line (or table row) of the row at fault.
-    ``governors`` is optional (an empty table by default).
+    ``governors`` and ``loads`` are optional (empty tables by default).
 
     Attributes
     ----------
@@ -402,6 +402,9 @@ class Case:
         The network (``cases/FORMAT.md``: ``buses.csv``, ``branches.csv``).
     machines, exciters, stabilizers, svcs, governors : Table
         The device tables, each row a ``model`` and its parameters.
+    loads : Table
+        Load devices with their own model (a ZIP load per PSS/E load of an imported grid),
+        beside the bus table's ``p_load``/``q_load`` (constant impedance in the dynamics).
     citation : mapping of str to str
         Where the data come from (``[citation]``).
     sweep : mapping
