@@ -16,11 +16,17 @@ Inputs that come from the machine (speed, ``Pe``) are given as context inputs (`
 """
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
-from devicekit import FREQS, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
+from conftest import SHARED_DATA, needs_data
+from devicekit import FREQS, INFO, Setup, evaluate, instance, lag, lead_lag, magnitude_direction, transfer
 
+from cases.model import Table
+from cases.psse.dyr import MODELS, read_dyr
 from modelgen.device import DeviceInitError, Role
+from modelgen.devices import REGISTRY
 
 V_T = 1.03 * np.exp(0.25j)
 PE0 = 0.8
@@ -484,3 +490,27 @@ def test_all_new_models_through_a_fault_in_kundur2(tmp_path):
     ref = simulate(op, [Fault(101, 0.5, 0.05)], t_end=1.5, compiled=False)
     for ch in ("PSS1.Vs", "PSS2.Vs", "PSS11.Vs", "GOV1.Tm", "GOV2.Tm", "GOV11.Tm", "G12.omega"):
         np.testing.assert_allclose(short.channel(ch)[0], ref.channel(ch)[0], rtol=0, atol=1e-10)
+
+
+# ------------------------------------------------------------------ the shared DYR files
+DYR_FILES = ["psse/ACTIVSg2000_dynamics.dyr", "psse/Hawaii40_20231026.dyr", "psse/IEEE_39_bus.dyr",
+             "andes/ieee14.dyr", "andes/npcc_full.dyr", "andes/wecc_full.dyr", "andes/kundur_full.dyr"]
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=needs_data(*n.split("/"))) for n in DYR_FILES])
+def test_every_governor_and_stabilizer_record_of_the_shared_dyr_files_reads(name):
+    """Each governor and stabilizer record of the shared DYR files, mapped by parameter name, passes its
+    model's data checks (every column read, none left over) and gives its parameters."""
+    dyr = read_dyr(SHARED_DATA / name)
+    read = Counter()
+    for rec in dyr.records:
+        spec = rec.spec
+        if spec is None or spec.family not in ("governor", "stabilizer"):
+            continue
+        model = REGISTRY.get(rec.model.lower())
+        table = Table(model.table, {"bus": [rec.bus], "model": [model.name],
+                                    **{k: [v] for k, v in rec.named().items()}}, name, lines=[rec.line])
+        model.parameters_from(model.read_data(table, np.array([0])), 1, INFO)
+        read[rec.model] += 1
+    assert sum(read.values()) == sum(n for m, n in dyr.model_counts().items()
+                                     if m in MODELS and MODELS[m].family in ("governor", "stabilizer"))
