@@ -57,6 +57,12 @@ def test_signals_with_an_overlay_svc(capsys, tmp_path):
     assert rc == 0 and "mode-shape" in out
 
 
+def test_zip_loads_from_the_command_line(capsys):
+    rc, out, _ = _cli(capsys, "modes", "--raw", DATA / "kundur.raw", "--dyr", DATA / "kundur_gencls.dyr",
+                      "--loads", "zip", "--json")
+    assert rc == 0 and json.loads(out)["residual_g"] < 1e-10
+
+
 def test_dyr_without_raw_is_refused(capsys):
     rc, _, err = _cli(capsys, "modes", "--dyr", DATA / "kundur_gencls.dyr")
     assert rc != 0 and "--dyr needs --raw" in err

@@ -29,6 +29,9 @@ def add_case_args(sp, op: bool = True, case_default: str | None = DEFAULT_CASE,
     sp.add_argument("--on-unsupported", choices=("error", "skip"), default="error",
                     help="with --raw: PSS/E content that cannot be converted stops the run (default) or is "
                          "left out (listed by type and count)")
+    sp.add_argument("--loads", choices=("bus", "zip"), default="bus",
+                    help="with --raw: loads as the bus table's constant impedance (default, as ANDES) or as ZIP "
+                         "devices with their P, I, Z parts (constant power down to 0.7 pu)")
     sp.add_argument("--overlay", help="with --raw: TOML overlay adding what PSS/E lacks (SVCs, a sweep; "
                                       "cases/psse/overlay.py)")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
@@ -70,7 +73,8 @@ def _psse_case(args):
         raise BadInputError("give either --data or --raw, not both")
     targets = {k: DyrTarget(v["table"], v["model"], v["columns"]) for k, v in REGISTRY.dyr_targets().items()}
     conv = convert_psse(read_raw(args.raw), read_dyr(args.dyr) if args.dyr else None,
-                        on_unsupported=args.on_unsupported, targets=targets)
+                        on_unsupported=args.on_unsupported, targets=targets,
+                        loads=getattr(args, "loads", "bus"))
     (log.warning if conv.unsupported else log.info)("%s: %s", args.raw, conv.summary())
     for note in conv.notes:
         log.info("%s", note)
