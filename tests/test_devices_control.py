@@ -514,3 +514,46 @@ def test_every_governor_and_stabilizer_record_of_the_shared_dyr_files_reads(name
         read[rec.model] += 1
     assert sum(read.values()) == sum(n for m, n in dyr.model_counts().items()
                                      if m in MODELS and MODELS[m].family in ("governor", "stabilizer"))
+
+
+def test_ggov1_load_limiter_takes_over_in_a_simulation(tmp_path):
+    """GGOV1's LV gate: a reference step asking for more fuel than the load limit Ldref/Kturb + Wfnl
+    hands the control to the load limiter (f_sr = f_srt), whose reset-form integral brings the exhaust
+    temperature to the limit, while the governor's integrator stops at V_max (non-windup)."""
+    from analysis.dynamics.events import InputStep
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    from cases.store import read_case
+    folder = _kundur_folder(tmp_path)
+    d = {**GGOV1, "Ldref": 0.825, "Kdgov": 0.0}                  # load limit 0.825/1.5 + 0.2 = 0.75
+    _write_rows(folder / "governors.csv", [{"bus": b, "model": "ggov1", **d} for b in (1, 2, 11, 12)])
+    op = operating_point(read_case(folder))
+    assert op.value("GOV1.fsr") < 0.75 < op.value("GOV1.fsrt")  # the governor in control at rest
+    tr = simulate(op, [InputStep("GOV1.Pref", 1.0, delta=0.02)], t_end=60.0, compiled=False)
+    assert "GOV1.xi -> upper" in [m for _, m in tr.log]
+    fsr, fsrt, xi, texm = (tr.channel(f"GOV1.{v}")[0] for v in ("fsr", "fsrt", "xi", "Texm"))
+    late = tr.t > 20.0
+    np.testing.assert_allclose(fsr[late], fsrt[late], atol=1e-9)          # the load limiter in control
+    assert np.all(xi[late] == pytest.approx(d["Vmax"], abs=1e-9))
+    assert abs(texm[-1] - 0.75) < 2e-3 and abs(texm[-1] - 0.75) < abs(texm[np.argmax(late)] - 0.75)
+
+
+def test_hygov_gate_limits_in_a_simulation(tmp_path):
+    """HYGOV: a speed-reference step asking for more gate than GMAX stops the governor's integral at
+    GMAX (non-windup) no faster than the velocity limit VELM allows, and the gate follows it there."""
+    from analysis.dynamics.events import InputStep
+    from analysis.dynamics.simulate import simulate
+    from analysis.steady.operating_point import operating_point
+    from cases.store import read_case
+    folder = _kundur_folder(tmp_path)
+    d = {**HYGOV, "GMAX": 0.8}
+    _write_rows(folder / "governors.csv", [{"bus": b, "model": "hygov", **d} for b in (1, 2, 11, 12)])
+    op = operating_point(read_case(folder))
+    xi0 = op.value("GOV1.xi")
+    assert xi0 < 0.8
+    tr = simulate(op, [InputStep("GOV1.nref", 0.5, delta=0.05)], t_end=12.0, compiled=False)
+    assert "GOV1.xi -> upper" in [m for _, m in tr.log]
+    xi, g = tr.channel("GOV1.xi")[0], tr.channel("GOV1.g")[0]
+    assert np.max(xi) <= 0.8 + 1e-9 and xi[-1] == pytest.approx(0.8, abs=1e-9)
+    assert np.max(np.diff(xi) / np.diff(tr.t)) <= d["VELM"] + 1e-6           # velocity limit
+    assert g[-1] == pytest.approx(0.8, abs=2e-3)
