@@ -76,8 +76,11 @@ def _psse_case(args):
                         on_unsupported=args.on_unsupported, targets=targets,
                         loads=getattr(args, "loads", "bus"))
     (log.warning if conv.unsupported else log.info)("%s: %s", args.raw, conv.summary())
+    if conv.notes:
+        log.info("%s: %d conversion note(s) (substitutions, dropped stabilizers, PV buses without a "
+                 "generator; -v lists them)", args.raw, len(conv.notes))
     for note in conv.notes:
-        log.info("%s", note)
+        log.debug("%s", note)
     if getattr(args, "overlay", None):
         from cases.psse.overlay import apply_overlay, read_overlay
         return apply_overlay(conv.case, read_overlay(args.overlay), args.overlay)[0]
