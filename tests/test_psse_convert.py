@@ -144,3 +144,35 @@ def test_transformer_conversions(codes):
         g = 0.002
         y = 0.01 * 250.0 / 100.0
         assert complex(net.g[k], net.b[k]) == pytest.approx(complex(g, -math.sqrt(y * y - g * g)), rel=1e-12)
+
+
+def test_three_winding_transformer_becomes_a_star():
+    """A 3-winding transformer between ieee14's buses 4, 7, 9 (CZ 1): a star bus above every bus
+    number, Z_1 = (Z12 + Z31 - Z23)/2 etc., each winding's ratio and angle at its own bus."""
+    from cases.psse.convert import _three_winding
+    raw = read_raw(DATA / "andes/ieee14.raw")
+    base = raw.two_winding[0]
+    tr = dataclasses.replace(base, I=4, J=7, K=9, CW=1, CZ=1, CM=1, R1_2=0.01, X1_2=0.30, R2_3=0.02, X2_3=0.20,
+                             R3_1=0.03, X3_1=0.40, WINDV1=1.02, WINDV2=0.99, WINDV3=1.01, ANG1=0.0, ANG2=0.0,
+                             ANG3=5.0, VMSTAR=0.98, ANSTAR=-3.0, MAG1=0.001, MAG2=-0.002, STAT=1)
+    raw = dataclasses.replace(raw, transformers=(tr,))
+    net = _Net(raw)
+    _three_winding(net)
+    star = max(b.I for b in raw.buses) + 1
+    assert net.extra_buses[0]["number"] == star and net.extra_buses[0]["v_mag"] == 0.98
+    z12, z23, z31 = complex(0.01, 0.30), complex(0.02, 0.20), complex(0.03, 0.40)
+    want = {4: ((z12 + z31 - z23) / 2, 1.02, 0.0), 7: ((z12 + z23 - z31) / 2, 0.99, 0.0),
+            9: ((z23 + z31 - z12) / 2, 1.01, 5.0)}
+    br = net.branches
+    for k in range(3):
+        z, tap, ang = want[br["from_bus"][k]]
+        assert br["to_bus"][k] == star
+        assert complex(br["r"][k], br["x"][k]) == pytest.approx(z, rel=1e-12)
+        assert (br["tap"][k], br["shift_deg"][k]) == (tap, ang)
+    k = net.index[star]
+    assert complex(net.g[k], net.b[k]) == pytest.approx(complex(0.001, -0.002))
+    # in a whole case: one more bus, and the power flow converges
+    full = read_raw(DATA / "andes/ieee14.raw")
+    case = from_psse(dataclasses.replace(full, transformers=full.transformers + (tr,)))
+    assert case.buses.rows == 15 and int(case.buses["number"][-1]) == star
+    assert solve_power_flow(case).max_mismatch < 1e-9
