@@ -46,7 +46,7 @@ def test_the_dyr_map_is_the_registry_s():
     """cases/psse/dyr_targets.json is what python -m modelgen.devices writes from the models."""
     stored = load_targets()
     want = {k: DyrTarget(v["table"], v["model"], v["columns"]) for k, v in REGISTRY.dyr_targets().items()}
-    assert stored == want
+    assert stored == want, "run python -m modelgen.devices and commit cases/psse/dyr_targets.json with the model"
     assert stored["GENROU"].columns["Xd2"] == "xd2" and stored["GENCLS"].columns["gen:ZX"] == "xd1"
 
 
