@@ -1,4 +1,5 @@
-"""Regenerate the shipped case folders (``cases/smib``, ``cases/kundur2``, ``cases/ieee50``).
+"""Regenerate the shipped case folders (``cases/smib``, ``cases/kundur2``, ``cases/ieee50``,
+``cases/ieee50-thesis``: see :mod:`cases.ieee50_thesis`).
 
 Usage::
 
@@ -23,6 +24,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
+from cases.ieee50_thesis import build_ieee50_thesis
 from cases.model import Case, Table
 from cases.pst import empty_table, read_pst
 from cases.store import CITATION_KEYS, SWEEP_KEYS, TABLE_FILES, schema_markdown, write_case
@@ -327,7 +329,8 @@ def write_placement(folder: Path, source: str, buses) -> Path:
 
 #: Case name -> builder ``(data_dir) -> (case, readme, title)``.
 BUILDERS: dict[str, Callable[[Path], tuple[Case, str, str]]] = {
-    "ieee50": build_ieee50, "kundur2": build_kundur2, "smib": build_smib}
+    "ieee50": build_ieee50, "ieee50-thesis": build_ieee50_thesis, "kundur2": build_kundur2, "smib": build_smib}
+PLACEMENTS["ieee50-thesis"] = PLACEMENTS["ieee50"]      # same network, same PMUs
 
 
 def main(argv: list[str] | None = None) -> int:

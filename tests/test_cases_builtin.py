@@ -29,10 +29,10 @@ def _data_lines(path: Path, start: str) -> list[str]:
     return [ln for ln in body.splitlines() if re.match(r"^\s*[-+]?\.?\d", ln)]
 
 
-def test_catalog_lists_the_three_cases():
-    assert list_cases() == ["ieee50", "kundur2", "smib"]
-    with pytest.raises(ValueError, match=r"unknown case 'nope'.*'ieee50', 'kundur2', 'smib'|"
-                                         r"nope.*'ieee50', 'kundur2', 'smib'"):
+def test_catalog_lists_the_four_cases():
+    assert list_cases() == ["ieee50", "ieee50-thesis", "kundur2", "smib"]
+    with pytest.raises(ValueError, match=r"unknown case 'nope'.*'ieee50', 'ieee50-thesis', 'kundur2', 'smib'|"
+                                         r"nope.*'ieee50', 'ieee50-thesis', 'kundur2', 'smib'"):
         load_case("nope")
 
 
