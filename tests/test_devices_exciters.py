@@ -6,10 +6,10 @@ the stabilizer signal V_s, and for rectifier models from the field current) to E
 frequencies of :data:`devicekit.FREQS`, with saturation and limits inactive at the operating
 point, equals the block diagram's, written here from the standard:
 
-* ESST4B (421.5-2016 sec. 7.5), rectifier in mode 1 of Annex D (:math:`V_B = K_P V_t - 0.577
+* ESST4B (421.5-2005 sec. 7.4), rectifier in mode 1 of Annex D (:math:`V_B = K_P V_t - 0.577
   K_C I_{fd}`), :math:`C_R = K_{PR} + K_{IR}/s`, :math:`C_M = K_{PM} + K_{IM}/s`:
   :math:`E_{fd}/V_t = (V_{M0} K_P - V_{B0} C_M \\frac{1}{1+sT_A} C_R \\frac{1}{1+sT_R})/(1 + V_{B0} C_M K_G)`
-* ESST3A (sec. 7.3), the same rectifier, :math:`L = \\frac{1+sT_C}{1+sT_B}\\frac{K_A}{1+sT_A}`,
+* ESST3A (421.5-2005 sec. 7.3), the same rectifier, :math:`L = \\frac{1+sT_C}{1+sT_B}\\frac{K_A}{1+sT_A}`,
   :math:`M = \\frac{K_M}{1+sT_M}`:
   :math:`E_{fd}/V_t = (V_{M0} K_P - V_{B0} M L \\frac{1}{1+sT_R})/(1 + V_{B0} M K_G)`
 * EXST1 (PSS/E; IEEE 1981 ST1), :math:`H = sK_F/(1+sT_F)`:

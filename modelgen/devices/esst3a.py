@@ -1,5 +1,7 @@
 """IEEE type ST3A potential- or compound-source controlled-rectifier exciter ESST3A (PSS/E Model
-Library "ESST3A"; IEEE Std 421.5-2016 sec. 7.3, ST3A; rectifier regulation Annex D).
+Library "ESST3A"; IEEE Std 421.5-2005 sec. 7.3, ST3A,
+kept in IEEE Std 421.5-2016 Annex H (its successor is ST3C, sec. 7.3);
+rectifier regulation as 421.5-2016 Annex D).
 
 Block diagram: transducer :math:`1/(1+sT_R)`; the error held in [V_Imin, V_Imax] (windup clamp);
 lead-lag :math:`(1+sT_C)/(1+sT_B)`; the regulator :math:`K_A/(1+sT_A)` with **non-windup**

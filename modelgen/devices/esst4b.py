@@ -1,5 +1,7 @@
 """IEEE type ST4B potential- or compound-source controlled-rectifier exciter ESST4B (PSS/E Model
-Library "ESST4B"; IEEE Std 421.5-2016 sec. 7.5, Figure 7-6, ST4B; rectifier regulation Annex D).
+Library "ESST4B"; IEEE Std 421.5-2005 sec. 7.4, ST4B,
+kept in IEEE Std 421.5-2016 Annex H (its successor is ST4C, sec. 7.4);
+rectifier regulation as 421.5-2016 Annex D).
 
 Block diagram: transducer :math:`1/(1+sT_R)`; the voltage regulator, a PI block
 :math:`K_{PR} + K_{IR}/s` with **non-windup** limits [V_Rmin, V_Rmax]; the lag

@@ -1,6 +1,7 @@
 """IEEE type ST1 static (potential-source, controlled-rectifier) exciter EXST1 (PSS/E Model Library
 "EXST1", the 1981 IEEE type ST1 of IEEE Committee Report, "Excitation system models for power system
-stability studies", IEEE Trans. PAS-100(2), 1981; its successor is IEEE 421.5-2016 sec. 7.1, ST1A).
+stability studies", IEEE Trans. PAS-100(2), 1981; its successors are ST1A of IEEE Std 421.5-2005 sec. 7.1
+and ST1C of IEEE Std 421.5-2016 sec. 7.1).
 
 Block diagram: transducer :math:`1/(1+sT_R)`; the error :math:`V_{ref} + V_s - V_m - V_F` held
 in [V_Imin, V_Imax] (windup clamp); lead-lag :math:`(1+sT_C)/(1+sT_B)`; the regulator
