@@ -41,3 +41,19 @@ def test_modes_match_andes(name, tmp_path):
         assert fo == pytest.approx(fa, rel=1e-4) and zo == pytest.approx(za, abs=1e-3)
         # PSS/E's speed effect: the same frequency within 0.2 %, never less damping
         assert fp == pytest.approx(fa, rel=2e-3) and zp >= za - 1e-6
+
+
+_fspec = importlib.util.spec_from_file_location("andes_fault_study", STUDY.parent / "andes_fault.py")
+fault_study = importlib.util.module_from_spec(_fspec)
+_fspec.loader.exec_module(fault_study)
+
+
+def test_fault_with_line_trip_matches_andes():
+    """kundur, GENROU only: bolted fault at bus 8, line 7-8 tripped at 1.1 s, 10 s at 1/120 s.  The
+    issue's tolerances: rotor angles (relative to G1) within 0.01 rad, bus voltages within 0.005 pu
+    (found 6e-5 rad, 7e-5 pu in ANDES's swing-equation form; 0.03 rad, 2.8e-3 pu in PSS/E's)."""
+    ref = fault_study.read_stored()
+    da, dv = fault_study.differences(ref, fault_study.ours(andes_form=True))
+    assert da < 1e-3 and dv < 1e-3
+    da, dv = fault_study.differences(ref, fault_study.ours(andes_form=False))
+    assert da < 0.05 and dv < 0.005
