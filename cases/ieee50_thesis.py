@@ -48,8 +48,22 @@ ESAC4A_SAMPLE = {"TC": 1.0, "TB": 10.0, "KA": 200.0, "TA": 0.015, "VRmax": 5.64,
 class Parameter:
     """One calibrated parameter: its name, unit, meaning, documented range and the range's source.
 
-    ``start`` is the fit's start point (a rounded earlier fit of the same script; the fitted
-    value is in :data:`FIT_FILE`, never here)."""
+    Attributes
+    ----------
+    name : str
+        Key in :data:`FIT_FILE` and in the calibration script's ``--bound``/``--start``.
+    unit : str
+        Unit of the value (``"-"``: a factor).
+    meaning : str
+        What the value sets in the case.
+    lower, upper : float
+        The documented range; the calibration refuses bounds outside it.
+    start : float
+        The fit's start point (a rounded earlier fit of the same script; the fitted value is in
+        :data:`FIT_FILE`, never here).
+    source : str
+        Where the range comes from.
+    """
 
     name: str
     unit: str
