@@ -454,7 +454,8 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
                 net.report.notes.append(f"warning: {issue.message}")
         missing = [g for g in raw.generators if g.STAT == 1 and net.live(g.I) and (g.I, g.ID.strip()) not in named]
         if missing:
-            problems["in-service generator without a machine model (skip: a negative constant-power load)"] += len(missing)
+            key = "in-service generator without a machine model (skip: a negative constant-power load)"
+            problems[key] += len(missing)
     kept = _generators(net, modelled, skip)
     if problems and not skip:
         listing = "; ".join(f"{k} x{n}" for k, n in sorted(problems.items()))
