@@ -298,8 +298,9 @@ G137/G139/G140) within +/-1.5 damping points and +/-0.01 Hz of Table 2.1 at all 
 4. **The PSS set of data50m.m** (PSS1A at buses {pss}; the thesis: "speed-based PSS model", Table
    2.1 "system with PSS"), K_S scaled by one calibrated factor (b).
 5. **Loads: constant impedance**, as the thesis's appendix A.7 ("the linear load is considered in
-   this work") and as `ieee50`. (Measured on `ieee50` variants: P as constant current, Q as constant
-   impedance moves Table 2.1 by < 1 point; no ZIP load model is used here.)
+   this work") and as `ieee50`. The table's two `zip` rows measure the alternative (the `zip` load
+   model drawing the same power at the power-flow voltage, Q constant impedance, P constant
+   current or constant power): the damping falls less steeply with the transfer.
 6. **Classical machines' damping d_o and all machines' H** stay data50m.m's up to one calibrated
    common factor each (b): data50m.m gives d_o = H on every classical machine, which SSAT-style data
    do not carry.

@@ -2,6 +2,7 @@
 
     python docs/studies/calibrate_ieee50_thesis.py [--max-evals 60] [--bound NAME=LO,HI ...]
                                                    [--start NAME=V ...] [--dry-run] [--no-sensitivity]
+                                                   [--keep-fit]
 
 Takes ``ieee50`` with the modelling choices of :func:`cases.ieee50_thesis.modelling_case` and
 fits the calibrated parameters of :data:`cases.ieee50_thesis.PARAMETERS` with
@@ -47,6 +48,7 @@ from cases.ieee50_thesis import (
     check_bounds,
     fitted_values,
     modelling_case,
+    read_fit,
 )
 from cases.store import write_case
 
@@ -126,6 +128,44 @@ def fit(base, ieee50, bounds, start, max_evals):
     return names, best, count[0], message, lo, hi
 
 
+def kept_fit(base, ieee50):
+    """The committed fit (:data:`FIT_FILE`) re-measured, in the form :func:`fit` returns."""
+    committed = read_fit()
+    names = [p.name for p in PARAMETERS]
+    entries = committed["parameters"]
+    x = np.array([float(entries[n]["value"]) for n in names])
+    lo = np.array([float(entries[n]["lower"]) for n in names])
+    hi = np.array([float(entries[n]["upper"]) for n in names])
+    row = sweep_row(apply_fit(base, dict(zip(names, map(float, x))), ieee50))
+    r = residuals(row)
+    info = committed["fit"]
+    message = (info["message"].split(" (fitted values kept")[0]
+               + f" (fitted values kept from {FIT_FILE.name}, re-measured)")
+    return names, {"cost": 0.5 * float(r @ r), "x": x, "row": row}, info["evaluations"], message, lo, hi
+
+
+def zip_loads(p_part):
+    """Balance hook turning the bus loads into ``zip`` loads that draw the same power at the
+    power-flow voltage: Q constant impedance, P constant ``p_part`` ("current" or "power")."""
+    from analysis.steady.powerflow import solve_power_flow
+    from cases.model import Table
+
+    def convert(c, op):
+        vm = np.abs(solve_power_flow(c).v)
+        b = c.buses
+        i = np.flatnonzero((b["p_load"] != 0) | (b["q_load"] != 0))
+        cols = {"bus": b["number"][i].astype(int), "model": np.array(["zip"] * len(i)),
+                "YQ": -b["q_load"][i] / vm[i] ** 2}
+        if p_part == "current":
+            cols["IP"] = b["p_load"][i] / vm[i]
+        else:
+            cols["PL"] = b["p_load"][i]
+        zero = np.zeros(b.rows)
+        return c.replace(loads=Table("loads", cols, f"zip loads (P constant {p_part})"),
+                         buses=b.replace(p_load=zero, q_load=zero))
+    return convert
+
+
 def binding(x, lo, hi):
     span = hi - lo
     """Per parameter "lower"/"upper" when the value lies within 1 % of the range from that bound."""
@@ -164,6 +204,8 @@ def sensitivity(ieee50, base, values, data_dir):
         ("ieee50-thesis with data50m.m's \\|r\\|, \\|x\\|", apply_fit(abs_r, values, ieee50), None),
         ("ieee50-thesis, MVA base of G93/G110 scaled with P (as ieee50)", thesis.replace(sweep=scaled), None),
         ("ieee50-thesis, sweep balanced by G137/G139/G140 (by P) instead of the slack", thesis, by_area2),
+        ("ieee50-thesis, loads P constant current, Q constant impedance (zip)", thesis, zip_loads("current")),
+        ("ieee50-thesis, loads P constant power, Q constant impedance (zip)", thesis, zip_loads("power")),
         ("ieee50-thesis without PSS", thesis.replace(
             stabilizers=thesis.stabilizers.select(np.zeros(thesis.stabilizers.rows, bool))), None),
         ("ieee50-thesis, H as data50m.m (H_factor = 1)", apply_fit(base, dict(values, H_factor=1.0), ieee50),
@@ -264,6 +306,8 @@ def main(argv=None) -> int:
     ap.add_argument("--bound", action="append", help="NAME=LO,HI within the documented range")
     ap.add_argument("--start", action="append", help="NAME=VALUE start point")
     ap.add_argument("--dry-run", action="store_true", help="fit and print, write nothing")
+    ap.add_argument("--keep-fit", action="store_true",
+                    help="no new fit: re-measure the committed fitted values (points, sensitivity) and rewrite")
     ap.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table (README keeps none)")
     args = ap.parse_args(argv)
     try:
@@ -286,7 +330,10 @@ def main(argv=None) -> int:
         print(f"  {p.name:9s} in [{bounds[p.name][0]:g}, {bounds[p.name][1]:g}] {p.unit}  start {start[p.name]:g}"
               f"  ({p.meaning}; documented range [{p.lower:g}, {p.upper:g}]: {p.source})")
     try:
-        names, best, evals, message, lo, hi = fit(base, ieee50, bounds, start, args.max_evals)
+        if args.keep_fit:
+            names, best, evals, message, lo, hi = kept_fit(base, ieee50)
+        else:
+            names, best, evals, message, lo, hi = fit(base, ieee50, bounds, start, args.max_evals)
     except Exception as exc:       # noqa: BLE001 - any failure of the fit: report it, write nothing
         print(f"error: the fit failed ({type(exc).__name__}: {exc}); nothing written", file=sys.stderr)
         return 1
