@@ -579,7 +579,7 @@ def test_andes_kundur_with_its_exdc2_exciters():
 
 #: cases where our exciter and ANDES's are the same model (docs/validation.md explains the others)
 ANDES_AGREE = ("npcc_ieeex1", "ieee14_exst1", "kundur_exst1_x4", "kundur_ieeex1_x4", "kundur_ieeet1_x4",
-               "kundur_exac1_tr0_x4")
+               "kundur_exac1_tr0_x4", "kundur_esdc2a_tr0_x4", "kundur_exac2_tr0_klkh_x4")
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, marks=needs_data("andes", "npcc.raw")) for c in ANDES_AGREE])

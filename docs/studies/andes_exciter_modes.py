@@ -13,7 +13,8 @@ records (so that governors and stabilizers, compared elsewhere, do not enter):
   ESDC2A; ESST3A dropped);
 * ANDES's kundur with one exciter model on all four machines, its parameters those of the model's
   setup in ``tests/test_devices_exciters.py`` written as a DYR record, for every model ANDES
-  also has (not EXPIC1, ESAC6A, SCRX, which ANDES lacks); EXAC1 once more with T_R = 0.
+  also has (not EXPIC1, ESAC6A, SCRX, which ANDES lacks); EXAC1, ESDC2A and EXAC2 once more
+  with the data that avoid ANDES's known differences (:data:`ON_KUNDUR`).
 
 ANDES's eigenvalues (``ss.EIG``) in 0.1-2.5 Hz go to ``docs/studies/andes_exciter_modes.csv``
 (case, freq_hz, damping_pct).  Ours are computed with the machines' swing equation in ANDES's
@@ -41,10 +42,13 @@ SHARED = {
     "wecc_exst1_esdc2a": ("andes/wecc.raw", "andes/wecc_full.dyr", ("EXST1", "ESDC2A")),
 }
 #: models placed on all four kundur machines (the ones ANDES has): case -> (model, data changes);
-#: EXAC1 also with T_R = 0, since ANDES's EXAC1 feeds the unfiltered V_t (its T_R lag is unused)
+#: EXAC1 and ESDC2A also with T_R = 0 (ANDES's feed the unfiltered V_t: their T_R lag is unused),
+#: EXAC2 also with T_R = 0 and K_L = K_H (ANDES initializes its V_ref with K_L where K_H belongs)
 ON_KUNDUR = {f"kundur_{m.lower()}_x4": (m, {}) for m in (
     "ESST4B", "EXST1", "ESST3A", "IEEEX1", "IEEET1", "EXDC2", "ESDC2A", "ESST1A", "EXAC2", "ESDC1A", "EXAC1", "ESAC1A")}
 ON_KUNDUR["kundur_exac1_tr0_x4"] = ("EXAC1", {"TR": 0.0})
+ON_KUNDUR["kundur_esdc2a_tr0_x4"] = ("ESDC2A", {"TR": 0.0})
+ON_KUNDUR["kundur_exac2_tr0_klkh_x4"] = ("EXAC2", {"TR": 0.0, "KH": 0.1, "KL": 0.1, "VLR": 1000.0})
 
 
 def _module(path: Path, name: str):
