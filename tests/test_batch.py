@@ -100,10 +100,9 @@ def test_ringdown_metrics_of_a_damped_sinusoid_equal_the_closed_form():
     assert tau_env - 0.5 / f - 0.001 <= out["settling_s"] <= tau_env + 0.001
 
 
-@pytest.mark.xfail(strict=True, reason="oscillation_metrics keeps matrix-pencil modes of rounding-level "
-                   "energy (1e-31 against 3e-3 for a pure 0.55 Hz ringdown) and reports one near a 2 Hz "
-                   "target instead of NaN; needs an energy floor in analysis.smallsignal.identification")
 def test_ringdown_without_a_mode_near_the_target_gives_nan():
+    """Rounding-level matrix-pencil modes (energy 1e-31 against 3e-3 for a pure 0.55 Hz ringdown)
+    near a 2 Hz target are not reported: the energy floor leaves NaN."""
     t, y, _, _ = _ringdown()
     far = oscillation_metrics(t, y, 2.0, f_target=2.0)
     assert math.isnan(far["damping"]) and math.isnan(far["freq_hz"])

@@ -99,7 +99,8 @@ def oscillation_metrics(t: np.ndarray, y: np.ndarray, t_last_event: float, f_tar
     ``peak_deg``: largest deviation after ``t_last_event`` from the pre-event mean, in degrees;
     ``settling_s``: time after the last event until the deviation stays below 10 % of the peak;
     ``damping``, ``freq_hz``: of the most energetic matrix-pencil mode within 35 % of
-    ``f_target`` in the window from 1 s after the last event (NaN when none is found).
+    ``f_target`` in the window from 1 s after the last event (NaN when none is found; a mode
+    whose energy is below 1e-6 of the window's is rounding, not a mode, and does not count).
     """
     t = np.asarray(t, float)
     y = np.asarray(y, float)
@@ -118,7 +119,8 @@ def oscillation_metrics(t: np.ndarray, y: np.ndarray, t_last_event: float, f_tar
     if win.sum() > 3 * order * step:
         ts = ts * step
         seg = y[win][::step] - y[win][::step].mean()
-        modes = [m for m in matrix_pencil(seg, ts, order) if m.eigenvalue.imag > 0
+        floor = 1e-6 * float(np.sum(seg ** 2))
+        modes = [m for m in matrix_pencil(seg, ts, order) if m.eigenvalue.imag > 0 and m.energy >= floor
                  and abs(m.freq_hz - f_target) <= 0.35 * f_target]
         if modes:
             best = max(modes, key=lambda m: m.energy)       # the most energetic one near the target
