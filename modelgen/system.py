@@ -241,25 +241,6 @@ class System:
         self._ju_indptr = np.searchsorted(ucols[umask] - self.n_z, np.arange(self.n_u + 1))
         self._ju_indices = urows[umask]
 
-    def set_ybus(self, ybus: sp.spmatrix) -> None:
-        """Replace the network admittance (fault shunt, branch trip) keeping the sparsity pattern.
-
-        Entries may become zero (a tripped branch); an entry outside the original
-        pattern (a new branch) raises ``ValueError``.
-        """
-        ybus = sp.csc_matrix(ybus)
-        r, c = self._net_rc
-        vals = np.asarray(ybus[r, c]).reshape(-1)
-        projected = sp.csc_matrix((vals, (r, c)), shape=ybus.shape)
-        outside = abs(ybus - projected).sum()
-        if outside > 0:
-            raise ValueError("new network admittance has entries outside the original sparsity pattern "
-                             "(a branch between buses that were not connected)")
-        self.ybus = ybus
-        G, B = vals.real, vals.imag
-        self._net_vals = np.concatenate([-G, B, -B, -G])
-
-    # ---------------------------------------------------------------- numerics
     def set_compiled(self, functions: dict | None) -> None:
         """Use ``functions[name] = (res_map, jac_map)`` (e.g. compiled) instead of the SX ones."""
         self._maps = {}
