@@ -557,3 +557,29 @@ def test_hygov_gate_limits_in_a_simulation(tmp_path):
     assert np.max(xi) <= 0.8 + 1e-9 and xi[-1] == pytest.approx(0.8, abs=1e-9)
     assert np.max(np.diff(xi) / np.diff(tr.t)) <= d["VELM"] + 1e-6           # velocity limit
     assert g[-1] == pytest.approx(0.8, abs=2e-3)
+
+
+# ------------------------------------------------------------------ against ANDES 2.0 (stored)
+@pytest.mark.parametrize("case", [pytest.param(c, marks=needs_data("andes", "kundur_full.dyr"))
+                                  for c in ("kundur_ieeeg1_x4", "kundur_ieeest_x4", "kundur_st2cut_x4")])
+def test_modes_with_governors_and_stabilizers_match_andes(case, tmp_path):
+    """Our modes in 0.1-2.5 Hz (machines in ANDES's constant-torque form) equal ANDES 2.0's, stored in
+    docs/studies/andes_control_modes.csv by docs/studies/andes_control_modes.py, to the CSV's rounding,
+    for the models ANDES implements as PSS/E draws them (IEEEG1 with high-pressure fractions, IEEEST,
+    ST2CUT; HYGOV and IEEEG1's low-pressure fractions differ in ANDES: docs/validation.md)."""
+    import csv
+    import importlib.util
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("_andes_control_modes", root / "docs/studies/andes_control_modes.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    with (root / "docs/studies/andes_control_modes.csv").open() as fh:
+        ref = [(float(r["freq_hz"]), float(r["damping_pct"]))
+               for r in csv.DictReader(ln for ln in fh if not ln.startswith("#")) if r["case"] == case]
+    raw, dyr = study.cases(tmp_path)[case]
+    machines = study._module(root / "docs/studies/andes_modes.py", "_andes_modes")
+    _, ours = machines.ours(raw, dyr)
+    assert len(ours) == len(ref) > 0
+    for (fo, zo), (fa, za) in zip(ours, ref):
+        assert fo == pytest.approx(fa, rel=1e-5) and zo == pytest.approx(za, abs=1e-3)
