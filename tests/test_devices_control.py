@@ -561,12 +561,14 @@ def test_hygov_gate_limits_in_a_simulation(tmp_path):
 
 # ------------------------------------------------------------------ against ANDES 2.0 (stored)
 @pytest.mark.parametrize("case", [pytest.param(c, marks=needs_data("andes", "kundur_full.dyr"))
-                                  for c in ("kundur_ieeeg1_x4", "kundur_ieeest_x4", "kundur_st2cut_x4")])
+                                  for c in ("kundur_ieeeg1_x4", "kundur_hygov_andes_form_x4", "kundur_ieeest_x4",
+                                            "kundur_st2cut_x4")])
 def test_modes_with_governors_and_stabilizers_match_andes(case, tmp_path):
     """Our modes in 0.1-2.5 Hz (machines in ANDES's constant-torque form) equal ANDES 2.0's, stored in
     docs/studies/andes_control_modes.csv by docs/studies/andes_control_modes.py, to the CSV's rounding,
     for the models ANDES implements as PSS/E draws them (IEEEG1 with high-pressure fractions, IEEEST,
-    ST2CUT; HYGOV and IEEEG1's low-pressure fractions differ in ANDES: docs/validation.md)."""
+    ST2CUT) and for HYGOV with the data that turn PSS/E's into ANDES's (ANDES's HYGOV works on the
+    system base, and IEEEG1's low-pressure fractions differ: docs/validation.md)."""
     import csv
     import importlib.util
     from pathlib import Path
@@ -577,7 +579,7 @@ def test_modes_with_governors_and_stabilizers_match_andes(case, tmp_path):
     with (root / "docs/studies/andes_control_modes.csv").open() as fh:
         ref = [(float(r["freq_hz"]), float(r["damping_pct"]))
                for r in csv.DictReader(ln for ln in fh if not ln.startswith("#")) if r["case"] == case]
-    raw, dyr = study.cases(tmp_path)[case]
+    raw, _, dyr = study.cases(tmp_path)[case]
     machines = study._module(root / "docs/studies/andes_modes.py", "_andes_modes")
     _, ours = machines.ours(raw, dyr)
     assert len(ours) == len(ref) > 0

@@ -12,9 +12,10 @@ model on all four machines, its parameters those of the model's setup in
 * governors on the machines alone (no exciter: constant field voltage), so that what differs is the
   governor's: IEEEG1 with its high-pressure fractions only (ANDES sends only P_HP to a machine without
   a second one; ``_lp``: with low-pressure fractions too, which ours sends to the same machine),
-  HYGOV (ANDES's differs from PSS/E's diagram twice: its integral gain is 1 instead of
-  :math:`1/(rT_r)`, and its gate, flow and limits are converted to the system base, where the
-  nonlinear water column linearizes at another gate);
+  HYGOV (ANDES's differs from PSS/E's diagram: its integral gain is 1 instead of :math:`1/(rT_r)`,
+  and its gate, flow, limits and turbine damping are on the system base, where the nonlinear water
+  column linearizes at another gate; ``_andes_form``: ours with the data that make PSS/E's HYGOV
+  ANDES's, :data:`HYGOV_ANDES_FORM`);
 * stabilizers behind IEEEX1 exciters (a model both tools share exactly,
   ``docs/studies/andes_exciter_modes.py``): IEEEST on the speed, ST2CUT on the speed and the
   electrical power.
@@ -43,13 +44,20 @@ _IEEEST = {"MODE": 1, "A1": 0.01, "A2": 0.0, "A3": 0.0, "A4": 0.0, "A5": 0.0, "A
            "T3": 0.05, "T4": 0.01, "T5": 10.0, "T6": 10.0, "KS": 10.0, "VCU": 0.0, "VCL": 0.0}
 _ST2CUT = {"K1": 10.0, "T1": 0.02, "K2": -0.2, "T2": 0.05, "T3": 10.0, "T4": 10.0, "T5": 0.05, "T6": 0.01,
            "T7": 0.05, "T8": 0.01, "T9": 0.0, "T10": 0.0}
-#: case -> (model, changes to its test setup's data, exciter model under it or None)
+#: ANDES's HYGOV on a machine of base S_n under a system base S_b is PSS/E's with, k = S_n/S_b (9 on
+#: kundur): the water starting time and the turbine damping times k (its gate and flow are k times
+#: the machine's) and r T_r = k (its integral gain is 1 on the system-base gate)
+_K = 900.0 / 100.0
+HYGOV_ANDES_FORM = {"TW": 1.25 * _K, "Dturb": 0.5 * _K, "Tr": _K / 0.3}
+#: case -> (model, changes to its test setup's data, exciter model under it or None, further changes
+#: for ours only: ANDES runs the data without them)
 CASES = {
-    "kundur_ieeeg1_x4": ("IEEEG1", _HP_ONLY, None),
-    "kundur_ieeeg1_lp_x4": ("IEEEG1", {}, None),
-    "kundur_hygov_x4": ("HYGOV", {}, None),
-    "kundur_ieeest_x4": ("IEEEST", _IEEEST, "IEEEX1"),
-    "kundur_st2cut_x4": ("ST2CUT", _ST2CUT, "IEEEX1"),
+    "kundur_ieeeg1_x4": ("IEEEG1", _HP_ONLY, None, {}),
+    "kundur_ieeeg1_lp_x4": ("IEEEG1", {}, None, {}),
+    "kundur_hygov_x4": ("HYGOV", {}, None, {}),
+    "kundur_hygov_andes_form_x4": ("HYGOV", {}, None, HYGOV_ANDES_FORM),
+    "kundur_ieeest_x4": ("IEEEST", _IEEEST, "IEEEX1", {}),
+    "kundur_st2cut_x4": ("ST2CUT", _ST2CUT, "IEEEX1", {}),
 }
 
 
@@ -93,10 +101,14 @@ def kundur_with(model: str, dst: Path, changes: dict, exciter: str | None) -> Pa
     return dst
 
 
-def cases(tmp: Path) -> dict[str, tuple[Path, Path]]:
-    """case name -> (RAW, DYR)."""
-    return {name: (DATA / "andes" / "kundur.raw", kundur_with(model, tmp / f"{name}.dyr", changes, exc))
-            for name, (model, changes, exc) in CASES.items()}
+def cases(tmp: Path) -> dict[str, tuple[Path, Path, Path]]:
+    """case name -> (RAW, DYR for ANDES, DYR for ours)."""
+    out = {}
+    for name, (model, changes, exc, ours) in CASES.items():
+        dyr = kundur_with(model, tmp / f"{name}.dyr", changes, exc)
+        out[name] = (DATA / "andes" / "kundur.raw", dyr,
+                     kundur_with(model, tmp / f"{name}_ours.dyr", {**changes, **ours}, exc) if ours else dyr)
+    return out
 
 
 def main(argv=None) -> int:
@@ -111,10 +123,10 @@ def main(argv=None) -> int:
             for r in csv.DictReader(line for line in fh if not line.startswith("#")):
                 stored.setdefault(r["case"], []).append((float(r["freq_hz"]), float(r["damping_pct"])))
     rows = []
-    for name, (raw, dyr) in cases(tmp).items():
+    for name, (raw, dyr, dyr_ours) in cases(tmp).items():
         ref = stored.get(name, []) if args.compare else machines.andes_modes(raw, dyr)
         rows += [{"case": name, "freq_hz": f"{f:.6f}", "damping_pct": f"{z:.4f}"} for f, z in ref]
-        _, mine = machines.ours(raw, dyr)
+        _, mine = machines.ours(raw, dyr_ours)
         df = max((abs(fo - fa) / fa * 100 for (fa, _), (fo, _) in zip(ref, mine)), default=float("nan"))
         dz = max((abs(zo - za) for (_, za), (_, zo) in zip(ref, mine)), default=float("nan"))
         print(f"{name}: {len(ref)} ANDES modes, {len(mine)} ours; max |df| {df:.3g} %, "  # noqa: T201
