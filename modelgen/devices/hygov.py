@@ -27,6 +27,10 @@ the governor block; the two agree while the proportional part is small).  Linear
 converts gate to power); the mechanical power is taken as the torque, as for TGOV1.  Initialized
 from the T_m the machine needs: :math:`q_0 = g_0 = c_0 = x_{i0} = (T_m + A_t q_{NL})/(A_t - D_{turb}
 \\Delta\\omega)`, :math:`x_f = 0`, :math:`n_{ref} = \\Delta\\omega + R c_0`.
+
+ANDES 2.0's HYGOV works on the system base (gate, flow, limits, droops, damping) with a unit
+integral gain; it equals this model with :math:`T_W` and :math:`D_{turb}` times :math:`S_n/S_b` and
+:math:`rT_r = S_n/S_b` (``docs/validation.md``, ``docs/studies/andes_control_modes.py``).
 """
 from __future__ import annotations
 
