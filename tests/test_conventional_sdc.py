@@ -71,3 +71,19 @@ def test_controller_file_carries_the_output_limits(tuned, tmp_path):
 def test_bad_target_is_rejected():
     with pytest.raises(ValueError, match="zeta_target"):
         residue_angle_design(0.1 + 0.1j, complex(-0.1, 2.0), 1.2)
+
+
+@pytest.mark.slow
+def test_unreachable_target_raises_or_keeps_the_best_stable_design():
+    """On ieee50-thesis at 2x1800 MW (critical mode -2.4 %) a lead-lag on the best local current
+    does not reach 40 %: by default a NumericalFailure names the best damping; with accept_best
+    the best stable design comes back, its closed loop re-checked here by eigenvalues."""
+    from cases.errors import NumericalFailure
+    op = operating_point(load_case("ieee50-thesis"), 1800)
+    with pytest.raises(NumericalFailure, match=r"best stable damping 0\.\d+, target 0\.4"):
+        tune_conventional_sdc(op, zeta_target=0.4)
+    sdc, rep = tune_conventional_sdc(op, zeta_target=0.4, accept_best=True)
+    assert rep["target_reached"] is False and "target 0.4" in rep["target_missed"]
+    res = modal_analysis(closed_loop_linear(op, sdc.controller(), delay_s=0.0))
+    assert res.eigenvalues.real.max() <= 1e-6
+    assert rep["open_loop_damping"] < 0 < rep["closed_loop_damping"] < 0.4

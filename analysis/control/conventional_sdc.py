@@ -132,7 +132,8 @@ def _mode_near(res, lam0: complex):
 
 def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: str | None = None,
                           Tw: float = CONVENTIONAL_TW, max_iter: int = 8, tol: float = 2e-3,
-                          compensation: str = "auto", svc: str | None = None) -> tuple[LeadLagSDC, dict]:
+                          compensation: str = "auto", svc: str | None = None,
+                          accept_best: bool = False) -> tuple[LeadLagSDC, dict]:
     """Residue-angle design on ``signal`` (default: the best local candidate), gain corrected on
     the full closed loop until the critical mode's damping is within ``tol`` of the target.
     ``svc``: label of the SVC driven (default: the case's only one).
@@ -144,6 +145,10 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     ``compensation="auto"`` tries a lead design, then a lag design, and keeps the first one that
     reaches the target with a stable closed loop (a large lead raises the high-frequency gain and
     can destabilize the fast SVC voltage loop).
+
+    ``accept_best=True``: when no design reaches the target, return the stable design of the
+    highest critical-mode damping found instead of raising, with ``report["target_reached"]``
+    false (a study that must go on, e.g. ``factsdse demo``, reports the shortfall).
     """
     input_name = svc_input(op, svc)
     rk = rank_signals(op, input_name=input_name)
@@ -155,13 +160,30 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
         rk = rank_signals(op, input_name=input_name, extra=[(sig, "angle" if "th" in signal else "current", buses)])
     cand = rk.best(local=True, kind="current") if signal is None else rk.get(signal)
     kinds = ("lead", "lag") if compensation == "auto" else (compensation,)
-    errors = []
+    errors, fallbacks = [], []
     for kind in kinds:
         try:
             return _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind)
+        except _TargetMissed as exc:
+            errors.append(f"{kind}: {exc}")
+            fallbacks.append(exc.best)
         except ArithmeticError as exc:
             errors.append(f"{kind}: {exc}")
+    if accept_best and fallbacks:
+        sdc, report = max(fallbacks, key=lambda b: b[1]["closed_loop_damping"])
+        report["target_missed"] = "; ".join(errors)
+        log.warning("conventional SDC: target %.3f not reached, best stable design kept (%.4f): %s",
+                    zeta_target, report["closed_loop_damping"], report["target_missed"])
+        return sdc, report
     raise NumericalFailure("conventional SDC: no design reached the target; " + "; ".join(errors))
+
+
+class _TargetMissed(NumericalFailure):
+    """A stable design was found but its damping misses the target; ``best`` = (sdc, report)."""
+
+    def __init__(self, message: str, best):
+        super().__init__(message)
+        self.best = best
 
 
 def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
@@ -208,11 +230,13 @@ def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
         raise NumericalFailure(f"{kind} design: closed loop unstable at every gain tried")
     K1, m1, res = best
     sdc.K = K1
-    if abs(m1.damping - zeta_target) > 5 * tol:
-        raise NumericalFailure(f"{kind} design: best stable damping {m1.damping:.4f}, target {zeta_target}")
     report = {"signal": cand.name, "compensation": kind, "residue": cand.residue, "open_loop": lam0,
               "open_loop_damping": rk.mode.damping, "closed_loop": m1.eigenvalue,
               "closed_loop_damping": m1.damping, "closed_loop_freq_hz": m1.freq_hz,
               "min_em_damping": min(m.damping for m in res.electromechanical()),
-              "history": hist}
+              "history": hist, "target": zeta_target,
+              "target_reached": bool(abs(m1.damping - zeta_target) <= 5 * tol)}
+    if not report["target_reached"]:
+        raise _TargetMissed(f"{kind} design: best stable damping {m1.damping:.4f}, target {zeta_target}",
+                            (sdc, report))
     return sdc, report

@@ -154,18 +154,20 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     remote = sig.get("best_remote", "I63-66")
     local = sig.get("best_local_at_svc_bus", "I44-45")
     op18 = operating_point(case, 1800)
-    sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local)
+    sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local, accept_best=True)
     conv_path = out / "conventional_sdc.json"
     save_controller(sdc.controller(), conv_path, remote_inputs=[], extra={"design": "residue-angle lead-lag"})
     summary["conventional_sdc"] = {"signal": local, "K": sdc.K, "Tw": sdc.Tw, "T1": sdc.T1, "T2": sdc.T2,
-                                   "stages": sdc.stages, "op_mw": 1800,
+                                   "stages": sdc.stages, "op_mw": 1800, "target": rep["target"],
+                                   "target_reached": rep["target_reached"],
                                    "open_loop": {"damping": rep["open_loop_damping"]},
                                    "closed_loop": {"damping": rep["closed_loop_damping"],
                                                    "freq_hz": rep["closed_loop_freq_hz"]},
                                    "thesis_table_4_1": {"damping": THESIS_TABLE_4_1_CONVENTIONAL[0],
                                                         "freq_hz": THESIS_TABLE_4_1_CONVENTIONAL[1]}}
     say(f"conventional SDC on {local}: {100 * rep['closed_loop_damping']:.2f} % at 2x1800 MW "
-        f"(thesis 9.64 %)")
+        f"(thesis 9.64 %)" + ("" if rep["target_reached"] else
+                              f"; the {100 * rep['target']:.0f} % target is not reached: best stable design kept"))
     ctrl_path = out / "tiso_sdc.json"
     try:
         # the TISO's local signal: the active power flow at the SVC bus (docs/design.md section 4);
