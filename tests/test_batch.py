@@ -106,3 +106,33 @@ def test_ringdown_without_a_mode_near_the_target_gives_nan():
     t, y, _, _ = _ringdown()
     far = oscillation_metrics(t, y, 2.0, f_target=2.0)
     assert math.isnan(far["damping"]) and math.isnan(far["freq_hz"])
+
+
+class _Captured(Exception):
+    pass
+
+
+def test_task_case_overrides_the_scenario_case(monkeypatch):
+    """fault-bus33 names ieee50; a task with ``case`` simulates that case (the demo on
+    ieee50-thesis), at the scenario's operating point; the demo's tasks all carry its case."""
+    import analysis.control.cosim as cosim
+    from analysis.dynamics.events import load_scenario
+    from analysis.studies.stages import case_tasks
+    seen = {}
+
+    def fake_run(op, events, cfg, *, t_end, **kw):
+        seen.update(case=op.case.name, events=events, t_end=t_end)
+        raise _Captured
+
+    monkeypatch.setattr(cosim, "run_closed_loop", fake_run)
+    sc = load_scenario("fault-bus33")
+    assert sc.case == "ieee50"
+    for case in ("ieee50-thesis", None):
+        seen.clear()
+        task = {"scenario": "fault-bus33", "kind": "A", "f_target": 0.26, **({"case": case} if case else {})}
+        with pytest.raises(_Captured):
+            run_task(task)
+        assert seen["case"] == f"{case or 'ieee50'}@{sc.op_mw:g}" and seen["t_end"] == sc.t_end
+    tasks = case_tasks({"tiso": "k.json", "conventional": "c.json"}, "ieee50-thesis")
+    assert tasks and all(t["case"] == "ieee50-thesis" for t in tasks)
+    assert all("case" not in t for t in case_tasks({"tiso": "k.json", "conventional": "c.json"}))

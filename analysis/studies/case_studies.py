@@ -3,8 +3,10 @@
 A *task* is a plain dict (so it can travel to a Dask worker and into a CSV row):
 ``{"scenario": "fault-bus7", "kind": "C", "noise": 0.001, "noise_type": "white",
 "seed": 0, "remote_signal": ..., "controller": path, "conventional": path,
-"remote_lost_at": None, "t_end": 20.0}``.  :func:`run_task` turns it into one
-closed-loop run and a row of metrics:
+"remote_lost_at": None, "t_end": 20.0}``, optionally ``"case": "ieee50-thesis"``: the case
+simulated, overriding the scenario file's ``case`` (the scenario files name ``ieee50``; a study on
+another case, e.g. ``factsdse demo ieee50-thesis``, passes its own so the faults are applied to
+the case it designed for).  :func:`run_task` turns it into one closed-loop run and a row of metrics:
 
 * ``damping``, ``freq_hz``: the post-fault inter-area oscillation identified by
   the matrix pencil from the G93-G145 rotor-angle difference (``task["monitor"]``
@@ -94,7 +96,8 @@ def run_task(task: dict, *, keep_run: bool = False):
     ----------
     task : dict
         The task (module docstring): ``scenario``, ``kind`` (A-D), controller paths, noise,
-        seed, optional ``op_mw``, ``t_end``, ``monitor``, ``f_target``, ``remote_lost_at``.
+        seed, optional ``case`` (overrides the scenario's case), ``op_mw``, ``t_end``, ``monitor``,
+        ``f_target``, ``remote_lost_at``.
     keep_run : bool
         Also return the :class:`~analysis.control.cosim.ClosedLoopRun`.
 
@@ -108,7 +111,7 @@ def run_task(task: dict, *, keep_run: bool = False):
     from analysis.steady.operating_point import operating_point
     from cases.catalog import load_case
     sc = load_scenario(task["scenario"])
-    case = load_case(sc.case)
+    case = load_case(task.get("case") or sc.case)
     op_mw = task.get("op_mw", sc.op_mw)
     cfg = load_loop_config(task)
     op = operating_point(case, op_mw)

@@ -315,9 +315,12 @@ def stage_estimator(case, out: Path, summary: dict, say, results) -> None:
 
 # -------------------------------------------------------------------------- cases
 
-def case_tasks(controllers: dict) -> list[dict]:
+def case_tasks(controllers: dict, case: str | None = None) -> list[dict]:
+    """The case-study tasks; ``case``: the case simulated (overrides the scenario files' ``ieee50``)."""
     tiso, conv = controllers["tiso"], controllers["conventional"]
     base = {"controller": tiso, "conventional": conv, "noise": 0.001, "noise_type": "white", "seed": 0}
+    if case is not None:
+        base["case"] = case
     tasks = []
     for sc in CASE_STUDY_SCENARIOS:
         for kind in "ABCD":
@@ -342,7 +345,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
         say("case studies skipped: no controller")
         return
     csv_path = out / "case_studies.csv"
-    tasks = case_tasks(ctrls)
+    tasks = case_tasks(ctrls, case.name)
     run_batch(tasks, csv_path, progress=say)
     import csv
     with open(csv_path, newline="") as fh:
@@ -367,7 +370,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     for sc in MAIN_SCENARIOS:
         runs = {}
         for kind in "ABCD":
-            row, run = run_task({"scenario": sc, "kind": kind, "controller": ctrls["tiso"],
+            row, run = run_task({"scenario": sc, "kind": kind, "case": case.name, "controller": ctrls["tiso"],
                                  "conventional": ctrls["conventional"], "noise": 0.001, "seed": 0}, keep_run=True)
             runs[kind] = run
         tr = runs["A"].trajectory
