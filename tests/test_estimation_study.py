@@ -222,3 +222,23 @@ def test_bad_datum_monte_carlo_through_dask():
     assert hi["detection_rate"] == 1.0 and hi["replaced"] == 40       # thesis: detected in every run
     assert lo["detection_rate"] < 0.5                                 # thesis Q: lambda ~ 1.1 < 2
     assert hi["false_alarm_rate_channel"] < 0.1
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_thesis_study_studies_the_case_it_is_given(monkeypatch, tmp_path):
+    """The Section 3.4 study runs on the caller's case (ieee50 by default), not a fixed one."""
+    import analysis.studies.estimation_study as es
+    seen = []
+
+    def fake(case, scenario, **kw):
+        seen.append(case.name)
+        raise _Stop
+
+    monkeypatch.setattr(es, "true_trajectory", fake)
+    for arg, name in ((None, "ieee50"), ("ieee50-thesis", "ieee50-thesis"), (load_case("kundur2"), "kundur2")):
+        with pytest.raises(_Stop):
+            es.thesis_study(tmp_path, **({} if arg is None else {"case": arg}))
+        assert seen[-1] == name

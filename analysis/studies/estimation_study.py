@@ -11,7 +11,7 @@ percent) and MAE (eqs. 3.27-3.28, rad).  Angle errors are taken modulo :math:`2\
 simulator's angles are only defined modulo :math:`2\\pi`.
 
 Thesis study (:func:`thesis_study`, ``python -m analysis.studies.estimation_study OUT_DIR``):
-Section 3.4 scenario (ieee50 at 2x1700 MW, three-phase fault at bus 7 at 5 s cleared after
+Section 3.4 scenario (``case``, default ieee50, at 2x1700 MW, three-phase fault at bus 7 at 5 s cleared after
 0.1 s, sigma = 0.001, :math:`P_0 = Q = 0.001^2 I`, alpha = 0.8, beta = 0.1), Table 3.1 pairs,
 the plots of Figs 3.2-3.5 and 3.13, the bad-datum Monte Carlo of Figs 3.8-3.10 and a long-run
 covariance check.  Monte Carlo runs use a window of the record around the bad datum (the
@@ -412,17 +412,18 @@ def plot_lambda_runs(path, lam_runs: dict, n_runs: int, threshold: float = 2.0) 
     fig.savefig(path)
 
 
-def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None) -> dict:
-    """Section 3.4 on our ieee50 model (module docstring); writes PNGs, returns the numbers."""
+def thesis_study(out_dir, *, case="ieee50", n_runs=500, t_end=21.0, workers=2, tune_pairs=None) -> dict:
+    """Section 3.4 on ``case`` (a case name or a loaded case; module docstring); writes PNGs,
+    returns the numbers (``res["case"]``: the case's name)."""
     from analysis.dynamics.events import load_scenario
     from analysis.estimation.estimator import series_current_magnitude
     from cases.catalog import load_case
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    case = load_case("ieee50")
+    case = load_case(case) if isinstance(case, str) else case
     t, v, _ = true_trajectory(case, load_scenario("fault-bus7"), t_end=t_end)
     model = MeasurementModel(case, case_placement(case))
-    res = {"n_states": model.n_states, "n_measurements": model.n_measurements, "frames": len(t)}
+    res = {"case": case.name, "n_states": model.n_states, "n_measurements": model.n_measurements, "frames": len(t)}
     kw = dict(sigma=1e-3, seed=1, alpha=0.8, beta=0.1, Q=1e-6, P0=1e-6)
     py = run_estimation(model, t, v, **kw)
     c = run_estimation(model, t, v, engine="c", **kw)
@@ -457,9 +458,9 @@ def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None)
             "first_disturbance_t": float(t[r.disturbance][0]) if r.disturbance.any() else None,
             "theta7_lambda_at_5.01": float(r.lam[int(np.argmin(np.abs(t - 5.01))), model.channel_index("theta@7")])}
     _plot(out / "est_mape_k.png", t, [(py.mape_k, "MAPE(k)", "-")], ylabel="MAPE(k) (%)", logy=True,
-          title="ieee50, fault at bus 7 (5 s): MAPE(k) of the bus-voltage magnitudes (eq. 3.25)")
+          title=f"{case.name}, fault at bus 7 (5 s): MAPE(k) of the bus-voltage magnitudes (eq. 3.25)")
     _plot(out / "est_mae_k.png", t, [(py.mae_k, "MAE(k)", "-")], ylabel="MAE(k) (rad)", logy=True,
-          title="ieee50, fault at bus 7 (5 s): MAE(k) of the bus-voltage angles (eq. 3.27)")
+          title=f"{case.name}, fault at bus 7 (5 s): MAE(k) of the bus-voltage angles (eq. 3.27)")
     i6 = case.bus_index()[6]
     for what, col, unit, name in (("angle", i6, "rad", "est_bus6_angle.png"), ("magnitude", nb + i6, "pu",
                                                                            "est_bus6_magnitude.png")):
@@ -507,13 +508,14 @@ def thesis_study(out_dir, *, n_runs=500, t_end=21.0, workers=2, tune_pairs=None)
 def main(argv=None) -> int:
     import argparse
     import json
-    ap = argparse.ArgumentParser(description="thesis Section 3.4 study on ieee50 (writes PNGs and JSON)")
+    ap = argparse.ArgumentParser(description="thesis Section 3.4 study on a case (writes PNGs and JSON)")
     ap.add_argument("out", help="directory for the PNGs (docs/img)")
+    ap.add_argument("--case", default="ieee50", help="the case studied (default ieee50)")
     ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--json", help="write the numbers to this file")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
-    res = thesis_study(args.out, n_runs=args.runs)
+    res = thesis_study(args.out, case=args.case, n_runs=args.runs)
     text = json.dumps(res, indent=1, default=float)
     if args.json:
         Path(args.json).write_text(text)
