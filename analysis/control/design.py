@@ -21,9 +21,11 @@ Pipeline (:func:`design_tiso`; every default in :data:`analysis.control.spec.DES
    :math:`\\zeta \\ge \\zeta_{min}`, :math:`\\mathrm{Re}\\,s \\le -\\alpha` (``zeta``, or ``zeta_lost``
    for the plants that lost the remote signal; one Lyapunov certificate per plant), then H-inf
    steps on the input-disturbance channel (:func:`performance_weights`).  The start is the
-   residue-angle lead-lags on the local and the remote signal (:func:`initial_tiso`), balanced-
-   truncated to ``controller_order``; the roll-off low-pass and the washout :math:`sT_w/(1+sT_w)`
-   are fixed blocks in front of the SVC input (``with_output_filter``).  The result is then
+   residue-angle lead-lags on the local and the remote signal (:func:`initial_tiso`; when their
+   damping targets ``sdc_zeta``/``remote_zeta`` are out of reach, the best stable lead-lag, with
+   ``target_reached`` false in the report's ``initial``), balanced-truncated to ``controller_order``;
+   the roll-off low-pass and the washout :math:`sT_w/(1+sT_w)` are fixed blocks in front of the
+   SVC input (``with_output_filter``).  The result is then
    balanced-truncated to the lowest order that keeps every design plant's poles in its region
    (:func:`reduce_controller`).
 4. **Verification, never trusting the solver.** (b) eigenvalues of the closed loop of the *full,
@@ -309,9 +311,18 @@ def _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw, svc=None):
     # the local signal is an active power flow at the SVC bus: the current magnitudes there
     # rectify the SVC's own reactive action (docs/design.md, section 4)
     local = local or rk.best(local=True, kind="power", measured_at=svc_bus).name
+    # only the start of the TISO: when ``sdc_zeta`` is out of reach (e.g. ieee50-thesis, whose
+    # critical mode is unstable at the heaviest point) the best stable lead-lag is the start, and
+    # ``sdc_rep["target_reached"]`` false says so in the design's report
     sdc, sdc_rep = tune_conventional_sdc(operating_point(case, max(ops_mw)), sdc_zeta, signal=local, Tw=Tw,
-                                         svc=rk.input_name.partition(".")[0])
+                                         svc=rk.input_name.partition(".")[0], accept_best=True)
     return op_mid, remote, local, sdc, sdc_rep
+
+
+def _start_report(rep: dict) -> dict:
+    """What the design report keeps of a lead-lag start's tuning (target reached or the best kept)."""
+    return {"target": rep.get("target"), "target_reached": bool(rep.get("target_reached", True)),
+            "closed_loop_damping": rep.get("closed_loop_damping"), "target_missed": rep.get("target_missed")}
 
 
 def _unstable(ver: list[dict]) -> list[dict]:
@@ -359,7 +370,12 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     remote_sdc = None
     if remote_zeta is not None:
         # the wide-area path: a residue-angle lead-lag on the remote signal at the middle point
-        remote_sdc, _ = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw, svc=sdc.svc)
+        remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw, svc=sdc.svc,
+                                                  accept_best=True)
+    for what, rep_ in (("local", sdc_rep), ("remote", r_rep if remote_sdc is not None else None)):
+        if rep_ is not None and not rep_.get("target_reached", True):
+            log.warning("design: the %s lead-lag start misses its target (best stable kept, damping %.4f): %s",
+                        what, rep_["closed_loop_damping"], rep_.get("target_missed"))
     K0 = initial_tiso(sdc, remote, remote_sdc)
     if controller_order < K0.order:      # the LMI size grows with the order: start from the
         red0 = balanced_reduction(K0.as_plant(), controller_order)   # truncated lead-lags
@@ -409,10 +425,11 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
              "alpha": alpha, "stop_reason": rep.stop_reason,
              "solver_retries": rep.solver_retries, "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
              "u_weight": u_weight, "y_weights": list(map(float, y_weights)),
-             "initial": {"local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages},
+             "initial": {"local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages,
+                                   **_start_report(sdc_rep)},
                          "remote": None if remote_sdc is None else
                          {"K": remote_sdc.K, "T1": remote_sdc.T1, "T2": remote_sdc.T2,
-                          "stages": remote_sdc.stages}},
+                          "stages": remote_sdc.stages, **_start_report(r_rep)}},
              "conventional": sdc_rep, "order_reduction": order_info, "verification_full_order": ver_full}
     synth.update({"sampled_verification": sampled, "nonlinear_verification": nl,
                   "implementation": {**impl, "input_delay_s": input_delay_s, "rolloff_hz": rolloff_hz,
@@ -574,7 +591,8 @@ def residue_tiso(case, ops_mw, *, remote=None, local=None, Tw=RESIDUE_DESIGN.Tw,
     """
     t0 = time.perf_counter()
     op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw, svc)
-    remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw, svc=sdc.svc)
+    remote_sdc, r_rep = tune_conventional_sdc(op_mid, remote_zeta, signal=remote, Tw=Tw, svc=sdc.svc,
+                                              accept_best=True)
     K0 = initial_tiso(sdc, remote, remote_sdc)
     notes = ("residue-angle TISO (lead-lags on the remote and the local signal, one washout), "
              "verified on the full model; NOT the LMI-certified robust design"
@@ -592,5 +610,5 @@ def residue_tiso(case, ops_mw, *, remote=None, local=None, Tw=RESIDUE_DESIGN.Tw,
                                             "lmi_synthesis_failed": reason, "verification": ver})
     synth = {"method": "residue-angle", "remote": {"K": remote_sdc.K, "T1": remote_sdc.T1, "T2": remote_sdc.T2,
                                                   "stages": remote_sdc.stages, "report": r_rep},
-             "local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages}}
+             "local": {"K": sdc.K, "T1": sdc.T1, "T2": sdc.T2, "stages": sdc.stages, **_start_report(sdc_rep)}}
     return DesignResult(total, K0, (remote, local), ver, [], synth, timing, [notes])
