@@ -69,6 +69,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -88,7 +89,7 @@ import scipy.sparse as sp
 from modelgen.system import System, device_functions
 
 __all__ = ["SystemFunctions", "assemble", "network_matrix", "cache_dir", "compile_devices",
-           "install_compiled", "CompileResult", "LUSolver", "lu_kernel"]
+           "install_compiled", "CompileResult", "LUSolver", "lu_kernel", "function_name"]
 
 log = logging.getLogger(__name__)
 
@@ -216,13 +217,22 @@ def assemble(system: System, functions: dict | None = None) -> SystemFunctions:
     S_r = _selection(rows_all, nz_, len(rows_all))
     r_out = ca.mtimes(S_r, ca.vertcat(*r_parts)) if r_parts else ca.MX(nz_, 1)
     j_out = ca.mtimes(S_j, ca.vertcat(*j_parts)) if j_parts else ca.MX(len(ukey), 1)
-    rfun = ca.Function(f"{system.name}_res".replace("@", "_at_").replace(".", "_"), [v], [ca.densify(r_out)],
-                       ["v"], ["R_dev"])
-    jfun = ca.Function(f"{system.name}_jac_z".replace("@", "_at_").replace(".", "_"), [v],
-                       [ca.densify(j_out)], ["v"], ["nz"])
+    rfun = ca.Function(function_name(system.name, "res"), [v], [ca.densify(r_out)], ["v"], ["R_dev"])
+    jfun = ca.Function(function_name(system.name, "jac_z"), [v], [ca.densify(j_out)], ["v"], ["nz"])
     return SystemFunctions(rfun, jfun, indptr, indices, positions(diag, diag),
                            positions(net_r, net_c), (br, bc), n_v, p_slices, lim_slices,
                            compiled=bool(functions))
+
+
+def function_name(system_name: str, suffix: str) -> str:
+    """A CasADi (and C) function name for ``system_name``'s ``suffix`` function: ``@`` becomes
+    ``_at_``, every other run of characters outside ``[A-Za-z0-9]`` one underscore, a leading digit
+    gets an ``s`` (``ieee50-thesis@1700`` -> ``ieee50_thesis_at_1700_res``; case names may
+    carry ``-``, which CasADi refuses)."""
+    stem = re.sub(r"[^A-Za-z0-9]+", "_", system_name.replace("@", "_at_")).strip("_") or "system"
+    if not stem[0].isalpha():
+        stem = "s" + stem
+    return f"{stem}_{suffix}"
 
 
 def network_matrix(sf: SystemFunctions, system: System, ybus: sp.spmatrix) -> np.ndarray:

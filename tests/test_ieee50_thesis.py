@@ -137,6 +137,19 @@ def test_signed_impedances_follow_case145():
     assert np.sum(br["r"] < 0) == 224
 
 
+def test_case_simulates_despite_the_dash_in_its_name(case):
+    """The case name's ``-`` is no valid CasADi function name: the simulator's compiled system
+    functions get a sanitised one (it once crashed ``factsdse demo ieee50-thesis``'s estimator stage)."""
+    from analysis.dynamics.events import load_scenario
+    from analysis.dynamics.simulate import simulate
+    from modelgen.codegen import function_name
+    assert function_name("ieee50-thesis@1700", "res") == "ieee50_thesis_at_1700_res"
+    assert function_name("kundur2@1.5", "jac_z") == "kundur2_at_1_5_jac_z"
+    assert function_name("50--x", "res") == "s50_x_res"
+    tr = simulate(operating_point(case, 1800), load_scenario("fault-bus33"), t_end=5.3)
+    assert tr.t[-1] == pytest.approx(5.3) and np.all(np.isfinite(tr.channel("G93.delta_rel")[0]))
+
+
 # ------------------------------------------------------------------ slow: Table 2.1 targets
 @pytest.mark.slow
 @pytest.mark.parametrize("op", OPS)
