@@ -4,8 +4,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from analysis.cli.args import positive_int
+from analysis.cli.args import bounded_float, positive_int
 from analysis.studies.demo import Progress, run_demo
+from analysis.studies.thesis import DESIGN_ZETA
 from cases.errors import BadInputError
 
 __all__ = ["register", "cmd_demo", "cmd_batch"]
@@ -13,7 +14,7 @@ __all__ = ["register", "cmd_demo", "cmd_batch"]
 def cmd_demo(args) -> int:
     from analysis.cli.paths import check_output_path
     check_output_path(args.out, "--out", "dir")
-    summary = run_demo(args.case, Path(args.out))
+    summary = run_demo(args.case, Path(args.out), zeta=args.zeta, zeta_lost=args.zeta_lost)
     print(f"\nreport written to {args.out}/index.md, numbers in {args.out}/summary.json")
     print(f"{'G93 & G110':>12} {'ours':>22} {'thesis':>22}")
     for r in summary["open_loop_modes"]:
@@ -69,6 +70,12 @@ def register(sub):
     sp = sub.add_parser("demo", help="the whole study on ieee50 with a report folder")
     sp.add_argument("case", nargs="?", default="ieee50")
     sp.add_argument("--out", default="report", help="report folder (default ./report)")
+    sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=DESIGN_ZETA,
+                    help=f"TISO LMI design: damping sought with both signals (default {DESIGN_ZETA:g}, "
+                         "as 'factsdse design --zeta')")
+    sp.add_argument("--zeta-lost", type=bounded_float(0.0, 0.9),
+                    help="TISO LMI design: damping sought with the remote signal lost (default: the design's "
+                         "min(zeta, 0.08), as 'factsdse design --zeta-lost')")
     sp.set_defaults(func=cmd_demo)
     sp = sub.add_parser("batch", help="scenarios x cases x noise seeds through Dask, into one CSV")
     sp.add_argument("--scenarios", default="fault-bus7,fault-bus33", help="comma-separated scenario names/files")

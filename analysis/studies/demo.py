@@ -74,13 +74,20 @@ def stage_modes(case, out: Path, summary: dict, say) -> dict:
     return results
 
 
-def run_demo(case_name: str, out: Path, say=None) -> dict:
+def run_demo(case_name: str, out: Path, say=None, *, zeta: float | None = None,
+             zeta_lost: float | None = None) -> dict:
+    """The whole study on ``case_name`` into the folder ``out`` (module docstring).  ``zeta`` /
+    ``zeta_lost``: the TISO LMI design's pole-region damping with both signals / the remote lost
+    (default :data:`analysis.studies.thesis.DESIGN_ZETA` and the design's own rule for the lost
+    one); ``summary["design_options"]`` records them."""
+    from analysis.studies.thesis import DESIGN_ZETA
     from cases.catalog import load_case
     say = say or Progress()
     out = Path(out)
     case = load_case(case_name)              # a bad case name leaves no report folder behind
     out.mkdir(parents=True, exist_ok=True)
-    summary: dict = {"case": case.name, "schema": "factsdse-demo-1"}
+    summary: dict = {"case": case.name, "schema": "factsdse-demo-1",
+                     "design_options": {"zeta": DESIGN_ZETA if zeta is None else zeta, "zeta_lost": zeta_lost}}
     say(f"case {case.name}: {case.buses.rows} buses, {case.machines.rows} machines")
     results = stage_modes(case, out, summary, say)
     for name, stage in STAGES:

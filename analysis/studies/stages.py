@@ -92,19 +92,20 @@ def _design_key(case, remote, local, zeta) -> str:
     return h.hexdigest()[:16]
 
 
-def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str = "lmi") -> dict:
+def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str = "lmi",
+                   zeta_lost: float | None = None) -> dict:
     """The TISO SDC, from the disk cache when the same inputs were designed before.
 
     ``method="lmi"`` (the demo's default): the multi-plant fixed-order LMI design
-    (:func:`analysis.control.design.design_tiso`, damping ``zeta`` with both signals, its default
-    ``min(zeta, ZETA_LOST_MAX)`` with the remote signal lost); should it fail, the failure is
+    (:func:`analysis.control.design.design_tiso`, damping ``zeta`` with both signals, ``zeta_lost``
+    or its default ``min(zeta, ZETA_LOST_MAX)`` with the remote signal lost); should it fail, the failure is
     reported and the residue-angle TISO (:func:`analysis.control.design.residue_tiso`, verified on
     the full model) is used instead, named as such in the files.  ``"residue"``: the residue-angle TISO directly.
     """
     from analysis.control.design import design_tiso, residue_tiso
     from modelgen.codegen import cache_dir
     from optim.lmi import SynthesisError
-    key = _design_key(case, remote, local, f"{zeta}|{method}|v2")
+    key = _design_key(case, remote, local, f"{zeta}|{method}|v2" + ("" if zeta_lost is None else f"|{zeta_lost}"))
     cached = cache_dir() / "designs" / f"tiso_{key}.json"
     if cached.exists():
         shutil.copy(cached, out_json)
@@ -113,7 +114,7 @@ def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str =
     res = None
     if method == "lmi":
         try:
-            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json)
+            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json, zeta_lost=zeta_lost)
         except (SynthesisError, ArithmeticError) as exc:
             say(f"design: LMI synthesis FAILED ({exc}); using the residue-angle TISO")
             reason = str(exc)
@@ -173,7 +174,9 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
         # the TISO's local signal: the active power flow at the SVC bus (docs/design.md section 4);
         # the conventional SDC above keeps the thesis's current signal for Table 4.1
         tiso_local = sig.get("best_local_power_at_svc_bus", local)
-        meta = _cached_design(case, remote, tiso_local, DESIGN_ZETA, ctrl_path, say)
+        opts = summary.get("design_options") or {}
+        zeta, zeta_lost = opts.get("zeta", DESIGN_ZETA), opts.get("zeta_lost")
+        meta = _cached_design(case, remote, tiso_local, zeta, ctrl_path, say, zeta_lost=zeta_lost)
     except (ArithmeticError, RuntimeError, ValueError) as exc:
         say(f"design FAILED: {exc}")
         summary["tiso_design"] = {"error": str(exc)}
@@ -219,7 +222,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     # the thesis's alternative wide-area signal (sec. 2.7, Table 2.4): same design, angle signal
     angle_path = out / "tiso_sdc_angle_signal.json"
     try:
-        _cached_design(case, ANGLE_SIGNAL, tiso_local, DESIGN_ZETA, angle_path, say)
+        _cached_design(case, ANGLE_SIGNAL, tiso_local, zeta, angle_path, say, zeta_lost=zeta_lost)
         rows_a = []
         angle = load_controller(angle_path)
         for mw in DESIGN_OPS:
