@@ -14,12 +14,13 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+from conftest import DATA_SKIP
 
 STUDY = Path(__file__).resolve().parents[1] / "docs" / "studies" / "andes_modes.py"
 _spec = importlib.util.spec_from_file_location("andes_modes_study", STUDY)
 study = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(study)
-pytestmark = pytest.mark.skipif(not (study.DATA / "andes" / "kundur.raw").is_file(), reason="needs ../shared/data")
+pytestmark = pytest.mark.skipif(not (study.DATA / "andes" / "kundur.raw").is_file(), reason=DATA_SKIP)
 
 
 def _stored():

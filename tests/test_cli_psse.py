@@ -7,13 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP
 
 from analysis.cli.main import main
 from cases.convert import main as convert_main
 from cases.store import read_case
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "andes"
-pytestmark = pytest.mark.skipif(not (DATA / "kundur.raw").is_file(), reason="needs ../shared/data")
+pytestmark = pytest.mark.skipif(not (DATA / "kundur.raw").is_file(), reason=DATA_SKIP)
 OVERLAY = """
 [[svc]]
 bus = 7

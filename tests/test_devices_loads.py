@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP
 from devicekit import Setup, evaluate, instance
 
 from analysis.steady.operating_point import operating_point
@@ -54,7 +55,7 @@ def _kundur(loads):
     return from_psse(read_raw(DATA / "kundur.raw"), read_dyr(DATA / "kundur_gencls.dyr"), loads=loads)
 
 
-needs_data = pytest.mark.skipif(not (DATA / "kundur.raw").is_file(), reason="needs ../shared/data")
+needs_data = pytest.mark.skipif(not (DATA / "kundur.raw").is_file(), reason=DATA_SKIP)
 
 
 @needs_data

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import DATA_SKIP
 
 from analysis.steady.operating_point import operating_point
 from analysis.steady.powerflow import solve_power_flow
@@ -26,7 +27,7 @@ from cases.psse.raw import read_raw
 from modelgen.devices import REGISTRY
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
-pytestmark = pytest.mark.skipif(not (DATA / "andes" / "ieee14.raw").is_file(), reason="needs ../shared/data")
+pytestmark = pytest.mark.skipif(not (DATA / "andes" / "ieee14.raw").is_file(), reason=DATA_SKIP)
 
 
 def _stored_mismatch(case):
