@@ -136,3 +136,6 @@ def test_task_case_overrides_the_scenario_case(monkeypatch):
     tasks = case_tasks({"tiso": "k.json", "conventional": "c.json"}, "ieee50-thesis")
     assert tasks and all(t["case"] == "ieee50-thesis" for t in tasks)
     assert all("case" not in t for t in case_tasks({"tiso": "k.json", "conventional": "c.json"}))
+    # a failed TISO design leaves cases A (no SDC) and D (conventional) to run
+    only = case_tasks({"conventional": "c.json"}, "ieee50-thesis")
+    assert only and {t["kind"] for t in only} == {"A", "D"}

@@ -158,6 +158,8 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local, accept_best=True)
     conv_path = out / "conventional_sdc.json"
     save_controller(sdc.controller(), conv_path, remote_inputs=[], extra={"design": "residue-angle lead-lag"})
+    # cases A and D need no TISO: they run even when its design fails below
+    summary["controllers"] = {"conventional": str(conv_path)}
     summary["conventional_sdc"] = {"signal": local, "K": sdc.K, "Tw": sdc.Tw, "T1": sdc.T1, "T2": sdc.T2,
                                    "stages": sdc.stages, "op_mw": 1800, "target": rep["target"],
                                    "target_reached": rep["target_reached"],
@@ -218,7 +220,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                               "zeta_min_remote_lost": meta.get("zeta_min_remote_lost"),
                               "closed_loop": rows, "design_meta": {k: v for k, v in meta.items()
                                                                                   if k != "verification"}}
-    summary["controllers"] = {"tiso": str(ctrl_path), "conventional": str(conv_path)}
+    summary["controllers"]["tiso"] = str(ctrl_path)
     # the thesis's alternative wide-area signal (sec. 2.7, Table 2.4): same design, angle signal
     angle_path = out / "tiso_sdc_angle_signal.json"
     try:
@@ -319,15 +321,18 @@ def stage_estimator(case, out: Path, summary: dict, say, results) -> None:
 # -------------------------------------------------------------------------- cases
 
 def case_tasks(controllers: dict, case: str | None = None) -> list[dict]:
-    """The case-study tasks; ``case``: the case simulated (overrides the scenario files' ``ieee50``)."""
-    tiso, conv = controllers["tiso"], controllers["conventional"]
+    """The case-study tasks; ``case``: the case simulated (overrides the scenario files' ``ieee50``).
+    Without a ``tiso`` controller (its design failed) only cases A (no SDC) and D (conventional)."""
+    tiso, conv = controllers.get("tiso"), controllers["conventional"]
     base = {"controller": tiso, "conventional": conv, "noise": 0.001, "noise_type": "white", "seed": 0}
     if case is not None:
         base["case"] = case
     tasks = []
     for sc in CASE_STUDY_SCENARIOS:
-        for kind in "ABCD":
+        for kind in ("ABCD" if tiso else "AD"):
             tasks.append({**base, "scenario": sc, "kind": kind})
+    if not tiso:
+        return tasks
     for sigma, kind in ((0.01, "white"), (0.05, "white"), (0.01, "pink")):
         tasks.append({**base, "scenario": "fault-bus33", "kind": "C", "noise": sigma, "noise_type": kind})
     tasks.append({**base, "scenario": "fault-bus33", "kind": "C", "remote_lost_at": 6.0})
@@ -347,6 +352,9 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     if not ctrls:
         say("case studies skipped: no controller")
         return
+    kinds = "ABCD" if ctrls.get("tiso") else "AD"
+    if kinds == "AD":
+        say("case studies: no TISO SDC (its design failed), so only cases A (no SDC) and D (conventional)")
     csv_path = out / "case_studies.csv"
     tasks = case_tasks(ctrls, case.name)
     run_batch(tasks, csv_path, progress=say)
@@ -372,8 +380,8 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     # figures of the two main scenarios (local runs: the batch keeps rows, not trajectories)
     for sc in MAIN_SCENARIOS:
         runs = {}
-        for kind in "ABCD":
-            row, run = run_task({"scenario": sc, "kind": kind, "case": case.name, "controller": ctrls["tiso"],
+        for kind in kinds:
+            row, run = run_task({"scenario": sc, "kind": kind, "case": case.name, "controller": ctrls.get("tiso"),
                                  "conventional": ctrls["conventional"], "noise": 0.001, "seed": 0}, keep_run=True)
             runs[kind] = run
         tr = runs["A"].trajectory
@@ -385,10 +393,11 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
             ch[name] = curves
             time_plot(out / f"{sc}_{name.replace('.', '_')}.png", tr.t, curves,
                       f"{name} ({unit})", f"{sc}: {name}, cases A-D")
-        lim = runs["B"].config.vsup_limits
-        stacked_plot(out / f"{sc}_vsup.png", runs["B"].t, {labels[k]: runs[k].signals["Vsup"] for k in "BCD"},
+        lim = runs["D"].config.vsup_limits
+        stacked_plot(out / f"{sc}_vsup.png", runs["D"].t, {labels[k]: runs[k].signals["Vsup"] for k in kinds
+                                                            if k != "A"},
                      "V_sup (pu)", f"{sc}: SDC output per case (dashed: limits)", limits=lim)
-        remote = [n for n in runs["C"].config.remote_inputs][:1]
+        remote = [n for n in runs["C"].config.remote_inputs][:1] if "C" in runs else []
         if remote:
             n = remote[0]
             time_plot(out / f"{sc}_remote_signal.png", runs["C"].t,
