@@ -369,15 +369,20 @@ class BlindGuard:
         key = np.packbits(valid).tobytes()
         hit = self._cache.get(key)
         if hit is None:
-            if self._H is None:
-                self._H = self.model.H_dense(self._x_ref)
-            s = np.linalg.svd(self._H[valid], compute_uv=False)
-            tol = max(count, n) * np.finfo(float).eps * (s[0] if s.size else 0.0)
-            hit = bool(np.count_nonzero(s > tol) >= n)
+            hit = self._full_rank(valid, count)
             if len(self._cache) >= self.CACHE_SIZE:
                 self._cache.clear()
             self._cache[key] = hit
         return hit
+
+    def _full_rank(self, valid: np.ndarray, count: int) -> bool:
+        """``rank H_valid(x_ref) = n`` by the singular values (numerical rank, LAPACK's tolerance)."""
+        n = self.model.n_states
+        if self._H is None:
+            self._H = self.model.H_dense(self._x_ref)
+        s = np.linalg.svd(self._H[valid], compute_uv=False)
+        tol = max(count, n) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+        return bool(np.count_nonzero(s > tol) >= n)
 
     def __call__(self, valid: np.ndarray) -> bool:
         if self.observable(valid):

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from analysis.estimation.c37118 import ConfigFrame, PmuConfig, PmuData, Stat, TimeTag, encode_config, encode_data
-from analysis.estimation.estimator import TrackingEstimator
+from analysis.estimation.estimator import BlindGuard, TrackingEstimator
 from cases.errors import BadInputError, NumericalFailure
 from cases.limits import DEFAULT_MAX_BLIND_FRAMES
 
@@ -131,7 +131,7 @@ class CEstimatorLib:
             pass
 
 
-class GramBlindGuard:
+class GramBlindGuard(BlindGuard):
     r""":class:`~analysis.estimation.estimator.BlindGuard` with a rank test cheap enough for a stream.
 
     On a stream every snapshot may miss a different set of PMUs, and an SVD of the dense
@@ -144,43 +144,18 @@ class GramBlindGuard:
     side).  Same interface and blind-run rule as ``BlindGuard``; results cached per set.
     """
 
-    CACHE_SIZE = 4096
-
     def __init__(self, model, x_ref, max_blind_frames: int = DEFAULT_MAX_BLIND_FRAMES):
-        if isinstance(max_blind_frames, bool) or int(max_blind_frames) != max_blind_frames or max_blind_frames < 0:
-            raise BadInputError(f"max_blind_frames = {max_blind_frames!r}, must be an integer >= 0")
-        self.model = model
-        self.max_blind_frames = int(max_blind_frames)
-        self._H = model.H_dense(np.asarray(x_ref, float))
+        super().__init__(model, x_ref, max_blind_frames)
+        self._H = model.H_dense(self._x_ref)
         self._G = self._H.T @ self._H
-        self._cache: dict[bytes, bool] = {}
-        self.blind_run = 0
 
-    def observable(self, valid: np.ndarray) -> bool:
+    def _full_rank(self, valid: np.ndarray, count: int) -> bool:
+        """The rank of :math:`G - H_{miss}^T H_{miss}` by pivoted Cholesky (class docstring)."""
         n = self.model.n_states
-        count = int(np.count_nonzero(valid))
-        if count == valid.size:
-            return True
-        if count < n:
-            return False
-        key = np.packbits(valid).tobytes()
-        hit = self._cache.get(key)
-        if hit is None:
-            miss = self._H[~valid]
-            g = self._G - miss.T @ miss
-            _, _, rank, info = lapack.dpstrf(g, tol=n * np.finfo(float).eps * float(np.max(np.diag(g))))
-            hit = bool(info == 0 or rank >= n)
-            if len(self._cache) >= self.CACHE_SIZE:
-                self._cache.clear()
-            self._cache[key] = hit
-        return hit
-
-    def __call__(self, valid: np.ndarray) -> bool:
-        if self.observable(valid):
-            self.blind_run = 0
-            return False
-        self.blind_run += 1
-        return self.blind_run > self.max_blind_frames
+        miss = self._H[~valid]
+        g = self._G - miss.T @ miss
+        _, _, rank, info = lapack.dpstrf(g, tol=n * np.finfo(float).eps * float(np.max(np.diag(g))))
+        return bool(info == 0 or rank >= n)
 
 
 @dataclass
