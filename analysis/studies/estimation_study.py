@@ -309,8 +309,6 @@ def bad_datum_monte_carlo(model, t, v_true, *, q: float, channel="Ir@69-63", t_b
                               dashboard_address=None) as cluster, Client(cluster) as client:
                 results = client.gather(client.map(_mc_chunk, chunks, pure=False))
             how = f"dask LocalCluster ({workers} workers)"
-        except ImportError:
-            log.warning("dask.distributed not available: plain loop")
         except (RuntimeError, OSError) as exc:        # cluster could not start (e.g. no __main__ guard)
             log.warning("Dask LocalCluster failed (%s): plain loop", exc)
             results = None
