@@ -373,7 +373,7 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     table: dict = {}
     for r in summary["case_studies"]:
         if r.get("remote_lost_at") is None:
-            key = (r["scenario"] + (" (angle)" if r.get("signal") else ""), f"{r['noise']:g} {r['noise_type']}")
+            key = (r["scenario"] + (" (angle)" if r.get("signal") else ""), _noise_label(r))
             table.setdefault(key, {})[r["kind"]] = r["damping"]
     for (sc, nz), d in table.items():
         lines.append(f"{sc:>14} {nz:>10} " + " ".join(_damping_cell(d, k) for k in "ABCD"))
@@ -413,7 +413,8 @@ def _vsup_table(summary: dict, out: Path) -> None:
     """The report's V_sup table: RMS, peak and fraction of frames at a limit per case and window."""
     from analysis.studies.report import write_csv
     rows = sorted((r for r in summary["case_studies"] if r.get("remote_lost_at") is None and r["kind"] != "A"
-                   and not r.get("signal")), key=lambda r: (r["scenario"], r["noise"], r["noise_type"], r["kind"]))
+                   and not r.get("signal") and not r.get("error")),
+                  key=lambda r: (r["scenario"], r.get("noise") or 0.0, r.get("noise_type") or "", r["kind"]))
     head = ["scenario", "case", "noise"] + [f"{w} {m}" for w in ("pre-fault", "first swing", "last 5 s")
                                            for m in ("RMS pu", "peak pu", "at limit %")]
     body = []
@@ -423,7 +424,7 @@ def _vsup_table(summary: dict, out: Path) -> None:
             rms, pk, al = (r.get(f"vsup_{m}_{w}") for m in ("rms", "peak", "at_limit"))
             cells += [f"{rms:.4f}" if isinstance(rms, float) else "-", f"{pk:.3f}" if isinstance(pk, float) else "-",
                       f"{100 * al:.1f}" if isinstance(al, float) else "-"]
-        body.append([r["scenario"], r["kind"], f"{r['noise']:g} {r['noise_type']}"] + cells)
+        body.append([r["scenario"], r["kind"], _noise_label(r)] + cells)
     write_csv(out / "vsup_table.csv", head, body)
     md = ["## SDC output V_sup per case (is it quiet where the system is at rest?)", "",
           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -433,6 +434,12 @@ def _vsup_table(summary: dict, out: Path) -> None:
     lines = summary.setdefault("terminal_lines", [])
     lines += ["", "V_sup per case: RMS pu (at limit %) pre-fault | first swing | last 5 s"]
     lines += [f"{b[0]:>14} {b[1]} {b[2]:>11}  {b[3]} ({b[5]}) | {b[6]} ({b[8]}) | {b[9]} ({b[11]})" for b in body]
+
+
+def _noise_label(row: dict) -> str:
+    """``0.001 white``, or ``-`` for a row whose run failed before its noise was recorded."""
+    noise = row.get("noise")
+    return f"{noise:g} {row.get('noise_type')}" if isinstance(noise, (int, float)) else "-"
 
 
 def _damping_cell(row: dict, kind: str) -> str:
