@@ -100,15 +100,67 @@ def _pf_study():
 
 
 # ANDES 2.0's power flow of the RAW files (docs/studies/andes_powerflow.csv); the issue's 1e-6 pu
-# holds on four; wecc and ACTIVSg2000 differ by up to 1.8e-6 / 1.1e-6 pu (docs/validation.md)
+# holds on four; wecc and ACTIVSg2000 differ by up to 1.8e-6 / 1.1e-6 pu (docs/validation.md):
+# ANDES's departures from PSS/E's definitions, shown by the test after this one
 PF_TOL = {"kundur": 1e-6, "ieee14": 1e-6, "ieee39": 1e-6, "npcc": 1e-6, "wecc": 2e-6, "ACTIVSg2000": 2e-6}
+PF_CASES = ["kundur", "ieee14", "ieee39", "npcc", "wecc", pytest.param("ACTIVSg2000", marks=pytest.mark.slow)]
 
 
-@pytest.mark.parametrize("name", ["kundur", "ieee14", "ieee39", "npcc", "wecc",
-                                  pytest.param("ACTIVSg2000", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", PF_CASES)
 def test_power_flow_matches_andes(name):
     pf = _pf_study()
     ref = pf.read_csv()[name]
     dv, da, n = pf.compare(ref, pf.ours(pf.CASES[name]))
     assert n == len(ref)
     assert dv < PF_TOL[name] and da < 10 * PF_TOL[name], (dv, da)
+
+
+@pytest.mark.parametrize("name", PF_CASES)
+def test_power_flow_with_andes_reading_matches_to_the_csv_rounding(name):
+    """With ANDES's two departures from PSS/E's data definitions (r, x + 1e-8 on every Line; a
+    transformer's MAG2 as line charging, half at each end) applied to our case, ours equals ANDES's
+    solution to the CSV's 10 significant digits (found 5e-10 on every case), so those two are the
+    whole difference; wecc's 1.8e-6 pu (and the angle differences everywhere) are the 1e-8 guard."""
+    pf = _pf_study()
+    ref = pf.read_csv()[name]
+    dv, da, n = pf.compare(ref, pf.ours(pf.CASES[name], andes=True))
+    assert n == len(ref)
+    assert dv < 1e-9 and da < 1e-9, (dv, da)
+    if name == "wecc":                          # the guard matters there: above the issue's 1e-6 without it
+        assert pf.compare(ref, pf.ours(pf.CASES[name]))[0] > 1e-6
+
+
+def test_andes_reading_moves_the_magnetizing_admittance_into_the_branch():
+    """The emulation itself, on kundur with its first transformer given MAG1 = 0.002, MAG2 = -0.01 pu:
+    ours puts G + jB at the winding-1 bus; ANDES's reading has no such bus shunt, B as charging, G gone."""
+    pf = _pf_study()
+    from cases.psse.convert import from_psse
+    from cases.psse.raw import read_raw
+    raw = pf.DATA / "andes" / "kundur.raw"
+    records = read_raw(raw)
+    case = from_psse(records, pv_setpoint="vs", on_unsupported="skip")
+    # kundur's transformers carry no magnetizing admittance: only the impedance guard changes
+    same = pf.andes_reading(case, records)
+    assert (same.branches["r"] - case.branches["r"]).tolist() == pytest.approx([1e-8] * case.branches.rows)
+    assert (same.buses["b_shunt"] == case.buses["b_shunt"]).all() and (same.branches["b"] == case.branches["b"]).all()
+    tr = records.two_winding[0]
+    records2 = _with_magnetizing(records, 0.002, -0.01)
+    case2 = from_psse(records2, pv_setpoint="vs", on_unsupported="skip")
+    k = case2.bus_index()[tr.I]
+    assert case2.buses["g_shunt"][k] == pytest.approx(case.buses["g_shunt"][k] + 0.002)
+    assert case2.buses["b_shunt"][k] == pytest.approx(case.buses["b_shunt"][k] - 0.01)
+    read = pf.andes_reading(case2, records2)
+    assert read.buses["g_shunt"][k] == pytest.approx(case.buses["g_shunt"][k])
+    assert read.buses["b_shunt"][k] == pytest.approx(case.buses["b_shunt"][k])
+    row = [i for i in range(case2.branches.rows) if (case2.branches["from_bus"][i], case2.branches["to_bus"][i])
+           == (tr.I, tr.J) and case2.branches["b"][i] == 0][0]
+    assert read.branches["b"][row] == pytest.approx(-0.01)
+
+
+def _with_magnetizing(records, mag1, mag2):
+    """``records`` with its first two-winding transformer given MAG1, MAG2 (CM = 1)."""
+    import dataclasses
+    k = next(i for i, t in enumerate(records.transformers) if t.K == 0)
+    trs = list(records.transformers)
+    trs[k] = dataclasses.replace(trs[k], MAG1=mag1, MAG2=mag2, CM=1)
+    return dataclasses.replace(records, transformers=tuple(trs))

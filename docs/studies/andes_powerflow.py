@@ -12,6 +12,22 @@ Newton-Raphson is run to a mismatch of 1e-12 pu.  Its bus voltage magnitudes and
 to the slack bus) are written to ``docs/studies/andes_powerflow.csv`` (case, bus, v, a; 10
 significant digits); ``tests/test_andes_reference.py`` compares ours with that file.  The issue's
 target is 1e-6 pu.
+
+Ours is compared twice: as read by our converter (PSS/E's definitions), and "with ANDES's reading"
+(:func:`andes_reading`), the two places where ANDES 2.0 departs from PSS/E's data definitions:
+
+* every ``Line`` (lines and transformers) has the series admittance ``u/((r + 1e-8) + j(x + 1e-8))``
+  (``andes/models/line/line.py``, ``yhk``: a guard against r = x = 0), where PSS/E uses
+  :math:`1/(R + jX)`.  On wecc's 3e-4 pu lines this moves the angles by up to 9e-6 rad;
+* a two-winding transformer's magnetizing admittance (CM = 1: MAG1 + jMAG2, pu on the system base)
+  is the shunt at the winding-1 bus (POM v33 sec. 5.2, as in ``cases/psse/convert.py``, and as
+  PowerModels.jl's PSS/E parser reads it: ``g_fr``/``b_fr``, nothing at the winding-2 end); ANDES's
+  ``_parse_transf_v33`` makes MAG2 the line charging ``b`` (half at each end) and drops MAG1.
+  ACTIVSg2000 has one such transformer (7161-7292, MAG2 = 1.63e-3 pu).
+
+ANDES's three-winding reading (its ``Line`` takes the from-side shunt at both ends, so the
+magnetizing admittance would appear at bus I and at the star bus) does not arise: none of these
+cases has a three-winding transformer with a magnetizing admittance (:func:`andes_reading` refuses one).
 """
 from __future__ import annotations
 
@@ -53,12 +69,56 @@ def andes_power_flow(raw: Path) -> dict[int, tuple[float, float]]:
     return {int(b): (float(v), float(x)) for b, v, x in zip(ss.Bus.idx.v, ss.Bus.v.v, a)}
 
 
-def ours(raw: Path) -> dict[int, tuple[float, float]]:
-    """Our solution of ``raw`` (PV buses at VS): bus number -> (|V|, angle rad relative to the slack)."""
+#: ANDES's guard added to every Line's r and x (pu) before inverting the series impedance
+ANDES_Z_GUARD = 1e-8
+
+
+def andes_reading(case, records):
+    """``case`` (from :func:`cases.psse.convert.from_psse` of ``records``) as ANDES 2.0 reads the RAW.
+
+    Every branch's r and x plus :data:`ANDES_Z_GUARD`; each in-service two-winding transformer's
+    magnetizing admittance taken off its winding-1 bus shunt, MAG2 made the branch's charging
+    susceptance (half at each end) and MAG1 dropped.  Raises ``NotImplementedError`` for what
+    ANDES reads otherwise and is not emulated here (CM = 2, a three-winding magnetizing admittance).
+    """
+    br, buses = case.branches, case.buses
+    b = np.array(br["b"], dtype=float)
+    g_sh, b_sh = np.array(buses["g_shunt"], dtype=float), np.array(buses["b_shunt"], dtype=float)
+    pos = case.bus_index()
+    used: set[int] = set()
+    for tr in records.two_winding:
+        if tr.STAT != 1 or (tr.MAG1 == 0 and tr.MAG2 == 0):
+            continue
+        if tr.CM != 1:
+            raise NotImplementedError(f"transformer {tr.I}-{tr.J} (line {tr.line}): CM = {tr.CM}")
+        rows = [int(k) for k in np.flatnonzero((br["from_bus"] == tr.I) & (br["to_bus"] == tr.J) & (b == 0))
+                if int(k) not in used]
+        if not rows:
+            raise RuntimeError(f"transformer {tr.I}-{tr.J} (line {tr.line}): no branch row found")
+        used.add(rows[0])
+        g_sh[pos[tr.I]] -= tr.MAG1
+        b_sh[pos[tr.I]] -= tr.MAG2
+        b[rows[0]] = tr.MAG2
+    for tr in records.three_winding:
+        if tr.STAT != 0 and (tr.MAG1 != 0 or tr.MAG2 != 0):
+            raise NotImplementedError(f"three-winding transformer {tr.I}-{tr.J}-{tr.K} (line {tr.line}): "
+                                      f"magnetizing admittance")
+    return case.replace(branches=br.replace(r=br["r"] + ANDES_Z_GUARD, x=br["x"] + ANDES_Z_GUARD, b=b),
+                        buses=buses.replace(g_shunt=g_sh, b_shunt=b_sh))
+
+
+def ours(raw: Path, *, andes: bool = False) -> dict[int, tuple[float, float]]:
+    """Our solution of ``raw`` (PV buses at VS): bus number -> (|V|, angle rad relative to the slack).
+
+    ``andes=True``: the case in :func:`andes_reading`.
+    """
     from analysis.steady.powerflow import solve_power_flow
     from cases.psse.convert import from_psse
     from cases.psse.raw import read_raw
-    case = from_psse(read_raw(raw), pv_setpoint="vs", on_unsupported="skip")
+    records = read_raw(raw)
+    case = from_psse(records, pv_setpoint="vs", on_unsupported="skip")
+    if andes:
+        case = andes_reading(case, records)
     pf = solve_power_flow(case, tol=1e-12)
     slack = int(np.flatnonzero(np.asarray(case.buses["kind"]) == 1)[0])        # kind 1: the slack (FORMAT.md)
     ang = np.angle(pf.v) - np.angle(pf.v[slack])
@@ -101,10 +161,12 @@ def main(argv=None) -> int:
             for name, b, v, a in rows:
                 w.writerow([name, b, f"{v:.10g}", f"{a:.10g}"])
     stored = read_csv()
-    print(f"{'case':12s} {'buses':>6s} {'max |dV| pu':>12s} {'max |dtheta| rad':>17s}")
+    print(f"{'case':12s} {'buses':>6s} {'max |dV| pu':>12s} {'max |dtheta| rad':>17s}   "
+          f"{'with ANDES reading: |dV|':>25s} {'|dtheta|':>9s}")
     for name in args.cases:
         dv, da, n = compare(stored[name], ours(CASES[name]))
-        print(f"{name:12s} {n:6d} {dv:12.2e} {da:17.2e}")
+        dva, daa, _ = compare(stored[name], ours(CASES[name], andes=True))
+        print(f"{name:12s} {n:6d} {dv:12.2e} {da:17.2e}   {dva:25.2e} {daa:9.2e}")
     return 0
 
 
