@@ -164,3 +164,60 @@ def _with_magnetizing(records, mag1, mag2):
     trs = list(records.transformers)
     trs[k] = dataclasses.replace(trs[k], MAG1=mag1, MAG2=mag2, CM=1)
     return dataclasses.replace(records, transformers=tuple(trs))
+
+
+def _gensal_study():
+    path = Path(__file__).resolve().parents[1] / "docs" / "studies" / "andes_gensal.py"
+    spec = importlib.util.spec_from_file_location("andes_gensal_study", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# GENSAL (ours) against ANDES's GENROU with X'q = Xq (docs/studies/andes_gensal.csv): without
+# saturation the same model (found 9e-7 relative in frequency, 2.4e-6 points of damping); the
+# control row genrou_xq1_saturated (GENROU X'q = Xq in both) the same
+@pytest.mark.parametrize("name", ["all_gensal", "one_gensal", "genrou_xq1_saturated"])
+def test_gensal_modes_match_andes_genrou_with_xq1_equal_xq(name, tmp_path):
+    g = _gensal_study()
+    ref = g.read_csv()[name]
+    df, dz = g.mode_differences(ref, g.our_modes(name, tmp_path))
+    assert df < 1e-5 and dz < 1e-3, (df, dz)
+
+
+def test_gensal_saturation_departs_from_genrou_as_expected(tmp_path):
+    """Saturated, GENSAL (d axis only, S(E'q)) and GENROU with X'q = Xq (both axes, S(|psi''|))
+    differ: found 1.8 % in frequency and 0.32 points; ours stays near the unsaturated GENSAL's modes
+    (its q axis, which carries most of the synchronizing torque, does not saturate)."""
+    g = _gensal_study()
+    stored = g.read_csv()
+    mine = g.our_modes("all_gensal_saturated", tmp_path)
+    df, dz = g.mode_differences(stored["all_gensal_saturated"], mine)
+    assert df > 0.01 and dz > 0.1, (df, dz)
+    df0, _ = g.mode_differences(stored["all_gensal"], mine)
+    assert df0 < 0.005, df0
+
+
+@pytest.mark.parametrize("name, angle, volt", [("all_gensal", 2e-4, 3e-4), ("genrou_xq1_saturated", 2e-4, 3e-4)])
+def test_gensal_fault_with_line_trip_matches_andes(name, angle, volt, tmp_path):
+    """kundur, fault at bus 8, line 7-8 tripped, 10 s: found 5.0e-5 rad, 1.1e-4 pu (all GENSAL) and
+    5.2e-5 rad, 1.1e-4 pu (the GENROU X'q = Xq control, saturated)."""
+    r = _gensal_study().tds_differences(name, tmp_path)
+    assert r["angle"] < angle and r["voltage"] < volt, r
+
+
+def test_gensal_saturated_fault_departs(tmp_path):
+    """The saturated row in the time domain: found 2.0e-2 rad, 1.6e-2 pu (the control: 5e-5 rad)."""
+    r = _gensal_study().tds_differences("all_gensal_saturated", tmp_path)
+    assert r["angle"] > 5e-3 and r["voltage"] > 5e-3, r
+
+
+def test_gensal_stored_modes_are_andes_live(tmp_path):
+    """Where ANDES is installed: its modes of the all-GENSAL case equal the stored CSV's rows."""
+    pytest.importorskip("andes")
+    g = _gensal_study()
+    live = g.andes_modes("all_gensal", tmp_path)
+    stored = g.read_csv()["all_gensal"]
+    assert len(live) == len(stored)
+    for (fl, zl), (fs, zs) in zip(live, stored):
+        assert fl == pytest.approx(fs, abs=1e-6) and zl == pytest.approx(zs, abs=1e-4)
