@@ -14,6 +14,14 @@ Every PMU period ``ts`` (10 ms):
    ``compute_delay_frames`` frames later (1 by default: the computation of frame k is
    ready for frame k+1) and held there until the next frame (zero-order hold).
 
+A controller with several outputs (``<SVC>.Vsup`` each, e.g. the coordinated SDCs of
+:func:`analysis.studies.large_system.coordinate_sdcs` stacked by :func:`stack_controllers`)
+drives each SVC with its own output, each limited to [V_sup,min, V_sup,max] and delayed alike;
+``signals["Vsup"]`` is the first output, ``signals["Vsup@<SVC>"]`` every one.  On a large case
+(``LoopConfig.subnetwork``) the estimator's state is only the buses the PMU subset observes
+(:class:`analysis.estimation.pmu.MeasurementModel` with ``subnetwork=True``); a wide-area signal
+on a bus outside it is refused before the run, naming the bus.
+
 :mod:`analysis.control.sampled` is the exact linear model of this loop (its eigenvalues are the
 check that the controller design must pass).
 
@@ -45,8 +53,9 @@ from cases.errors import BadInputError
 from cases.model import Case
 from modelgen.network import branch_admittances
 from modelgen.outputs import find_branch, parse_angle_combination
+from optim.controller import Controller
 
-__all__ = ["LoopConfig", "ClosedLoopRun", "run_closed_loop", "signal_function"]
+__all__ = ["LoopConfig", "ClosedLoopRun", "run_closed_loop", "signal_function", "stack_controllers"]
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +87,59 @@ def signal_function(case: Case, name: str):
     raise BadInputError(f"signal {name!r}: not a signal name (I<p>-<q> or th<a>+th<b>-th<c>...)")
 
 
+def _signal_buses(name: str) -> list[int]:
+    """The buses whose voltages a signal name (:func:`signal_function`) reads."""
+    m = re.fullmatch(r"([IP])(\d+)-(\d+)", name)
+    if m:
+        return [int(m.group(2)), int(m.group(3))]
+    coeffs = parse_angle_combination(name)
+    if coeffs is None:
+        raise BadInputError(f"signal {name!r}: not a signal name (I<p>-<q> or th<a>+th<b>-th<c>...)")
+    return [int(b) for b in coeffs]
+
+
+def stack_controllers(controllers) -> Controller:
+    """One controller of several single-output ones, block-diagonal; inputs of the same name shared.
+
+    Parameters
+    ----------
+    controllers : sequence of optim.controller.Controller
+        Each with one output (``<SVC>.Vsup``), e.g. ``LeadLagSDC.controller()``; the outputs must
+        differ.
+
+    Returns
+    -------
+    Controller
+        States in the given order; inputs the distinct input names in order of appearance;
+        outputs the controllers' outputs in order:
+        :math:`A = \\mathrm{diag}(A_j)`, :math:`B_{j,i} = B_j` where input i is controller j's.
+    """
+    ks = list(controllers)
+    if not ks:
+        raise BadInputError("stack_controllers: no controller")
+    outs = [o for k in ks for o in k.output_names]
+    if len(set(outs)) != len(outs):
+        raise BadInputError(f"stack_controllers: outputs {outs} repeat a name")
+    names: list[str] = []
+    for k in ks:
+        names += [n for n in k.input_names if n not in names]
+    n = sum(k.order for k in ks)
+    A = np.zeros((n, n))
+    B = np.zeros((n, len(names)))
+    C = np.zeros((len(outs), n))
+    D = np.zeros((len(outs), len(names)))
+    r = o = 0
+    for k in ks:
+        cols = [names.index(x) for x in k.input_names]
+        A[r:r + k.order, r:r + k.order] = k.A
+        B[r:r + k.order, cols] = k.B
+        C[o:o + len(k.output_names), r:r + k.order] = k.C
+        D[o:o + len(k.output_names), cols] = k.D
+        r += k.order
+        o += len(k.output_names)
+    return Controller(A, B, C, D, names, outs, notes="stacked: " + "; ".join(k.notes for k in ks))
+
+
 @dataclass
 class LoopConfig:
     """One closed-loop case (see the module docstring); the loop's defaults are
@@ -102,6 +164,7 @@ class LoopConfig:
     fast_estimator: bool = False
     pmus: tuple[int, ...] | None = None     # None: the case's own placement (pmus.txt)
     compute_delay_frames: int = LOOP.compute_frames   # frames between a measurement and its V_sup
+    subnetwork: bool = False                # case C: estimate only the buses the PMUs observe
 
     def __post_init__(self):
         if self.kind not in ("A", "B", "C", "D"):
@@ -139,7 +202,6 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         MeasurementModel,
         PmuSet,
         case_placement,
-        state_from_voltages,
         synthesize_measurements,
     )
 
@@ -150,10 +212,17 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         raise BadInputError(f"t_end = {t_end} s must be a positive multiple of the PMU period {ts} s")
     if abs(round(ts / dt) * dt - ts) > 1e-12:
         raise BadInputError(f"the step dt = {dt} s must divide the PMU period {ts} s")
-    vsup_name = None
+    vsup_names = []
     if cfg.kind != "A":
-        out_dev, dot, _ = cfg.controller.output_names[0].partition(".")
-        vsup_name = svc_input(op, cfg.svc or (out_dev if dot else None))
+        outs = list(cfg.controller.output_names)
+        if len(outs) > 1 and cfg.svc is not None:
+            raise BadInputError(f"LoopConfig.svc = {cfg.svc!r}: a controller with {len(outs)} outputs names "
+                                "its SVCs in its output names")
+        for name in outs:
+            out_dev, dot, _ = name.partition(".")
+            vsup_names.append(svc_input(op, cfg.svc or (out_dev if dot else None)))
+        if len(set(vsup_names)) != len(vsup_names):
+            raise BadInputError(f"controller outputs {outs}: two outputs drive the same input")
     sim = Simulator(op, dt=dt, compiled=compiled, sample_rate=1.0 / ts)
     for ev in events:
         sim.add_event(ev)
@@ -174,8 +243,12 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
 
     model = est = noise = None
     if cfg.kind in ("C", "D"):
-        model = MeasurementModel(case, PmuSet(cfg.pmus) if cfg.pmus else case_placement(case))
-        flat = np.repeat(v0[None, :], n_frames, axis=0)
+        model = MeasurementModel(case, PmuSet(cfg.pmus) if cfg.pmus else case_placement(case),
+                                 subnetwork=cfg.subnetwork)
+        if cfg.kind == "C" and cfg.subnetwork:
+            for name in sorted(remote):
+                model.state_positions(_signal_buses(name))      # UnobservableError names the buses
+        flat = np.repeat(v0[None, model.state_bus_pos], n_frames, axis=0)
         z_noisy, z_clean = synthesize_measurements(model, flat, cfg.noise_sigma, noise=cfg.noise, seed=cfg.seed)
         noise = z_noisy - z_clean
     if cfg.kind == "C":
@@ -184,7 +257,7 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         # Q = R unless given: the thesis's ratio (both 0.001^2 at sigma = 0.001).  A Q fixed at 0.001^2
         # under sigma = 0.05 made the filter trust its Holt prediction 2500 times more than the PMUs:
         # the estimate lagged the swing and the SDC lost the mode (docs/validation.md section 6).
-        est = TrackingEstimator(model, state_from_voltages(v0), alpha=cfg.alpha, beta=cfg.beta, P0=cfg.p0,
+        est = TrackingEstimator(model, model.state_from_case_voltages(v0), alpha=cfg.alpha, beta=cfg.beta, P0=cfg.p0,
                                 Q=cfg.q if cfg.q is not None else r, R=r, lambda_max=cfg.lambda_max,
                                 fast=cfg.fast_estimator)
     local_channels = {}
@@ -208,13 +281,16 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
     if K is not None:
         Ad, Bd, Cd, Dd = discretize_controller(K, ts)
         xc = np.zeros(Ad.shape[0])
-        pending = deque([0.0] * cfg.compute_delay_frames)    # outputs computed, not yet applied
+        n_out = len(vsup_names)
+        pending = deque([np.zeros(n_out)] * cfg.compute_delay_frames)    # outputs computed, not yet applied
     n_delay = int(round(cfg.delay_s / ts))
     buffers = {n: deque([w0[i]] * (n_delay + 1), maxlen=n_delay + 1) for i, n in enumerate(inputs) if n in remote}
     lo, hi = cfg.vsup_limits
     rec = {f"{n}.true": np.zeros(n_frames + 1) for n in inputs}
     rec.update({f"{n}.used": np.zeros(n_frames + 1) for n in inputs})
     rec["Vsup"] = np.zeros(n_frames + 1)
+    for name in vsup_names:
+        rec[f"Vsup@{name.partition('.')[0]}"] = np.zeros(n_frames + 1)
     for i, n in enumerate(inputs):
         rec[f"{n}.true"][0] = rec[f"{n}.used"][0] = w0[i]
     mape_list, mae_list, step_ms, fault_on = [], [], [], []
@@ -228,17 +304,19 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         if cfg.kind == "A":
             continue
         if model is not None:
-            z = model.h(state_from_voltages(v[None, :])[0]) + noise[k - 1]
+            x_true = model.state_from_case_voltages(v[None, :])
+            z = model.h(x_true[0]) + noise[k - 1]
         if est is not None:
             t_est = time.perf_counter()
             res = est.step(z)
             step_ms.append(1e3 * (time.perf_counter() - t_est))
             flags += int(np.count_nonzero(res.replaced))
-            v_hat = res.x_hat[nb:] * np.exp(1j * res.x_hat[:nb])
-            x_true = state_from_voltages(v[None, :])
-            mape_list.append(mape_k(x_true[:, nb:], res.x_hat[None, nb:])[0])
+            ns = model.n_states // 2
+            v_hat = np.full(nb, np.nan, complex)        # an unobserved bus is NaN, never the true value
+            v_hat[model.state_bus_pos] = res.x_hat[ns:] * np.exp(1j * res.x_hat[:ns])
+            mape_list.append(mape_k(x_true[:, ns:], res.x_hat[None, ns:])[0])
             fault_on.append(bool(np.any(sim.shunt != 0)))          # a fault shunt is applied
-            mae_list.append(mae_k(x_true[:, :nb], res.x_hat[None, :nb])[0])
+            mae_list.append(mae_k(x_true[:, :ns], res.x_hat[None, :ns])[0])
         w = np.empty(len(inputs))
         for i, name in enumerate(inputs):
             if name in remote:
@@ -261,15 +339,17 @@ def run_closed_loop(op: OperatingPoint, events, cfg: LoopConfig, *, t_end: float
         du = w - w0
         y = Cd @ xc + Dd @ du
         xc = Ad @ xc + Bd @ du
-        vsup = float(np.clip(y[0], lo, hi))
+        vsup = np.clip(y[:n_out], lo, hi)
         if cfg.compute_delay_frames:
             pending.append(vsup)
             vsup = pending.popleft()
-        sim.set_input(vsup_name, vsup, continuous=True)
+        for j, name in enumerate(vsup_names):
+            sim.set_input(name, float(vsup[j]), continuous=True)
+            rec[f"Vsup@{name.partition('.')[0]}"][k] = vsup[j]
         for i, n in enumerate(inputs):
             rec[f"{n}.true"][k] = w_true[i]
             rec[f"{n}.used"][k] = w[i]
-        rec["Vsup"][k] = vsup
+        rec["Vsup"][k] = vsup[0]
         if progress is not None:
             progress(t)
     traj = sim.trajectory(meta={"case": cfg.kind})
