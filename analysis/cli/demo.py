@@ -11,10 +11,22 @@ from cases.errors import BadInputError
 
 __all__ = ["register", "cmd_demo", "cmd_batch"]
 
+#: ``factsdse demo --case`` names of the large-system study (:mod:`analysis.studies.large_study`).
+LARGE_CASES = ("activsg2000",)
+
+
 def cmd_demo(args) -> int:
     from analysis.cli.paths import check_output_path
     check_output_path(args.out, "--out", "dir")
-    summary = run_demo(args.case, Path(args.out), zeta=args.zeta, zeta_lost=args.zeta_lost)
+    case = args.case_name or args.case
+    if args.case_name and args.case != "ieee50" and args.case != args.case_name:
+        raise BadInputError(f"give the case once: positional {args.case!r} and --case {args.case_name!r}")
+    if case.lower() in LARGE_CASES:
+        return _cmd_large(args)
+    if args.t_end is not None or args.n1_screen:
+        raise BadInputError(f"--t-end and --n1-screen belong to the large-system study (--case "
+                            f"{'/'.join(LARGE_CASES)}), not to {case!r}")
+    summary = run_demo(case, Path(args.out), zeta=args.zeta, zeta_lost=args.zeta_lost)
     print(f"\nreport written to {args.out}/index.md, numbers in {args.out}/summary.json")
     print(f"{'G93 & G110':>12} {'ours':>22} {'thesis':>22}")
     for r in summary["open_loop_modes"]:
@@ -22,6 +34,19 @@ def cmd_demo(args) -> int:
               f"{100 * r['thesis_damping']:9.2f} % @ {r['thesis_freq_hz']:.3f} Hz")
     for line in summary.get("terminal_lines", []):
         print(line)
+    return 0
+
+
+def _cmd_large(args) -> int:
+    from analysis.studies.large_study import ZETA_TARGET, run_large_demo
+    summary = run_large_demo(Path(args.out), t_end=args.t_end, n1_screen=args.n1_screen,
+                             zeta=ZETA_TARGET, say=Progress())
+    print(f"\nreport written to {args.out}/index.md, numbers in {args.out}/summary.json")
+    for line in summary["report_lines"]:
+        print(line)
+    rss = summary["peak_rss"]
+    print(f"\npeak RSS {rss['max_mib']:.0f} MiB (process {rss['self_mib']:.0f} MiB, children "
+          f"{rss['children_mib']:.0f} MiB); wall {summary['wall_s']:.0f} s")
     return 0
 
 
@@ -67,9 +92,16 @@ def _number_list(text: str, what: str, kind, ok) -> list:
 
 
 def register(sub):
-    sp = sub.add_parser("demo", help="the whole study on ieee50 with a report folder")
+    sp = sub.add_parser("demo", help="the whole study on ieee50 (or --case activsg2000) with a report folder")
     sp.add_argument("case", nargs="?", default="ieee50")
     sp.add_argument("--out", default="report", help="report folder (default ./report)")
+    sp.add_argument("--case", dest="case_name", metavar="CASE",
+                    help=f"the case (as the positional argument); {', '.join(LARGE_CASES)}: the large-system "
+                         "study (coordinated SDCs, fault study A/B/C with the PMU-subset estimator)")
+    sp.add_argument("--t-end", type=bounded_float(0.01, 100.0),
+                    help="large-system study: simulated time of each fault case (s; default the scenario's 21 s)")
+    sp.add_argument("--n1-screen", action="store_true",
+                    help="large-system study: also run the N-1 screen (analysis.studies.n1_screen), if installed")
     sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=DESIGN_ZETA,
                     help=f"TISO LMI design: damping sought with both signals (default {DESIGN_ZETA:g}, "
                          "as 'factsdse design --zeta')")
