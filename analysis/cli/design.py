@@ -57,13 +57,7 @@ def _cmd_design(args) -> int:
     from analysis.control.design import design_tiso, residue_tiso
     check_output_path(args.out, "--out", "file")
     case = _case(args)
-    try:
-        ops = [float(x) for x in args.ops.split(",")]
-    except ValueError:
-        ops = []
-    if not ops or not all(math.isfinite(x) and x > 0 for x in ops):
-        raise BadInputError(f"--ops {args.ops!r}: give MW per swept machine as positive numbers, "
-                            f"e.g. --ops 1600,1700,1800")
+    ops = _parse_ops(args.ops, "--ops")
     if args.method == "residue":
         r = residue_tiso(case, ops, remote=args.remote, local=args.local, out=args.out, svc=args.svc,
                          reason="residue-angle TISO requested with --method residue", mode_hz=args.mode_hz)
@@ -74,9 +68,11 @@ def _cmd_design(args) -> int:
                   f"{v['critical_damping'] * 100:7.2f}% @{v['critical_freq_hz']:5.3f} Hz, least inter-area "
                   f"{v['min_inter_area_damping'] * 100:.2f}%, least EM {v['min_em_damping'] * 100:.2f}%")
         return 0
+    hold = _parse_ops(args.hold_ops, "--hold-ops") if args.hold_ops else []
     r = design_tiso(case, ops, args.zeta, remote=args.remote, local=args.local, out=args.out, svc=args.svc,
                     residue_fraction=args.residue_fraction, max_iter=args.max_iter, alpha=args.alpha,
-                    zeta_lost=args.zeta_lost, mode_hz=args.mode_hz)
+                    zeta_lost=args.zeta_lost, mode_hz=args.mode_hz, refine=not args.no_refine,
+                    hold_ops_mw=hold)
     if args.json:
         print(json.dumps({"signals": r.signals, "verification": r.verification, "reduction": r.reduction,
                           "timing": r.timing, "synthesis": {k: v for k, v in r.synthesis.items()
@@ -92,6 +88,16 @@ def _cmd_design(args) -> int:
     print(f"  synthesis: {s['n_solves']} LMI solves, {sum(times):.2f} s "
           f"(mean {sum(times) / max(len(times), 1):.3f} s), {s['iterations_region']} region + "
           f"{s['iterations_performance']} H-inf steps, gamma {s['gamma']:.4g}, stop: {s['stop_reason']}")
+    ref = s.get("refinement")
+    if s.get("lmi_error"):
+        print(f"  LMI synthesis failed: {s['lmi_error']}")
+    if ref:
+        worst = min(ref["worst_margin"], key=lambda w: w["margin"])
+        print(f"  refined on the full-order plants ({s['method']}): {ref['iterations']} iterations, "
+              f"{ref['seconds']:.1f} s, penalty {ref['penalty_start']:.3g} -> {ref['penalty']:.3g}, targets "
+              f"{'met' if ref['targets_met'] else 'not all met'} (worst margin {100 * worst['margin']:+.2f} points "
+              f"at {worst['op_mw']:g} MW{', remote lost' if worst['remote_lost'] else ''}"
+              f"{', hold point' if worst.get('hold') else ''})")
     o = s["order_reduction"]
     print(f"  controller order {o['synthesised_order']} -> {o['order']} (balanced truncation; tried "
           + (", ".join(f"{t['order']}: H-inf error {t['relative_error'] * 100:.1f} %, region margin "
@@ -115,6 +121,17 @@ def _cmd_design(args) -> int:
     print(f"  total {r.timing['total_s']:.1f} s (sampled + nonlinear checks "
           f"{r.timing.get('sampled_and_nonlinear_verification_s', 0):.1f} s)")
     return 0
+
+
+def _parse_ops(text: str, option: str) -> list[float]:
+    try:
+        ops = [float(x) for x in text.split(",")]
+    except ValueError:
+        ops = []
+    if not ops or not all(math.isfinite(x) and x > 0 for x in ops):
+        raise BadInputError(f"{option} {text!r}: give MW per swept machine as positive numbers, "
+                            f"e.g. {option} 1600,1700,1800")
+    return ops
 
 
 def three_way_table(cont: list[dict], sampled: list[dict], nonlinear: list[dict]) -> list[str]:
@@ -170,5 +187,10 @@ def register(sub) -> None:
                     help=f"damping sought with the remote signal lost (default min(zeta, {ZETA_LOST_MAX:g}))")
     sp.add_argument("--method", choices=("lmi", "residue"), default="lmi",
                     help="lmi: fixed-order multi-plant LMI synthesis; residue: residue-angle lead-lags, verified")
+    sp.add_argument("--hold-ops",
+                    help="further operating points (MW) the full-model refinement keeps stable, e.g. 1900")
+    sp.add_argument("--no-refine", action="store_true",
+                    help="keep the LMI result as it is: no refinement on the full model when it misses its "
+                         "targets there (nor when the LMI fails)")
     sp.add_argument("--out", default="ctrl.json", help="controller JSON")
     sp.set_defaults(func=cmd_design)

@@ -68,6 +68,7 @@ from optim.plant import (
     zero_channels,
 )
 from optim.reduction import additive_split, balanced_reduction
+from optim.refine import ModeTargets, pad_controller, refine_controller
 
 __all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
 
@@ -354,7 +355,8 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
                 alpha: float = DESIGN.alpha, ts: float = DESIGN.loop.ts,
                 compute_frames: int = DESIGN.loop.compute_frames, rolloff_hz: float | None = DESIGN.rolloff_hz,
                 nonlinear: bool = True, vsup_limits=DESIGN.loop.vsup_limits, svc: str | None = None,
-                mode_hz: float | None = None) -> DesignResult:
+                mode_hz: float | None = None, refine: bool = True, hold_ops_mw=(),
+                hold_zeta: float = 0.03) -> DesignResult:
     """The whole pipeline of the module docstring at the operating points ``ops_mw`` (MW per swept
     machine); raises ``SynthesisError`` (with the failed constraint family in the message) or
     ``ArithmeticError``, never returns an unverified controller.  Defaults and their reasons:
@@ -370,7 +372,14 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     The plants describe the loop that runs (docs/design.md section 4): ZOH and ``compute_frames``
     frames of computation delay at the frame ``ts`` on V_sup, the remote delay as a Pade of order
     ``pade_order``, a fixed ``rolloff_hz`` low-pass in series with the washout; the result is
-    checked on the sampled loop and, with ``nonlinear``, in the co-simulation."""
+    checked on the sampled loop and, with ``nonlinear``, in the co-simulation.
+
+    ``refine``: when the LMI result misses its targets on the *full* model (:func:`_misses`), or
+    the LMI fails, refine it (or the lead-lag start) on the full-order plants
+    (:func:`refine_on_full_model`); False keeps the LMI result alone (and its failures).
+    ``hold_ops_mw``: further operating points the refinement must keep stable, every mode of
+    the band at ``hold_zeta`` at least, both signals and remote lost (not design points: the
+    verification and the damping claims are at ``ops_mw``)."""
     t0 = time.perf_counter()
     log.info("design: signal ranking and the conventional SDC on the local signal")
     op_mid, remote, local, sdc, sdc_rep = _signals_and_local_sdc(case, ops_mw, remote, local, sdc_zeta, Tw, svc,
@@ -407,15 +416,39 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     zeta_lost = DESIGN.zeta_lost_target(zeta) if zeta_lost is None else zeta_lost
     regions = [PoleRegion(zeta_min=zeta_lost if lost else zeta, alpha=alpha) for _, lost, _ in plants]
     log.info("design: fixed-order LMI synthesis on %d plants (order %d)", len(design), K0.order)
-    K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
-                                   max_iter=max_iter, max_iter_region=max_iter_region,
-                                   warm_start=warm_start)
+    lmi_error = None
+    try:
+        K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
+                                       max_iter=max_iter, max_iter_region=max_iter_region,
+                                       warm_start=warm_start)
+    except (SynthesisError, ArithmeticError) as exc:
+        if not refine:
+            raise
+        # the full-model refinement below starts from the lead-lags instead
+        log.warning("design: the LMI synthesis failed (%s); refining the lead-lag start on the full model", exc)
+        K, rep, lmi_error = pad_controller(K0, controller_order), None, str(exc)
     t3 = time.perf_counter()
     names = dict(inputs=[remote, local], outputs=[f"{sdc.svc}.Vsup"])
-    full = _with_washout(K, wash, names, f"TISO SDC: fixed-order ICO LMI design on {len(plants)} reduced "
-                                         f"plants, zeta_min {zeta} ({zeta_lost} remote lost), washout Tw = {Tw} s"
-                                         + (f", roll-off {rolloff_hz} Hz" if rolloff_hz else ""))
+    what = (f"TISO SDC: fixed-order ICO LMI design on {len(plants)} reduced plants" if lmi_error is None else
+            "TISO SDC: residue-angle lead-lag start (the LMI synthesis failed)")
+    notes = (what + f", zeta_min {zeta} ({zeta_lost} remote lost), washout Tw = {Tw} s"
+             + (f", roll-off {rolloff_hz} Hz" if rolloff_hz else ""))
+    full = _with_washout(K, wash, names, notes)
     ver_full = verify_controller(case, ops_mw, full, remote, delay_s, pade_order, input_delay_s, mode_hz)
+    refined = None
+    if refine and (lmi_error is not None or _misses(ver_full, zeta, zeta_lost)):
+        refined = refine_on_full_model(case, ops_mw, K, wash, remote, local, zeta, zeta_lost,
+                                       delay_s=delay_s, pade_order=pade_order, input_delay_s=input_delay_s,
+                                       input_name=f"{sdc.svc}.Vsup", band_hz=(min(REFINE_BAND_LOW_HZ,
+                                                                                   keep_band(mode_hz)[0]),
+                                                                               keep_band(mode_hz)[1]),
+                                       order=controller_order, hold_ops_mw=hold_ops_mw, hold_zeta=hold_zeta)
+        K = refined["controller"]
+        notes += (f"; refined on the {2 * len(ops_mw)} full-order plants (eigenvalue sensitivities, "
+                  f"{refined['iterations']} iterations)")
+        full = _with_washout(K, wash, names, notes)
+        ver_full = verify_controller(case, ops_mw, full, remote, delay_s, pade_order, input_delay_s, mode_hz)
+    t3b = time.perf_counter()
     _raise_if_unstable(ver_full, f"order-{K.order} controller")
     K_r, order_info = reduce_controller(K, design, regions)
     if K_r.order < K.order:
@@ -437,7 +470,12 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     if nl:
         _raise_if_nonlinear_fails(nl, zeta, zeta_lost)
     t5 = time.perf_counter()
-    synth = {"method": "lmi", "iterations_region": rep.iterations_region,
+    method = "lmi" if refined is None else ("lmi+refine" if lmi_error is None else "lead-lag+refine")
+    refine_rep = None if refined is None else {k: v for k, v in refined.items() if k != "controller"}
+    if rep is None:                       # no LMI result: the report's LMI fields stay empty
+        rep = _NoLMI()
+    synth = {"method": method, "lmi_error": lmi_error, "refinement": refine_rep,
+             "iterations_region": rep.iterations_region,
              "iterations_performance": rep.iterations_performance,
              "n_solves": len(rep.solve_times_s), "solve_times_s": list(rep.solve_times_s),
              "build_times_s": list(rep.build_times_s), "region_history": list(rep.slack_history),
@@ -459,12 +497,14 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
                                      "pade_phase_error_deg": pade_phase_error(delay_s, pade_order,
                                                                               rolloff_hz or DESIGN.rolloff_hz)}})
     timing = {"signals_and_sdc_s": t1 - t0, "plants_s": t2 - t1, "synthesis_s": t3 - t2,
-              "reduction_and_verification_s": t4 - t3, "sampled_and_nonlinear_verification_s": t5 - t4,
+              "full_model_check_and_refinement_s": t3b - t3, "reduction_and_verification_s": t4 - t3b,
+              "sampled_and_nonlinear_verification_s": t5 - t4,
               "total_s": t5 - t0}
     if out is not None:
         save_controller(total, out, remote_inputs=[remote], delay_s=delay_s, pade_order=pade_order,
                         vsup_limits=vsup_limits, svc=sdc.svc,
-                        extra={"ops_mw": list(ops_mw), "design": "fixed-order LMI (ICO)",
+                        extra={"ops_mw": list(ops_mw), "design": DESIGN_METHODS[method],
+                               "refinement": refine_rep,
                                "zeta_min": zeta, "zeta_min_remote_lost": zeta_lost,
                                "gamma": rep.gamma, "lmi_solves": len(rep.solve_times_s),
                                "order_reduction": order_info, "verification": ver,
@@ -472,6 +512,79 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
                                "sample_s": ts, "compute_delay_frames": compute_frames,
                                "rolloff_hz": rolloff_hz})
     return DesignResult(total, K_r, (remote, local), ver, red_info, synth, timing)
+
+
+#: The controller file's ``design`` text per method.
+DESIGN_METHODS = {"lmi": "fixed-order LMI (ICO)",
+                  "lmi+refine": "fixed-order LMI (ICO), refined on the full model",
+                  "lead-lag+refine": "lead-lag start refined on the full model (LMI failed)"}
+
+
+class _NoLMI:
+    """The LMI report's fields when the LMI synthesis failed (the refinement started elsewhere)."""
+    iterations_region = iterations_performance = 0
+    solve_times_s = build_times_s = slack_history = gamma_history = hinf = min_damping = max_real = ()
+    gamma = float("nan")
+    stop_reason = "LMI synthesis failed"
+    solver_retries = 0
+
+
+#: Lower edge of the band whose modes the full-model refinement holds at ``zeta`` (a critical
+#: mode pushed below the reduction's band is still the critical mode).
+REFINE_BAND_LOW_HZ = 0.08
+#: Damping (points of 1) a mode outside that band may lose against the open loop in the refinement.
+REFINE_HARM = 0.005
+#: The full model's critical-mode damping may fall this far below the target before refining.
+REFINE_TOL = 0.01
+
+
+def _misses(ver: list[dict], zeta: float, zeta_lost: float, tol: float = REFINE_TOL) -> bool:
+    """True when the full-model check ``ver`` (:func:`verify_controller`) finds an unstable loop
+    or a critical mode more than ``tol`` below its target."""
+    return bool(_unstable(ver)) or any(v["critical_damping"] < (zeta_lost if v["remote_lost"] else zeta) - tol
+                                       for v in ver)
+
+
+def full_design_plants(case, ops_mw, signals, remote: str, wash: Plant, *, delay_s, pade_order, input_delay_s,
+                       input_name):
+    """``[(op_mw, remote_lost, plant)]``: the full measured plants (:func:`measured_plant`, no
+    reduction) with the fixed blocks ``wash`` (roll-off and washout) in front of the SVC input,
+    both signals and remote lost at every op."""
+    out = []
+    for mw in ops_mw:
+        op = operating_point(case, mw)
+        P, _ = measured_plant(op, list(signals), [remote], delay_s=delay_s, pade_order=pade_order,
+                              input_delay_s=input_delay_s, input_name=input_name)
+        Pw = series(Plant(wash.A, wash.B, wash.C, wash.D, ["u"], [input_name]), P)
+        out.append((mw, False, Pw))
+        out.append((mw, True, zero_channels(Pw, outputs=[remote])))
+    return out
+
+
+def refine_on_full_model(case, ops_mw, K: Controller, wash: Plant, remote: str, local: str, zeta: float,
+                         zeta_lost: float, *, delay_s, pade_order, input_delay_s, input_name, band_hz,
+                         order: int, harm: float = REFINE_HARM, hold_ops_mw=(), hold_zeta: float = 0.03) -> dict:
+    """:func:`optim.refine.refine_controller` of ``K`` (padded to ``order``) on the full plants of
+    :func:`full_design_plants`: every mode in ``band_hz`` at ``zeta`` (``zeta_lost`` remote lost),
+    every other electromechanical mode losing at most ``harm`` against the open loop, every
+    eigenvalue in the left half plane; at ``hold_ops_mw`` every band mode at ``hold_zeta``.
+    Returns the report with the ``controller``."""
+    hold = [mw for mw in hold_ops_mw if mw not in ops_mw]
+    plants = full_design_plants(case, list(ops_mw) + hold, (remote, local), remote, wash, delay_s=delay_s,
+                                pade_order=pade_order, input_delay_s=input_delay_s, input_name=input_name)
+    targets = [ModeTargets(min(hold_zeta, zeta_lost) if mw in hold else zeta_lost if lost else zeta,
+                           tuple(band_hz), harm=harm) for mw, lost, _ in plants]
+    log.info("design: refining the order-%d controller on %d full-order plants (%d states each)", order,
+             len(plants), plants[0][2].n_states)
+    r = refine_controller([p for _, _, p in plants], pad_controller(K, order), targets)
+    log.info("design: refinement %s after %d iterations, %.1f s: penalty %.3g -> %.3g, worst margin %+.4f",
+             r.message, r.iterations, r.seconds, r.penalty_start, r.penalty, min(r.worst))
+    return {"controller": r.controller, "iterations": r.iterations, "seconds": r.seconds, "message": r.message,
+            "penalty_start": r.penalty_start, "penalty": r.penalty, "targets_met": r.met,
+            "worst_margin": [{"op_mw": mw, "remote_lost": lost, "hold": mw in hold, "margin": w}
+                             for (mw, lost, _), w in zip(plants, r.worst)],
+            "hold_ops_mw": hold, "hold_zeta": hold_zeta,
+            "band_hz": list(band_hz), "harm": harm}
 
 
 def pade_phase_error(delay_s: float, order: int, f_max_hz: float, n: int = 200) -> float:

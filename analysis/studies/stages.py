@@ -28,6 +28,7 @@ from analysis.studies.thesis import (
     CASE_STUDY_SCENARIOS,
     DESIGN_OPS,
     DESIGN_ZETA,
+    HOLD_OPS,
     MAIN_SCENARIOS,
     THESIS_TABLE_2_3,
     THESIS_TABLE_2_4_NEW_SIGNAL,
@@ -88,7 +89,7 @@ def _design_key(case, remote, local, zeta) -> str:
         for p in sorted((root / pkg).rglob("*.py")):
             h.update(p.relative_to(root).as_posix().encode())
             h.update(p.read_bytes())
-    h.update(f"{remote}|{local}|{zeta}|{DESIGN_OPS}".encode())
+    h.update(f"{remote}|{local}|{zeta}|{DESIGN_OPS}|{HOLD_OPS}".encode())
     return h.hexdigest()[:16]
 
 
@@ -114,7 +115,8 @@ def _cached_design(case, remote, local, zeta, out_json: Path, say, method: str =
     res = None
     if method == "lmi":
         try:
-            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json, zeta_lost=zeta_lost)
+            res = design_tiso(case, DESIGN_OPS, zeta, remote=remote, local=local, out=out_json, zeta_lost=zeta_lost,
+                              hold_ops_mw=HOLD_OPS)
         except (SynthesisError, ArithmeticError) as exc:
             say(f"design: LMI synthesis FAILED ({exc}); using the residue-angle TISO")
             reason = str(exc)
@@ -185,10 +187,11 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
         return
     rows, eig = [], {}
     tiso = load_controller(ctrl_path)
-    for mw in DESIGN_OPS:
+    for mw in DESIGN_OPS + HOLD_OPS:        # HOLD_OPS: beyond the design points, stability checked
         op = operating_point(case, mw)
         open_mode = thesis_mode(modal_analysis(linearize(op)))
-        entry = {"op_mw": mw, "open_loop": {"damping": open_mode.damping, "freq_hz": open_mode.freq_hz}}
+        entry = {"op_mw": mw, "open_loop": {"damping": open_mode.damping, "freq_hz": open_mode.freq_hz},
+                 "design_point": mw in DESIGN_OPS}
         for lost in (False, True):
             res = modal_analysis(closed_loop_linear(op, ctrl_path, remote_lost=lost))
             m = _followed_mode(op, tiso, lost, res, open_mode)
@@ -201,11 +204,14 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                           "max_real": float(res.eigenvalues.real.max())}
             if mw == 1800:
                 eig[f"closed loop{' (remote lost)' if lost else ''}"] = res.eigenvalues
-        th = THESIS_TABLE_2_3[mw]
+        th = THESIS_TABLE_2_3.get(mw, (math.nan,) * 3)         # the thesis has no 2x1900 row
         entry["thesis"] = {"no_sdc": th[0], "remote_lost": th[1], "both_signals": th[2]}
         rows.append(entry)
         say(f"closed loop 2x{mw} MW: both {100 * entry['both_signals']['damping']:.2f} %, remote lost "
-            f"{100 * entry['remote_lost']['damping']:.2f} % (thesis {100 * th[2]:.2f} / {100 * th[1]:.2f} %)")
+            f"{100 * entry['remote_lost']['damping']:.2f} % (thesis {100 * th[2]:.2f} / {100 * th[1]:.2f} %)"
+            + ("" if mw in DESIGN_OPS else "; not a design point: "
+               + ("stable" if max(entry[k]["max_real"] for k in ("both_signals", "remote_lost")) <= 1e-6
+                  else "UNSTABLE")))
     eig["open loop"] = results[1800][1].eigenvalues if 1800 in results else None
     eig = {k: v for k, v in eig.items() if v is not None}
     eigenvalue_plot(out / "eigenvalues_closed_loop.png", eig, f"{case.name} 2x1800 MW: open and closed loop")
@@ -213,7 +219,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
               ["op_mw", "open_loop_damping", "remote_lost_damping", "both_damping", "thesis_no_sdc",
                "thesis_remote_lost", "thesis_both"],
               [[r["op_mw"], r["open_loop"]["damping"], r["remote_lost"]["damping"], r["both_signals"]["damping"],
-                *THESIS_TABLE_2_3[r["op_mw"]]] for r in rows])
+                *THESIS_TABLE_2_3.get(r["op_mw"], ("",) * 3)] for r in rows])
     summary["tiso_design"] = {"controller": ctrl_path.name, "remote": remote, "local": tiso_local,
                               "method": meta.get("design", "LMI fixed-order"),
                               "zeta_min": meta.get("zeta_min"),

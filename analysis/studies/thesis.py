@@ -8,7 +8,7 @@ library module below :mod:`analysis.studies` knows them.  The thesis's PMU place
 from __future__ import annotations
 
 __all__ = ["THESIS_TABLE_2_1", "THESIS_TABLE_2_3", "THESIS_TABLE_2_4_NEW_SIGNAL", "THESIS_TABLE_3_1",
-           "THESIS_TABLE_4_1_CONVENTIONAL", "ANGLE_SIGNAL", "DESIGN_OPS", "DESIGN_ZETA", "MAIN_SCENARIOS",
+           "THESIS_TABLE_4_1_CONVENTIONAL", "ANGLE_SIGNAL", "DESIGN_OPS", "HOLD_OPS", "DESIGN_ZETA", "MAIN_SCENARIOS",
            "CASE_STUDY_SCENARIOS", "SWEPT_MACHINES", "THESIS_AREA_2", "PLOT_CHANNELS", "thesis_mode"]
 
 #: Table 2.1: open-loop critical inter-area mode, op (MW per swept machine) -> (damping, Hz).
@@ -21,6 +21,9 @@ THESIS_TABLE_4_1_CONVENTIONAL = (0.0964, 0.26)
 THESIS_TABLE_2_4_NEW_SIGNAL = {1600: 0.2138, 1700: 0.2452, 1800: 0.1618}
 ANGLE_SIGNAL = "th93+th110-th137-th140"        # eq. 2.26
 DESIGN_OPS = (1600, 1700, 1800)
+#: Issue 11: the design must also hold 2x1900 MW stable, both signals and remote lost (the thesis
+#: does not claim it); the full-model refinement keeps it stable there, the report checks it.
+HOLD_OPS = (1900,)
 DESIGN_ZETA = 0.12     # LMI design: damping of every design-plant mode with both signals
 #: Thesis Table 3.1: (alpha, beta, MAPE %, MAE rad).
 THESIS_TABLE_3_1 = ((0.8, 0.1, 0.0601, 0.0012), (0.9, 0.9, 0.0723, 0.0019), (0.5, 0.5, 0.0994, 0.0059),
