@@ -146,6 +146,13 @@ class LargeDesign:
         """The distinct wide-area signals, in the SDCs' order."""
         return list(dict.fromkeys(d.signal for d in self.coordinated.sdcs))
 
+    def monitored_signals(self) -> list[str]:
+        """Per critical mode the signal its ringdown is identified from: the signal of the SDC aimed
+        at it, else the ranking's fixed angle difference of that mode (its widest opposite swing)."""
+        cd = self.coordinated
+        return [next((d.signal for d, i in zip(cd.sdcs, cd.targets) if i == j), self.ranking.signals[j])
+                for j in range(len(self.positions))]
+
     def signal_buses(self) -> list[int]:
         """The buses of the wide-area signals."""
         from modelgen.outputs import parse_angle_combination
@@ -336,7 +343,7 @@ def run_fault_study(op: OperatingPoint, design: LargeDesign, pmus, *, scenario: 
                          pmus=tuple(pmus.buses) if kind == "C" else None, subnetwork=kind == "C",
                          fast_estimator=fast_estimator)
         run = run_closed_loop(op, sc.events, cfg, t_end=t_end, dt=dt)
-        out[kind] = _keep(run, op, design.signals)
+        out[kind] = _keep(run, op, design.monitored_signals())
         del run
         msg = f"case {kind}: {t_end:g} s in {out[kind].wall_s:.1f} s"
         if out[kind].step_ms is not None:
@@ -406,10 +413,9 @@ def case_metrics(res: CaseResult, design: LargeDesign, t_last: float, machine: i
     crit = [design.open_loop.mode(p) for p in design.positions]
     modes = []
     for j, m in enumerate(crit):
-        sig = next((d.signal for d, i in zip(design.coordinated.sdcs, design.coordinated.targets) if i == j), None)
-        trace = res.signals[f"{sig}.traj"] if sig else res.delta_rel[:, machine]
-        om = oscillation_metrics(t, trace, t_last, m.freq_hz)
-        modes.append({"mode_hz": m.freq_hz, "signal": sig or f"{res.machines[machine]}.delta_rel", **om})
+        sig = design.monitored_signals()[j]
+        om = oscillation_metrics(t, res.signals[f"{sig}.traj"], t_last, m.freq_hz)
+        modes.append({"mode_hz": m.freq_hz, "signal": sig, **om})
     row["modes"] = modes
     row["peak_speed_pu"] = float(np.abs(res.speeds[t >= t_last]).max())
     row["vsup"] = {}
@@ -446,36 +452,66 @@ def fault_figures(results: dict[str, CaseResult], machine: int, t_last: float) -
     Returns
     -------
     dict
-        File stem -> Figure: ``speeds_<kind>``, ``voltage_most_affected``, ``vsup``.
+        File stem -> Figure: ``speeds_<kind>``, ``voltage_most_affected``, ``signals`` (the monitored
+        angle differences), ``vsup``.
     """
     titles = {"A": "open loop (SVC regulators only)", "B": "SDCs on true angles, 100 ms delay",
               "C": "SDCs on estimated angles (sigma 0.001), 100 ms delay"}
     figs = {}
     lim = max(float(np.abs(r.speeds).max()) for r in results.values())
+    late = {k: r.t >= t_last + 3.0 for k, r in results.items()}
+    lim_late = max(float(np.abs(r.speeds[late[k]]).max()) for k, r in results.items() if late[k].any()) \
+        if any(m.any() for m in late.values()) else lim
     for kind, r in results.items():
-        fig = Figure(figsize=(8, 4))
-        ax = fig.subplots()
+        fig = Figure(figsize=(8, 6))
+        ax, az = fig.subplots(2, 1)
         ax.plot(r.t, r.speeds, lw=0.4, alpha=0.6)
         ax.set_ylim(-1.05 * lim, 1.05 * lim)
         ax.axvline(t_last, color="k", ls=":", lw=0.7)
-        ax.set_xlabel("time (s)")
         ax.set_ylabel("speed deviation (pu)")
         ax.set_title(f"case {kind}: {titles.get(kind, kind)}; all {r.speeds.shape[1]} machines", fontsize=10)
-        ax.grid(alpha=0.3)
+        az.plot(r.t[late[kind]], r.speeds[late[kind]], lw=0.4, alpha=0.6)
+        az.set_ylim(-1.05 * lim_late, 1.05 * lim_late)
+        az.set_ylabel("speed deviation (pu)")
+        az.set_title(f"from {t_last + 3.0:g} s (same scale in every case)", fontsize=9, loc="left")
+        az.set_xlabel("time (s)")
+        for a_ in (ax, az):
+            a_.grid(alpha=0.3)
         fig.tight_layout()
         figs[f"speeds_{kind}"] = fig
-    fig = Figure(figsize=(8, 4))
-    ax = fig.subplots()
+    fig = Figure(figsize=(8, 6))
+    ax, az = fig.subplots(2, 1)
     name = next(iter(results.values())).machines[machine]
     for kind, r in results.items():
         ax.plot(r.t, r.v_mag[:, machine], lw=1.0, label=f"case {kind}")
-    ax.set_xlabel("time (s)")
+        keep = r.t >= t_last + 0.5
+        az.plot(r.t[keep], r.v_mag[keep, machine], lw=1.0, label=f"case {kind}")
     ax.set_ylabel("terminal voltage (pu)")
     ax.set_title(f"terminal voltage of {name} (largest speed deviation)", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    az.set_title(f"from {t_last + 0.5:g} s", fontsize=9, loc="left")
+    az.set_ylabel("terminal voltage (pu)")
+    az.set_xlabel("time (s)")
+    for a_ in (ax, az):
+        a_.grid(alpha=0.3)
+        a_.legend(fontsize=8)
     fig.tight_layout()
     figs["voltage_most_affected"] = fig
+    first = next(iter(results.values()))
+    traj = [k[:-5] for k in first.signals if k.endswith(".traj")]
+    if traj:
+        fig = Figure(figsize=(8, 1.9 * len(traj) + 0.8))
+        axes = fig.subplots(len(traj), 1, sharex=True, squeeze=False)
+        for ax, sig in zip(axes[:, 0], traj):
+            for kind, r in results.items():
+                y = r.signals[f"{sig}.traj"]
+                ax.plot(r.t, np.degrees(y - y[0]), lw=0.8, label=f"case {kind}")
+            ax.set_ylabel("deg")
+            ax.set_title(f"{sig} (true), deviation", fontsize=9, loc="left")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        axes[-1, 0].set_xlabel("time (s)")
+        fig.tight_layout()
+        figs["signals"] = fig
     closed = {k: r for k, r in results.items() if any(s.startswith("Vsup@") for s in r.signals)}
     if closed:
         svcs = [s for s in next(iter(closed.values())).signals if s.startswith("Vsup@")]
@@ -645,7 +681,7 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
                 summary["n1_screen"] = hook(op, out, summary, say)
     lines = [f"# factsdse report: {case.name} ({case.buses.rows} buses, {case.svcs.rows} candidate SVCs)", ""]
     lines += _tables(op, raw, design, pmus, model_info, rows, float(first.t[-1]))
-    lines += ["", *(f"![{s}]({s}.png)" for s in ("speeds_A", "speeds_B", "speeds_C", "voltage_most_affected", "vsup")
+    lines += ["", *(f"![{s}]({s}.png)" for s in ("speeds_A", "speeds_B", "speeds_C", "voltage_most_affected", "signals", "vsup")
                     if (out / f"{s}.png").exists())]
     summary["wall_s"] = time.perf_counter() - t0
     summary["peak_rss"] = peak_rss_mib()
