@@ -12,6 +12,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from conftest import SHARED_DATA, needs_data
 
 from analysis.control.closed_loop import closed_loop_linear
 from analysis.control.conventional_sdc import LeadLagSDC
@@ -22,6 +23,7 @@ from analysis.studies.n1_screen import (
     ModeTarget,
     Outage,
     ScreenSpec,
+    psse_line_records,
     read_rows,
     resolve_outages,
     run_screen,
@@ -100,6 +102,36 @@ def test_islanding_trip_is_a_row_status(case, cheap_spec):
     lone = o.to_bus if Counter(list(case.branches["from_bus"]) + list(case.branches["to_bus"]))[o.to_bus] == 1 \
         else o.from_bus
     assert f": {lone}" in row["detail"] and "1 bus(es) cut off" in row["detail"]
+
+
+@needs_data("psse", "IEEE_39_bus.RAW")
+def test_psse_lines_resolve_to_their_rows():
+    from cases.psse.raw import read_raw
+    path = SHARED_DATA / "psse" / "IEEE_39_bus.RAW"
+    raw = read_raw(path)
+    case = CaseSource(raw=str(path)).build()
+    pairs = psse_line_records(raw, case, min_kv=0.0)
+    live = [br for br in raw.branches if br.ST == 1]
+    assert [br.line for _, br in pairs] == [br.line for br in live] and len(pairs) > 30
+    rows = resolve_outages(case, [o for o, _ in pairs])
+    assert np.allclose(case.branches["x"][rows], [br.X for _, br in pairs], rtol=1e-12)
+    assert np.allclose(case.branches["r"][rows], [br.R for _, br in pairs], rtol=1e-12)
+
+
+@needs_data("psse", "ACTIVSg2000.RAW")
+def test_psse_lines_by_voltage_with_parallel_circuits():
+    from cases.psse.raw import read_raw
+    path = SHARED_DATA / "psse" / "ACTIVSg2000.RAW"
+    raw = read_raw(path)
+    case = CaseSource(raw=str(path)).build()
+    kv = {b.I: b.BASKV for b in raw.buses}
+    hv = psse_line_records(raw, case, min_kv=500.0)
+    assert len(hv) == sum(1 for br in raw.branches if br.ST == 1 and kv[br.I] == 500 and kv[abs(br.J)] == 500)
+    assert all(kv[o.from_bus] == 500 and kv[o.to_bus] == 500 for o, _ in hv)
+    par = [(o, br) for o, br in hv if {o.from_bus, o.to_bus} == {3048, 1079}]
+    assert [(o.circuit, br.CKT.strip()) for o, br in par] == [("1", "1"), ("2", "2")]
+    rows = resolve_outages(case, [o for o, _ in hv])
+    assert np.allclose(case.branches["x"][rows], [br.X for _, br in hv], rtol=1e-12)
 
 
 def test_broken_last_line_dropped_broken_middle_refused(tmp_path):

@@ -68,7 +68,8 @@ from cases.errors import BadInputError, NumericalFailure
 from cases.model import Case
 
 __all__ = ["Outage", "CaseSource", "ModeTarget", "ScreenSpec", "ScreenResult", "resolve_outages", "screen_outage",
-           "run_screen", "read_rows", "spec_to_json", "ROW_STATUSES", "SHIFT_OFFSET"]
+           "run_screen", "read_rows", "spec_to_json", "psse_line_outages", "psse_line_records", "peak_rss_mib",
+           "ROW_STATUSES", "SHIFT_OFFSET"]
 
 log = logging.getLogger(__name__)
 
@@ -241,6 +242,60 @@ def resolve_outages(case: Case, outages) -> list[int]:
     return rows
 
 
+def psse_line_outages(raw, case: Case, *, min_kv: float, max_kv: float = float("inf")) -> list[Outage]:
+    """Every in-service RAW line (not transformer) with both ends in ``[min_kv, max_kv]`` kV.
+
+    :func:`psse_line_records` without the RAW records.
+    """
+    return [o for o, _ in psse_line_records(raw, case, min_kv=min_kv, max_kv=max_kv)]
+
+
+def psse_line_records(raw, case: Case, *, min_kv: float, max_kv: float = float("inf")) -> list[tuple]:
+    """``(Outage, RAW Branch record)`` of every in-service RAW line with both ends in ``[min_kv, max_kv]`` kV.
+
+    The RAW's circuit identifier becomes the ordinal of the line among the case's rows joining
+    its buses (:func:`cases.psse.convert.convert_psse` writes the in-service lines in RAW order,
+    before the transformers); each resolved row's r and x are checked against the RAW's R and X.
+
+    Parameters
+    ----------
+    raw : RawData
+        :func:`cases.psse.raw.read_raw`.
+    case : Case
+        The case converted from ``raw``.
+    min_kv, max_kv : float
+        Base voltage range of both ends (kV).
+
+    Returns
+    -------
+    list of (Outage, Branch)
+
+    Raises
+    ------
+    BadInputError
+        A resolved row whose impedance is not the RAW line's (``case`` is not ``raw``'s conversion).
+    """
+    kv = {b.I: float(b.BASKV) for b in raw.buses}
+    pos = case.bus_index()
+    count: dict[frozenset, int] = {}
+    chosen = []
+    for br in raw.branches:
+        i, j = int(br.I), abs(int(br.J))
+        if br.ST != 1 or i not in pos or j not in pos:
+            continue
+        pair = frozenset((i, j))
+        count[pair] = count.get(pair, 0) + 1
+        if min_kv <= kv[i] <= max_kv and min_kv <= kv[j] <= max_kv:
+            chosen.append((Outage(i, j, str(count[pair])), br))
+    rows = resolve_outages(case, [o for o, _ in chosen])
+    for (_, br), r in zip(chosen, rows):
+        got = (float(case.branches["r"][r]), float(case.branches["x"][r]))
+        if not np.allclose(got, (br.R, br.X), rtol=1e-9, atol=1e-12) and not (br.R == 0 and br.X == 0):
+            raise BadInputError(f"RAW line {br.I}-{br.J} circuit {br.CKT!r} (line {br.line}): case row {r} "
+                                f"({case.branches.source}) has r, x = {got}, the RAW {br.R}, {br.X}")
+    return chosen
+
+
 def _islanded_buses(case: Case, row: int) -> np.ndarray:
     """Bus numbers cut off from the slack bus when branch ``row`` trips (empty if none)."""
     br = case.branches
@@ -390,9 +445,26 @@ def screen_outage(spec: ScreenSpec, outage: Outage | None) -> dict:
                                                else [])
         row["seconds"] = time.perf_counter() - t0
         row["worker_pid"] = os.getpid()
-        row["worker_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        row["worker_rss_mib"] = peak_rss_mib()
         row["blas_threads"] = os.environ.get("OPENBLAS_NUM_THREADS")
     return row
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process since it started its program (MiB).
+
+    ``VmHWM`` of ``/proc/self/status`` where there is one: ``getrusage``'s ``ru_maxrss`` of a
+    worker process started by fork + exec from a large client carries the client's peak at the
+    fork (Linux keeps it across exec), so it would report the client's memory, not the worker's.
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def read_rows(path) -> list[dict]:
@@ -525,7 +597,7 @@ def run_screen(spec: ScreenSpec, outages, out_path, *, scheduler: str | None = N
         if pid is not None:
             workers[pid] = max(workers.get(pid, 0.0), float(r.get("worker_rss_mib") or 0.0))
     return ScreenResult(out_path, list(latest.values()), len(todo), skipped, time.perf_counter() - t0,
-                        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, workers)
+                        peak_rss_mib(), workers)
 
 
 def spec_to_json(spec: ScreenSpec) -> str:
