@@ -199,3 +199,18 @@ def test_screen_through_dask(case, spec, tmp_path):
     rows3 = read_rows(out)
     assert len(rows3) == 5 and rows3[-1]["outage"] == last
     assert {r["outage"] for r in rows3} == set(rows)
+
+
+@pytest.mark.slow
+def test_screen_on_a_running_scheduler(spec, tmp_path):
+    """``scheduler=ADDRESS`` (the study's --scheduler): a cluster the caller started, left running."""
+    from dask.distributed import LocalCluster
+    out = tmp_path / "n1.jsonl"
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        res = run_screen(spec, [Outage(1, 3)], out, scheduler=cluster.scheduler_address)
+        assert res.computed == 2
+        assert cluster.scheduler_address and len(cluster.workers) == 1       # not closed by run_screen
+    rows = read_rows(out)
+    assert [r["status"] for r in rows] == ["stable", "stable"]
+    assert {r["outage"] for r in rows} == {"base", "1-3(1)"}

@@ -186,13 +186,18 @@ def main(argv=None):
     labels = [t.label for t in spec.targets]
     print("\nworst 10 outages by the least closed-loop damping of the critical modes:")
     print("| outage | status | " + " | ".join(f"{lab} open / closed (%)" for lab in labels)
-          + " | least found closed (%) | s |")
-    print("|---|---|" + "---|" * len(labels) + "---|---|")
+          + " | least found closed (%) | least MAC | s |")
+    print("|---|---|" + "---|" * len(labels) + "---|---|---|")
     for r in done[:10]:
         cells = [f"{100 * m['open']['damping']:.2f} / {100 * m['closed']['damping']:.2f} @ "
                  f"{m['closed']['freq_hz']:.3f} Hz" for m in r["modes"]]
         print(f"| {r['outage']} | {r['status']} | " + " | ".join(cells)
-              + f" | {100 * r['cl_min_damping']:.2f} | {r['seconds']:.1f} |")
+              + f" | {100 * r['cl_min_damping']:.2f} | {min(m['closed']['mac'] for m in r['modes']):.3f} | "
+                f"{r['seconds']:.1f} |")
+    low = [r["outage"] for r in done if min(m["closed"]["mac"] for m in r["modes"]) < 0.9]
+    print(f"{len(low)} of {len(done)} trips match a critical mode with a closed-loop MAC below 0.9 (the trip reshapes "
+          f"the mode; the damping quoted is of the most similar eigenvector near the base eigenvalue): "
+          + ", ".join(low))
     print("\nper critical mode over the trips (closed loop; open loop in brackets):")
     for i, lab in enumerate(labels):
         if not done:
