@@ -1,7 +1,7 @@
 """ACTIVSg2000: N-1 small-signal screen of the coordinated SDC loops through Dask (issue 14, item 6).
 
     nice -n 10 python docs/studies/activsg2000_n1.py [--out /tmp/activsg2000_n1.jsonl] [--scheduler ADDR]
-                                                     [--workers 2] [--limit N] [--min-kv 500]
+                                                     [--workers 2] [--limit N] [--min-kv 500] [--andes-check]
 
 The design (the SDCs and the critical modes they are aimed at) comes by the steps of
 ``activsg2000_svcs.py`` (its ``build`` and ``critical_positions``, then
@@ -16,7 +16,16 @@ inter-area modes swing over, :func:`analysis.studies.n1_screen.psse_line_outages
 pencil, shift-invert at each critical mode's base-case eigenvalue open and closed loop, 6
 eigenvalues each; matched by MAC), the rows appended to ``--out`` as they finish; a rerun skips
 what is there.  Prints: counts per status, the worst ten outages by the least closed-loop damping
-of the critical modes, wall time, peak RSS of the client and of each worker, the file.
+of the critical modes (with the least MAC of the match: below 0.9 the trip has reshaped the mode),
+each critical mode's range over the trips, wall time, peak RSS of the client and of each worker,
+the file.
+
+``--andes-check``: the trips whose power flow failed, and one that converged, solved again by
+ANDES 2.0 from a copy of the RAW with the line's status 0, and by our power flow of the RAW alone
+(no DYR).  Both converge on ACTIVSg2000's three failures: the screened dynamic case differs from
+the RAW in that generators without a supported DYR model (``on_unsupported="skip"``) are
+constant-power injections, their buses PQ (294 PV buses instead of 391), and without their
+voltage support those trips have no Newton solution from the base point or a flat start.
 """
 from __future__ import annotations
 
