@@ -21,8 +21,9 @@ runs, :func:`_base_reference`).
 A row (JSON object, one per line of a JSONL file; :data:`ROW_STATUSES`):
 ``outage`` (``"<from>-<to>(<circuit>)"``, or ``"base"`` for the intact network, always
 screened first), ``status`` (``stable``/``unstable`` judge only the eigenvalues found near the
-shifts: a screen, not the band scan of :func:`analysis.studies.large_system.sparse_modes`), ``detail``, per target the matched open- and closed-loop mode
-(eigenvalue, damping, frequency, MAC), ``cl_critical_min_damping`` (the least damping of the
+shifts: a screen, not the band scan of :func:`analysis.studies.large_system.sparse_modes`),
+``detail``, per target the matched open- and closed-loop mode (eigenvalue, damping, frequency,
+MAC), ``cl_critical_min_damping`` (the least damping of the
 matched closed-loop critical modes), ``ol_min_damping``/``cl_min_damping`` (over every
 oscillatory eigenvalue found near the shifts), ``seconds`` and the worker's pid and peak RSS.
 Rows are appended and flushed as each task finishes; a rerun reads the file and skips the
