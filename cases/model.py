@@ -411,6 +411,10 @@ class Case:
         The stress sweep (``[sweep]``: machines raised together, ``p_mw`` points).
     source : str
         File or folder the case was read from, quoted in errors.
+    pmus : tuple of int
+        A PMU placement carried with the case in memory (an imported grid's overlay ``[pmus]``);
+        a case folder's ``pmus.txt`` is read instead when it exists
+        (:func:`analysis.estimation.pmu.case_placement`).
     """
 
     name: str
@@ -427,6 +431,7 @@ class Case:
     source: str = "<memory>"
     governors: Table = field(default_factory=lambda: Table("governors", {"bus": [], "model": []}))
     loads: Table = field(default_factory=lambda: Table("loads", {"bus": [], "model": []}))
+    pmus: tuple = ()
 
     def __post_init__(self):
         _validate_case(self)

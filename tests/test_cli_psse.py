@@ -129,6 +129,13 @@ def test_overlay_errors_name_the_file(tmp_path):
     case = from_psse(read_raw(DATA / "kundur.raw"))
     with pytest.raises(CaseDataError, match=r"ov: \[pmus\] buses \[99\] are not buses"):
         apply_overlay(case, {"pmus": {"buses": [99]}}, "ov")
+    for rating in (0.0, -5.0, "200"):
+        with pytest.raises(CaseDataError, match=r"ov: SVC 1 \(bus 7\): mva_base = .*must be > 0 MVA"):
+            apply_overlay(case, {"svc": [{"bus": 7, "model": "svc_type1", "mva_base": rating}]}, "ov")
+    # the overlay's PMU placement travels with the in-memory case (no pmus.txt is written)
+    from analysis.estimation.pmu import case_placement
+    with_pmus, buses = apply_overlay(case, {"pmus": {"buses": [1, 7, 9]}}, "ov")
+    assert buses == [1, 7, 9] and case_placement(with_pmus).buses == (1, 7, 9)
 
 
 def test_conventional_sdc_on_an_imported_grid_at_its_own_critical_mode(capsys, tmp_path):
@@ -165,3 +172,40 @@ def test_conventional_sdc_on_an_imported_grid_at_its_own_critical_mode(capsys, t
     rc, _, err = _cli(capsys, "design", "--raw", DATA / "kundur.raw", "--dyr", DATA / "kundur_full.dyr",
                       "--overlay", ov, "--ops", "700", "--method", "residue", "--out", tmp_path / "c.json")
     assert rc == 2 and "give --mode-hz" in err and not (tmp_path / "c.json").exists()
+
+
+@pytest.mark.slow
+def test_robust_tiso_design_on_an_imported_grid(capsys, tmp_path):
+    """kundur (RAW + full DYR, governors and exciters) with an overlay SVC and PMUs: the TISO design
+    at its own 0.68 Hz mode ends with a written controller verified three ways (before the full-model
+    refinement the LMI's solver error or its unstable result ended the design here); the figures
+    printed are checked against an independent eigenvalue computation of the closed loop, and the
+    nonlinear check pulses the governor's reference (the machines' Tm is a governor output)."""
+    import argparse
+
+    from analysis.cli.common import load_case_arg
+    from analysis.control.closed_loop import closed_loop_linear
+    from analysis.steady.operating_point import operating_point
+    ov = tmp_path / "ov.toml"
+    ov.write_text(OVERLAY.replace("buses = [1, 7, 9]", "buses = [1, 2, 3, 4, 7, 9]")
+                  + '\n[sweep]\nmachines = [2]\np_mw = [600, 700, 800]\nbalance = "slack"\ndefault_op_mw = 700\n')
+    out = tmp_path / "k.json"
+    rc, text, err = _cli(capsys, "design", "--raw", DATA / "kundur.raw", "--dyr", DATA / "kundur_full.dyr",
+                         "--overlay", ov, "--ops", "700", "--mode-hz", "0.68", "--zeta", "0.12", "--out", out,
+                         "--json")
+    assert rc == 0, err
+    doc = json.loads(text)
+    nl = doc["synthesis"]["nonlinear_verification"]
+    assert nl and all(r["pulse"].startswith("GOV") and r["b_at_limit"] == 0 for r in nl)
+    case = load_case_arg(argparse.Namespace(case=None, data=None, raw=str(DATA / "kundur.raw"),
+                                            dyr=str(DATA / "kundur_full.dyr"), on_unsupported="error",
+                                            loads="bus", overlay=str(ov), json=False, verbose=0, op=None))
+    op = operating_point(case, 700)
+    for row in doc["verification"]:
+        lam = np.linalg.eigvals(closed_loop_linear(op, out, remote_lost=row["remote_lost"]).A)
+        assert lam.real.max() < 1e-6
+        zeta = -lam.real / np.abs(lam)
+        f = np.abs(lam.imag) / (2 * np.pi)
+        near = np.argmin(np.abs(f - row["critical_freq_hz"]) + np.abs(zeta - row["critical_damping"]))
+        assert abs(zeta[near] - row["critical_damping"]) < 1e-6
+        assert row["critical_damping"] >= (0.08 if row["remote_lost"] else 0.12) - 0.01

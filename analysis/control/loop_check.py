@@ -4,7 +4,8 @@ Two runs of :func:`analysis.control.cosim.run_closed_loop` per operating point (
 remote signal lost from t = 0), with the sampled controller, its delays and its V_sup limits:
 
 * **case B, small disturbance**: the mechanical torque of the machine that participates most
-  in the open-loop critical mode is raised by ``pulse_pu`` for 0.1 s at t = 1 s; the damping of
+  in the open-loop critical mode (or its governor's reference, :func:`mechanical_input`) is
+  raised by ``pulse_pu`` for 0.1 s at t = 1 s; the damping of
   the critical mode is identified (matrix pencil, :func:`analysis.smallsignal.identification.oscillation_metrics`)
   from the angle difference of the two machines at the ends of its mode shape, to compare with
   the linear claims; V_sup must not reach its limits and must settle;
@@ -24,7 +25,7 @@ import numpy as np
 from analysis.control.spec import LOOP
 from analysis.dynamics.events import InputPulse
 
-__all__ = ["vsup_stats", "nonlinear_check"]
+__all__ = ["vsup_stats", "nonlinear_check", "mechanical_input"]
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +42,33 @@ def vsup_stats(t: np.ndarray, vsup: np.ndarray, limits: tuple[float, float], win
     return {"rms": float(np.sqrt(np.mean(v ** 2))), "peak": float(np.max(np.abs(v))), "at_limit": float(at)}
 
 
+def mechanical_input(system, machine: str) -> str:
+    """The exogenous input that changes ``machine``'s mechanical power: its own ``Tm`` when no
+    governor drives it (a classical machine), else the reference of the governor bound to its
+    ``Tm`` port (e.g. ``"GOV1.Pref"``: the pulse then reaches the shaft through the governor).
+
+    Raises ``ValueError`` when neither exists (the pulse of the nonlinear check has no input)."""
+    from modelgen.device import Role
+    for _, g in system.groups_of(Role.MACHINE):
+        if machine in g.labels:
+            target = g.bindings[g.labels.index(machine)].get("Tm")
+            break
+    else:
+        raise ValueError(f"{machine}: not a machine of {system.name}")
+    if target in system.u_index:
+        return target
+    for _, g in system.groups_of(Role.GOVERNOR):
+        for lab, bind in zip(g.labels, g.bindings):
+            if not any(f"{lab}.{var}" == target for var in g.model.gives.values()):
+                continue
+            free = {name: t for name, t in bind.items() if t in system.u_index}
+            if "Pref" in free:
+                return free["Pref"]
+            if len(free) == 1:
+                return next(iter(free.values()))
+    raise ValueError(f"{machine}: no exogenous input reaches its mechanical power ({target!r})")
+
+
 def nonlinear_check(op, K, remote: list[str], open_crit, *, delay_s: float, ts: float,
                     compute_frames: int, remote_lost: bool, vsup_limits=LOOP.vsup_limits, sigma: float = 0.001,
                     pulse_pu: float = 0.05, t_pulse_run: float = 15.0, t_noise_run: float = 8.0,
@@ -55,7 +83,8 @@ def nonlinear_check(op, K, remote: list[str], open_crit, *, delay_s: float, ts: 
                   remote_lost_at=0.0 if remote_lost else None, remote_lost_mode="zero", noise_sigma=sigma)
     if pmus is not None:
         common["pmus"] = tuple(pmus)
-    ev = [InputPulse(name=f"{machine}.Tm", t=1.0, duration=0.1, delta=pulse_pu)]
+    pulse_input = mechanical_input(op.system, machine)
+    ev = [InputPulse(name=pulse_input, t=1.0, duration=0.1, delta=pulse_pu)]
     run_b = run_closed_loop(op, ev, LoopConfig("B", **common), t_end=t_pulse_run, ts=ts)
     tr = run_b.trajectory
     d1, _ = tr.channel(f"{machine}.delta")
@@ -66,7 +95,7 @@ def nonlinear_check(op, K, remote: list[str], open_crit, *, delay_s: float, ts: 
     run_c = run_closed_loop(op, [], LoopConfig("C", fast_estimator=True, **common), t_end=t_noise_run, ts=ts)
     c_all = vsup_stats(run_c.t, run_c.signals["Vsup"], vsup_limits, (1.0, t_noise_run))
     return {"op_mw": getattr(op, "op_mw", None), "remote_lost": remote_lost,
-            "pulse": f"{machine}.Tm +{pulse_pu} pu for 0.1 s", "monitored": f"{machine}-{ref}",
+            "pulse": f"{pulse_input} +{pulse_pu} pu for 0.1 s", "monitored": f"{machine}-{ref}",
             "identified_damping": met["damping"], "identified_freq_hz": met["freq_hz"],
             "b_vsup_peak": b_all["peak"], "b_at_limit": b_all["at_limit"], "b_vsup_rms_last5": b_last["rms"],
             "c_vsup_rms": c_all["rms"], "c_at_limit": c_all["at_limit"], "c_vsup_peak": c_all["peak"],

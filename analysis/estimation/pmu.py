@@ -604,10 +604,13 @@ def read_pmu_file(path, case) -> PmuSet:
 def case_placement(case: Case) -> PmuSet:
     """The PMU placement shipped with ``case``: ``pmus.txt`` beside its ``case.toml``.
 
-    The ieee50 folder holds the thesis's 34 multichannel PMUs (section 3.4).  A case without
-    the file raises :class:`~cases.errors.BadInputError` asking for a placement file.
+    The ieee50 folder holds the thesis's 34 multichannel PMUs (section 3.4).  Without the file,
+    the placement the case carries in memory (``Case.pmus``, an imported grid's overlay); a case
+    with neither raises :class:`~cases.errors.BadInputError` asking for a placement file.
     """
     path = Path(case.source).parent / PLACEMENT_FILE
+    if not path.is_file() and case.pmus:
+        return PmuSet(tuple(case.pmus))
     if not path.is_file():
         raise BadInputError(f"case {case.name!r} ships no PMU placement ({PLACEMENT_FILE} beside "
                             f"{case.source}); give a placement file (--pmus FILE, one bus number per line)")

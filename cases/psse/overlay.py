@@ -77,6 +77,11 @@ def apply_overlay(case: Case, overlay: dict, source: str = "<overlay>") -> tuple
             for need in ("bus", "model"):
                 if need not in s:
                     raise CaseDataError(f"{source}: SVC {k}: {need!r} missing")
+            rating = s.get("mva_base")
+            if rating is not None and (isinstance(rating, bool) or not isinstance(rating, (int, float))
+                                       or not rating > 0):
+                raise CaseDataError(f"{source}: SVC {k} (bus {s['bus']}): mva_base = {rating!r}, the rating "
+                                    f"must be > 0 MVA")
             for key in keys:
                 cols[key].append(s.get(key, math.nan))
         changes["svcs"] = Table("svcs", cols, source)
@@ -93,6 +98,8 @@ def apply_overlay(case: Case, overlay: dict, source: str = "<overlay>") -> tuple
     bad = [b for b in buses if not isinstance(b, int) or b not in known]
     if bad:
         raise CaseDataError(f"{source}: [pmus] buses {bad[:8]} are not buses of case {new.name}")
+    if buses:            # carried in memory too (a --raw --overlay run writes no pmus.txt)
+        new = new.replace(pmus=tuple(int(b) for b in buses))
     return new, list(buses)
 
 
