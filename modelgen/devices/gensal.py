@@ -22,7 +22,8 @@ as OpenIPSL's ``Electrical.Machines.PSSE.GENSAL`` and PowerSimulationsDynamics.j
 GENSAL): the quadratic :math:`S(E'_q)` through S(1.0), S(1.2) of the transient voltage
 :math:`E'_q`, d axis only.  The speed effects, the ports (``omega``, ``delta``, ``Pe``, ``Ire``, ``Iim``,
 ``XadIfd``) and the inputs (``Efd``, ``Tm`` = mechanical power) are GENROU's.  ANDES has no
-GENSAL (the issue's substitution GENSAL -> GENROU is not needed).
+GENSAL: unsaturated it equals GENROU with :math:`X'_q = X_q` (:math:`E'_d` stays 0), which is how
+it is checked against ANDES (``docs/studies/andes_gensal.py``, docs/validation.md section 7).
 """
 from __future__ import annotations
 
