@@ -681,8 +681,8 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
                 summary["n1_screen"] = hook(op, out, summary, say)
     lines = [f"# factsdse report: {case.name} ({case.buses.rows} buses, {case.svcs.rows} candidate SVCs)", ""]
     lines += _tables(op, raw, design, pmus, model_info, rows, float(first.t[-1]))
-    lines += ["", *(f"![{s}]({s}.png)" for s in ("speeds_A", "speeds_B", "speeds_C", "voltage_most_affected", "signals", "vsup")
-                    if (out / f"{s}.png").exists())]
+    stems = ("speeds_A", "speeds_B", "speeds_C", "voltage_most_affected", "signals", "vsup")
+    lines += ["", *(f"![{s}]({s}.png)" for s in stems if (out / f"{s}.png").exists())]
     summary["wall_s"] = time.perf_counter() - t0
     summary["peak_rss"] = peak_rss_mib()
     lines += ["", f"Wall time {summary['wall_s']:.0f} s; peak RSS {summary['peak_rss']['max_mib']:.0f} MiB "
