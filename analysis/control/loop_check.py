@@ -47,7 +47,23 @@ def mechanical_input(system, machine: str) -> str:
     governor drives it (a classical machine), else the reference of the governor bound to its
     ``Tm`` port (e.g. ``"GOV1.Pref"``: the pulse then reaches the shaft through the governor).
 
-    Raises ``ValueError`` when neither exists (the pulse of the nonlinear check has no input)."""
+    Parameters
+    ----------
+    system : modelgen.system.System
+        The built system.
+    machine : str
+        Machine label.
+
+    Returns
+    -------
+    str
+        The input's global name.
+
+    Raises
+    ------
+    ValueError
+        When neither exists (the pulse of the nonlinear check has no input).
+    """
     from modelgen.device import Role
     for _, g in system.groups_of(Role.MACHINE):
         if machine in g.labels:
