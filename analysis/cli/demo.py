@@ -101,7 +101,8 @@ def register(sub):
     sp.add_argument("--t-end", type=bounded_float(0.01, 100.0),
                     help="large-system study: simulated time of each fault case (s; default the scenario's 21 s)")
     sp.add_argument("--n1-screen", action="store_true",
-                    help="large-system study: also run the N-1 screen (analysis.studies.n1_screen), if installed")
+                    help="large-system study: also run the N-1 screen of the closed loop over every 500 kV line trip "
+                         "through Dask (analysis.studies.n1_screen; about 10 min on 2 cores)")
     sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=DESIGN_ZETA,
                     help=f"TISO LMI design: damping sought with both signals (default {DESIGN_ZETA:g}, "
                          "as 'factsdse design --zeta')")

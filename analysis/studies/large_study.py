@@ -28,13 +28,12 @@ Stages, as ``factsdse demo --case activsg2000`` runs them (:func:`run_large_demo
    machines per case, the Figure 4.26-4.28 analogs; the most affected machine's terminal voltage,
    4.29; V_sup), peak RSS of the process and its children.
 
-The N-1 screen (``analysis.studies.n1_screen``) is a hook: ``n1_screen=True`` runs its
-``run_n1_screen(op, out, summary, say)`` when that module exists, and records that it is missing
+The N-1 screen (``n1_screen=True``, :func:`run_n1`) trips every 500 kV line of the RAW in turn
+with the coordinated SDCs in the loop (:func:`analysis.studies.n1_screen.run_screen`, Dask), and
 otherwise.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import logging
 import math
@@ -588,6 +587,38 @@ def _tables(op, raw, design: LargeDesign, pmus, model_info, rows, t_end) -> list
     return L
 
 
+def run_n1(raw, case, design, out, *, data_dir: Path | None = None, min_kv: float = 500.0, n_workers: int = 2,
+           scheduler: str | None = None, say=None) -> dict:
+    """The N-1 screen of the coordinated closed loop (:mod:`analysis.studies.n1_screen`): every
+    in-service line of ``raw`` with both ends at ``min_kv`` or above tripped in turn, the rows in
+    ``out/n1_screen.jsonl`` (a rerun skips the done ones); returns the summary's ``n1_screen``."""
+    from collections import Counter
+
+    from analysis.studies.n1_screen import CaseSource, ModeTarget, ScreenSpec, psse_line_outages, run_screen
+    from cases.convert import default_data_dir
+    say = say or (lambda msg: None)
+    folder = Path(data_dir or default_data_dir()) / "psse"
+    cd = design.coordinated
+    source = CaseSource(raw=str(folder / "ACTIVSg2000.RAW"), dyr=str(folder / "ACTIVSg2000_dynamics.dyr"),
+                        overlay=str(OVERLAY), on_unsupported="skip")
+    targets = tuple(ModeTarget(f"{mo.freq_hz:.3f} Hz {mo.kind}", complex(mo.eigenvalue), complex(mc.eigenvalue))
+                    for mo, mc in zip(cd.open_modes, cd.closed_modes))
+    spec = ScreenSpec(source, tuple(cd.sdcs), targets, delay_s=0.1, pade_order=2,
+                      system_kwargs=(("on_limit_violation", "widen"),))
+    outages = psse_line_outages(raw, case, min_kv=min_kv)
+    say(f"N-1 screen: {len(outages)} line trips (both ends >= {min_kv:g} kV) through Dask -> n1_screen.jsonl")
+    res = run_screen(spec, outages, Path(out) / "n1_screen.jsonl", scheduler=scheduler, n_workers=n_workers,
+                     progress=say)
+    trips = [r for r in res.rows if r["outage"] != "base"]
+    count = Counter(r["status"] for r in trips)
+    done = sorted((r for r in trips if r.get("cl_critical_min_damping") is not None),
+                  key=lambda r: r["cl_critical_min_damping"])
+    return {"rows": "n1_screen.jsonl", "trips": len(trips), "status": dict(count), "computed": res.computed,
+            "skipped": res.skipped, "seconds": res.seconds,
+            "worst": [{"outage": r["outage"], "cl_critical_min_damping": r["cl_critical_min_damping"]}
+                      for r in done[:10]]}
+
+
 def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops: int = 2, k: int = 30,
                    zeta: float = ZETA_TARGET, n1_screen: bool = False, data_dir: Path | None = None,
                    fast_estimator: bool = False, say=None) -> dict:
@@ -608,7 +639,7 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
     zeta : float
         Target damping of the coordinated SDCs.
     n1_screen : bool
-        Run ``analysis.studies.n1_screen.run_n1_screen`` if the module exists (module docstring).
+        Also run the N-1 screen (:func:`run_n1`).
     data_dir : Path, optional
         See :func:`build_activsg2000`.
     fast_estimator : bool
@@ -667,18 +698,7 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
                                                    *[k for k in r.signals]],
                   np.column_stack([r.t, r.speeds[:, machine], r.v_mag[:, machine], *r.signals.values()]).tolist())
     if n1_screen:
-        if importlib.util.find_spec("analysis.studies.n1_screen") is None:
-            summary["n1_screen"] = {"status": "module analysis.studies.n1_screen missing"}
-            say("N-1 screen: analysis.studies.n1_screen is not there; skipped")
-        else:
-            from importlib import import_module
-            hook = getattr(import_module("analysis.studies.n1_screen"), "run_n1_screen", None)
-            if hook is None:
-                summary["n1_screen"] = {"status": "analysis.studies.n1_screen has no run_n1_screen(op, out, summary, "
-                                                  "say)"}
-                say("N-1 screen: analysis.studies.n1_screen has no run_n1_screen; skipped")
-            else:
-                summary["n1_screen"] = hook(op, out, summary, say)
+        summary["n1_screen"] = run_n1(raw, case, design, out, data_dir=data_dir, say=say)
     lines = [f"# factsdse report: {case.name} ({case.buses.rows} buses, {case.svcs.rows} candidate SVCs)", ""]
     lines += _tables(op, raw, design, pmus, model_info, rows, float(first.t[-1]))
     stems = ("speeds_A", "speeds_B", "speeds_C", "voltage_most_affected", "signals", "vsup")
