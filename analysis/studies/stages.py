@@ -384,25 +384,39 @@ def stage_cases(case, out: Path, summary: dict, say, results) -> None:
     for (sc, nz), d in table.items():
         lines.append(f"{sc:>14} {nz:>10} " + " ".join(_damping_cell(d, k) for k in "ABCD"))
     # figures of the two main scenarios (local runs: the batch keeps rows, not trajectories)
+    from analysis.dynamics.simulate import SimulationDivergence
     for sc in MAIN_SCENARIOS:
-        runs = {}
+        runs, failed = {}, {}
         for kind in kinds:
-            row, run = run_task({"scenario": sc, "kind": kind, "case": case.name, "controller": ctrls.get("tiso"),
-                                 "conventional": ctrls["conventional"], "noise": 0.001, "seed": 0}, keep_run=True)
+            try:
+                row, run = run_task({"scenario": sc, "kind": kind, "case": case.name,
+                                     "controller": ctrls.get("tiso"), "conventional": ctrls["conventional"],
+                                     "noise": 0.001, "seed": 0}, keep_run=True)
+            except SimulationDivergence as exc:       # e.g. loss of synchronism: reported, not drawn
+                failed[kind] = str(exc)
+                continue
             runs[kind] = run
-        tr = runs["A"].trajectory
+        for kind, why in failed.items():
+            say(f"figures for {sc}: case {kind} not drawn, the simulation failed: {why}")
+        summary.setdefault("figures_failed", {})[sc] = failed
+        if not runs:
+            continue
+        tr = next(iter(runs.values())).trajectory
         labels = {"A": "A: no SDC", "B": "B: true signal", "C": "C: estimated signal", "D": "D: conventional"}
+        note = f" (failed: {', '.join(failed)})" if failed else ""
         ch = {}
         for name, unit, conv in (("G93.delta_rel", "deg", np.degrees), ("G139.P", "MW", lambda x: x),
                                  ("V44.mag", "pu", lambda x: x)):
             curves = {labels[k]: conv(r.trajectory.channel(name)[0]) for k, r in runs.items()}
             ch[name] = curves
             time_plot(out / f"{sc}_{name.replace('.', '_')}.png", tr.t, curves,
-                      f"{name} ({unit})", f"{sc}: {name}, cases A-D")
-        lim = runs["D"].config.vsup_limits
-        stacked_plot(out / f"{sc}_vsup.png", runs["D"].t, {labels[k]: runs[k].signals["Vsup"] for k in kinds
-                                                            if k != "A"},
-                     "V_sup (pu)", f"{sc}: SDC output per case (dashed: limits)", limits=lim)
+                      f"{name} ({unit})", f"{sc}: {name}, cases A-D{note}")
+        with_sdc = [k for k in kinds if k != "A" and k in runs]
+        if with_sdc:
+            lim = runs[with_sdc[0]].config.vsup_limits
+            stacked_plot(out / f"{sc}_vsup.png", runs[with_sdc[0]].t,
+                         {labels[k]: runs[k].signals["Vsup"] for k in with_sdc},
+                         "V_sup (pu)", f"{sc}: SDC output per case (dashed: limits){note}", limits=lim)
         remote = [n for n in runs["C"].config.remote_inputs][:1] if "C" in runs else []
         if remote:
             n = remote[0]
