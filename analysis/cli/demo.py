@@ -13,13 +13,16 @@ __all__ = ["register", "cmd_demo", "cmd_batch"]
 
 #: ``factsdse demo --case`` names of the large-system study (:mod:`analysis.studies.large_study`).
 LARGE_CASES = ("activsg2000",)
+#: The demo's default case: ieee50 configured for the thesis's Table 2.1, whose critical mode goes
+#: unstable at 2x1800 MW (issue 11; the as-is ``ieee50`` stays selectable).
+DEFAULT_CASE = "ieee50-thesis"
 
 
 def cmd_demo(args) -> int:
     from analysis.cli.paths import check_output_path
     check_output_path(args.out, "--out", "dir")
     case = args.case_name or args.case
-    if args.case_name and args.case != "ieee50" and args.case != args.case_name:
+    if args.case_name and args.case != DEFAULT_CASE and args.case != args.case_name:
         raise BadInputError(f"give the case once: positional {args.case!r} and --case {args.case_name!r}")
     if case.lower() in LARGE_CASES:
         return _cmd_large(args)
@@ -92,8 +95,11 @@ def _number_list(text: str, what: str, kind, ok) -> list:
 
 
 def register(sub):
-    sp = sub.add_parser("demo", help="the whole study on ieee50 (or --case activsg2000) with a report folder")
-    sp.add_argument("case", nargs="?", default="ieee50")
+    sp = sub.add_parser("demo", help=f"the whole study on {DEFAULT_CASE} (or ieee50, or --case activsg2000) "
+                                     "with a report folder")
+    sp.add_argument("case", nargs="?", default=DEFAULT_CASE,
+                    help=f"built-in case (default {DEFAULT_CASE}: the thesis's critical mode, unstable at 2x1800 MW; "
+                         "ieee50: the data as shipped)")
     sp.add_argument("--out", default="report", help="report folder (default ./report)")
     sp.add_argument("--case", dest="case_name", metavar="CASE",
                     help=f"the case (as the positional argument); {', '.join(LARGE_CASES)}: the large-system "
