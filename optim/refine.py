@@ -50,7 +50,8 @@ import scipy.optimize as so
 from .controller import Controller
 from .plant import Plant
 
-__all__ = ["ModeTargets", "RefineResult", "refine_controller", "penalty", "pad_controller"]
+__all__ = ["ModeTargets", "EffortWeight", "RefineResult", "refine_controller", "penalty", "effort",
+           "pad_controller"]
 
 TWO_PI = 2.0 * np.pi
 
@@ -123,6 +124,80 @@ class RefineResult:
     def met(self) -> bool:
         """True when every plant meets its targets."""
         return min(self.worst) >= 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class EffortWeight:
+    r"""A frequency-weighted control-effort term of the penalty.
+
+    :math:`\rho\,\mathrm{mean}_f \sum_j |W(j\omega_f)\,K_j(j\omega_f)\,s_j|^2`: the controller's
+    gain from input ``j`` (times ``scale[j]``, e.g. the size of that measurement's swings) through
+    the fixed output filter ``W`` (the roll-off and washout in front of the actuator, ``filt``),
+    over the frequencies ``freqs_hz`` where the controller should be quiet (above the band it
+    damps: the fast swings it would otherwise pass to the actuator).
+
+    Attributes
+    ----------
+    freqs_hz : tuple of float
+    scale : tuple of float
+        One per controller input.
+    rho : float
+        Weight.
+    filt : Plant or None
+        Single-input single-output filter in series after the controller (None: 1).
+    """
+
+    freqs_hz: tuple
+    scale: tuple
+    rho: float
+    filt: Plant | None = None
+
+    def __post_init__(self):
+        if self.rho < 0 or not len(self.freqs_hz) or min(self.freqs_hz) <= 0:
+            raise ValueError("EffortWeight: rho >= 0 and positive frequencies needed")
+
+
+def effort(K: Controller, w: EffortWeight, grad: bool = True):
+    """The :class:`EffortWeight` term of ``K`` and its gradient.
+
+    Parameters
+    ----------
+    K : Controller
+        A single-output controller.
+    w : EffortWeight
+        The term (its ``scale`` has one entry per controller input).
+    grad : bool
+        Compute the gradient too.
+
+    Returns
+    -------
+    tuple
+        ``(value, gradient with respect to Theta)`` (the gradient is zero when ``grad`` is False).
+    """
+    from .plant import frequency_response
+    nu, ny = K.D.shape
+    if nu != 1 or len(w.scale) != ny:
+        raise ValueError(f"effort: a single-output controller with {len(w.scale)} inputs expected")
+    s = 2j * np.pi * np.asarray(w.freqs_hz, dtype=float)
+    Wf = (frequency_response(w.filt, w.freqs_hz)[:, 0, 0] if w.filt is not None else np.ones(len(s)))
+    sc = np.asarray(w.scale, dtype=float)
+    n = K.order
+    total, G = 0.0, np.zeros((nu + n, ny + n))
+    for sk, wk in zip(s, Wf):
+        R = np.linalg.solve(sk * np.eye(n) - K.A, np.eye(n)) if n else np.zeros((0, 0))
+        RB = R @ K.B                                    # (n, ny)
+        CR = K.C @ R                                    # (1, n)
+        Kj = (K.D + K.C @ RB)[0]                        # (ny,)
+        g = (abs(wk) ** 2) * sc ** 2                    # |W s_j|^2
+        total += float(np.sum(g * np.abs(Kj) ** 2))
+        if grad:
+            c = 2 * g * np.conj(Kj)                     # d|K_j|^2 = Re(c_j dK_j)
+            G[0, :ny] += c.real                         # dK_j/dD_j = 1
+            G[0, ny:] += (RB @ c).real                  # dK_j/dC = (R B)_j
+            G[1:, :ny] += (CR.T * c[None, :]).real      # dK_j/dB_{:,j} = (C R)^T
+            G[1:, ny:] += (CR.T @ (RB @ c)[None, :]).real   # dK_j/dA = (C R)^T (R B_j)^T
+    m = len(s)
+    return w.rho * total / m, w.rho * G / m
 
 
 def pad_controller(K: Controller, order: int, seed: int = 0, coupling: float = 1e-3) -> Controller:
@@ -280,7 +355,8 @@ def penalty(plants, K: Controller, targets, *, zero_tol: float = 1e-6, stab_weig
 def refine_controller(plants: list[Plant], K0: Controller, targets: list[ModeTargets], *,
                       max_iter: int = 400, ridge: float = 1e-6, zero_tol: float = 1e-6,
                       stab_weight: float = 100.0, max_seconds: float = 120.0,
-                      margin: float = 0.002, restarts: int = 3) -> RefineResult:
+                      margin: float = 0.002, restarts: int = 3,
+                      effort_weight: EffortWeight | None = None) -> RefineResult:
     """Move every parameter of ``K0`` to meet ``targets`` on ``plants`` (module docstring).
 
     Parameters
@@ -307,6 +383,8 @@ def refine_controller(plants: list[Plant], K0: Controller, targets: list[ModeTar
         The penalty aims this far beyond every target (damping, and 1/s for ``alpha``): a
         quadratic penalty's gradient vanishes at its boundary, so aiming at the target itself
         stops just short of it.  ``worst`` and ``met`` are against the targets themselves.
+    effort_weight : EffortWeight, optional
+        Adds the frequency-weighted control effort (:func:`effort`) to the penalty.
     restarts : int
         Restarts of L-BFGS from the best point after a failed line search (the penalty is not
         smooth where a mode crosses its target), while each gains at least 1 %.
@@ -334,6 +412,9 @@ def refine_controller(plants: list[Plant], K0: Controller, targets: list[ModeTar
     def fun(x):
         T = x.reshape(shape)
         f, G, _ = prob(T)
+        if effort_weight is not None:
+            fe, Ge = effort(_from_theta(T, K0), effort_weight)
+            f, G = f + fe, G + Ge
         f += ridge * float(x @ x)
         if f < best["f"]:
             best["x"], best["f"] = x.copy(), f

@@ -94,3 +94,27 @@ def test_bad_input():
         ModeTargets(0.1, (2.0, 0.1))
     with pytest.raises(ValueError, match="order"):
         pad_controller(K, 1)
+
+
+def test_effort_term_gradient_and_closed_form():
+    """The frequency-weighted effort term: a static gain through no filter is its closed form
+    rho * mean_f sum_j (d_j s_j)^2, and the gradient of a dynamic controller through the roll-off
+    and washout matches finite differences."""
+    from optim.plant import lowpass, washout
+    from optim.refine import EffortWeight, effort
+    K = Controller(np.array([[-3.0]]), np.zeros((1, 2)), np.zeros((1, 1)), np.array([[0.5, -2.0]]))
+    w = EffortWeight((0.7, 1.0, 3.0), (2.0, 0.5), 0.1)
+    assert effort(K, w, grad=False)[0] == pytest.approx(0.1 * ((0.5 * 2.0) ** 2 + (2.0 * 0.5) ** 2))
+    rng = np.random.default_rng(0)
+    K = Controller(np.diag([-2.0, -5.0]) + 0.3 * rng.standard_normal((2, 2)), rng.standard_normal((2, 2)),
+                   rng.standard_normal((1, 2)), rng.standard_normal((1, 2)))
+    w = EffortWeight(tuple(np.geomspace(0.7, 5, 12)), (1.0, 2.0), 0.5, series(lowpass(3.0), washout(3.0)))
+    f0, G = effort(K, w)
+    T = np.block([[K.D, K.C], [K.B, K.A]])
+    h = 1e-7
+    for i in range(T.shape[0]):
+        for j in range(T.shape[1]):
+            Tp = T.copy()
+            Tp[i, j] += h
+            fd = (effort(Controller(Tp[1:, 2:], Tp[1:, :2], Tp[:1, 2:], Tp[:1, :2]), w, grad=False)[0] - f0) / h
+            assert fd == pytest.approx(G[i, j], rel=1e-4, abs=1e-7)

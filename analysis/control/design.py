@@ -68,7 +68,7 @@ from optim.plant import (
     zero_channels,
 )
 from optim.reduction import additive_split, balanced_reduction
-from optim.refine import ModeTargets, pad_controller, refine_controller
+from optim.refine import EffortWeight, ModeTargets, pad_controller, refine_controller
 
 __all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
 
@@ -534,6 +534,8 @@ class _NoLMI:
 REFINE_BAND_LOW_HZ = 0.08
 #: Damping (points of 1) a mode outside that band may lose against the open loop in the refinement.
 REFINE_HARM = 0.005
+#: Band (Hz) of the refinement's optional control-effort term: above the modes the SDC damps.
+EFFORT_HZ = (0.7, 5.0)
 #: The full model's critical-mode damping may fall this far below the target before refining.
 REFINE_TOL = 0.01
 
@@ -563,11 +565,14 @@ def full_design_plants(case, ops_mw, signals, remote: str, wash: Plant, *, delay
 
 def refine_on_full_model(case, ops_mw, K: Controller, wash: Plant, remote: str, local: str, zeta: float,
                          zeta_lost: float, *, delay_s, pade_order, input_delay_s, input_name, band_hz,
-                         order: int, harm: float = REFINE_HARM, hold_ops_mw=(), hold_zeta: float = 0.03) -> dict:
+                         order: int, harm: float = REFINE_HARM, hold_ops_mw=(), hold_zeta: float = 0.03,
+                         effort_scale=None, effort_rho: float = 0.0) -> dict:
     """:func:`optim.refine.refine_controller` of ``K`` (padded to ``order``) on the full plants of
     :func:`full_design_plants`: every mode in ``band_hz`` at ``zeta`` (``zeta_lost`` remote lost),
     every other electromechanical mode losing at most ``harm`` against the open loop, every
     eigenvalue in the left half plane; at ``hold_ops_mw`` every band mode at ``hold_zeta``.
+    ``effort_rho`` > 0 adds :class:`optim.refine.EffortWeight` over :data:`EFFORT_HZ` with
+    ``effort_scale`` per input (off by default: docs/design.md section 6).
     Returns the report with the ``controller``."""
     hold = [mw for mw in hold_ops_mw if mw not in ops_mw]
     plants = full_design_plants(case, list(ops_mw) + hold, (remote, local), remote, wash, delay_s=delay_s,
@@ -576,7 +581,12 @@ def refine_on_full_model(case, ops_mw, K: Controller, wash: Plant, remote: str, 
                            tuple(band_hz), harm=harm) for mw, lost, _ in plants]
     log.info("design: refining the order-%d controller on %d full-order plants (%d states each)", order,
              len(plants), plants[0][2].n_states)
-    r = refine_controller([p for _, _, p in plants], pad_controller(K, order), targets)
+    ew = None
+    if effort_rho > 0:      # off by default: not monotone in rho (docs/design.md section 6)
+        if effort_scale is None:
+            raise ValueError("refine_on_full_model: effort_rho > 0 needs effort_scale (one per input)")
+        ew = EffortWeight(tuple(np.geomspace(*EFFORT_HZ, 24)), tuple(effort_scale), effort_rho, wash)
+    r = refine_controller([p for _, _, p in plants], pad_controller(K, order), targets, effort_weight=ew)
     log.info("design: refinement %s after %d iterations, %.1f s: penalty %.3g -> %.3g, worst margin %+.4f",
              r.message, r.iterations, r.seconds, r.penalty_start, r.penalty, min(r.worst))
     return {"controller": r.controller, "iterations": r.iterations, "seconds": r.seconds, "message": r.message,
@@ -584,7 +594,9 @@ def refine_on_full_model(case, ops_mw, K: Controller, wash: Plant, remote: str, 
             "worst_margin": [{"op_mw": mw, "remote_lost": lost, "hold": mw in hold, "margin": w}
                              for (mw, lost, _), w in zip(plants, r.worst)],
             "hold_ops_mw": hold, "hold_zeta": hold_zeta,
-            "band_hz": list(band_hz), "harm": harm}
+            "band_hz": list(band_hz), "harm": harm,
+            "effort": None if ew is None else {"band_hz": list(EFFORT_HZ), "rho": effort_rho,
+                                               "scale": list(map(float, effort_scale))}}
 
 
 def pade_phase_error(delay_s: float, order: int, f_max_hz: float, n: int = 200) -> float:
