@@ -221,3 +221,16 @@ def test_gensal_stored_modes_are_andes_live(tmp_path):
     assert len(live) == len(stored)
     for (fl, zl), (fs, zs) in zip(live, stored):
         assert fl == pytest.approx(fs, abs=1e-6) and zl == pytest.approx(zs, abs=1e-4)
+
+
+def test_ieee39_fault_with_line_trip_matches_andes(tmp_path):
+    """PSS/E's IEEE 39 (GENROU alone: its IEEEST records have no exciter), fault at bus 4 with
+    line 4-14 tripped, 10 s: ours in ANDES's swing form within 3e-4 rad / 2e-4 pu of ANDES's stored
+    traces (found 1.4e-4, 4.8e-5).  In PSS/E's form the difference grows to about 0.2 rad: with
+    no exciter, governor or damping constant the swings ring for the whole 10 s, and the speed
+    effect's extra damping P_m0/(2H) (up to 0.9 points on these modes) builds up the phase; it
+    must still be the larger one and stay below 0.3 rad / 0.05 pu (found 0.20, 0.031)."""
+    r = _run("ieee39", tmp_path, andes_form=True)
+    assert r["angle"] < 3e-4 and r["voltage"] < 2e-4, r
+    p = _run("ieee39", tmp_path, andes_form=False)
+    assert 0.05 < p["angle"] < 0.3 and r["voltage"] < p["voltage"] < 0.05, p

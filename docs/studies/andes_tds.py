@@ -35,6 +35,7 @@ npcc_no_exciters    GENROU x27, GENCLS x21, TGOV1 x29                1.0e-4, 5.7
 ieee14              GENROU x5, EXST1, ST2CUT, TGOV1 x3, IEEEG1 x2    9.5e-5, 1.9e-4      4.2e-3, 4.5e-4
 wecc                GENROU x29, EXST1 x17, ST2CUT x16, IEEEST        7.0e-5, 9.1e-5      3.2e-2, 3.5e-3
 wecc_ieeeg1_wide    the same + IEEEG1 x29, valve rates U_o, U_c x99  2.5e-4, 9.1e-5      1.6e-2, 1.7e-3
+ieee39              GENROU x10 (PSS/E's IEEE 39; fault bus 4, 4-14)  1.4e-4, 4.8e-5      2.0e-1, 3.2e-2
 ==================  ===============================================  ==================  ==================
 
 Left out: ieee14's ESST3A x4 and wecc's ESST3A x4, ESDC2A x8 (ANDES departs from PSS/E there:
@@ -46,7 +47,9 @@ IEEEX1 is its EXDC2 without it); IEEEX1's regulator limit is a state limit (anti
 V_t V_Rmax in ANDES and an output clamp in ours (exact with the limits out of reach); npcc's
 3e-3 rad is its IEEEX1s' (7e-5 without them; 2.1e-3 rad with their limits x10, the rest not
 isolated: their saturation through (2, 0.0016), (3, 1.45) is steep where the wide limits let
-E_fd go).  The PSS/E form's 0.01-0.03 rad is the speed effect alone.
+E_fd go).  The PSS/E form's 0.01-0.03 rad is the speed effect alone.  On ieee39 (no exciter,
+governor or damping constant: its IEEEST records have no exciter and are dropped) the swings ring
+for the whole 10 s and the speed effect's damping, up to 0.9 points on its modes, builds up to 0.2 rad.
 """
 from __future__ import annotations
 
@@ -96,6 +99,9 @@ CASES = {
                              models=("GENROU", "EXST1", "IEEEG1", "ST2CUT", "IEEEST"),
                              edits={"1.0000      -1.0000      0.95000": "99.000      -99.000      0.95000"},
                              fault_bus=36, trip=(36, 37), reference=3),
+    # PSS/E's IEEE 39 example: its IEEEST records have no exciter (filter_dyr drops them), so GENROU alone
+    "ieee39": dict(raw="psse/IEEE_39_bus.RAW", dyr="psse/IEEE_39_bus.dyr", models=("GENROU",),
+                   fault_bus=4, trip=(4, 14), reference=39),
 }
 
 
