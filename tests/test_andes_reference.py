@@ -234,3 +234,61 @@ def test_ieee39_fault_with_line_trip_matches_andes(tmp_path):
     assert r["angle"] < 3e-4 and r["voltage"] < 2e-4, r
     p = _run("ieee39", tmp_path, andes_form=False)
     assert 0.05 < p["angle"] < 0.3 and r["voltage"] < p["voltage"] < 0.05, p
+
+
+def _only_difference_study():
+    path = Path(__file__).resolve().parents[1] / "docs" / "studies" / "andes_only_difference.py"
+    spec = importlib.util.spec_from_file_location("andes_only_difference_study", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("name", ["expic1_reduced", "esac6a_reduced", "esac6a_limited"])
+def test_expic1_esac6a_reduced_modes_match_andes_ac8b(name, tmp_path):
+    """kundur with EXPIC1 (its PI as k_P + k_I/s, filter and rate feedback off, no source) or ESAC6A
+    (T_K = 0, T_C = T_B, V_H = 0) on all four machines against ANDES's AC8B with the equivalent
+    data (docs/studies/andes_only_difference.py derives the reduction): every mode in 0.1-2.5 Hz
+    within the stored CSV's rounding (6 decimals of a 0.1 Hz mode: 1e-3 %); found 1.9e-3 %,
+    4e-4 points (EXPIC1), 4e-4 %, 4e-5 points (ESAC6A)."""
+    study = _only_difference_study()
+    ref = study.stored_modes()[name]
+    n, df, dz = study.mode_differences(ref, study.our_modes(name, tmp_path))
+    assert n == len(ref) >= 4 and df < 5e-3 and dz < 2e-3, (n, df, dz)
+
+
+@pytest.mark.parametrize("name, angle, volt", [("expic1_reduced", 2e-4, 2e-4), ("esac6a_reduced", 2e-4, 2e-4)])
+def test_expic1_esac6a_reduced_fault_matches_andes_ac8b(name, angle, volt, tmp_path):
+    """The fault at bus 8 with line 7-8 tripped (10 s): found 6.5e-5 rad / 7.3e-5 pu (EXPIC1) and
+    7.6e-5 rad / 7.4e-5 pu (ESAC6A) against ANDES's stored AC8B traces."""
+    r = _only_difference_study().tds_differences(name, tmp_path)
+    assert r["angle"] < angle and r["voltage"] < volt, r
+
+
+def test_expic1_esac6a_departures_are_the_ones_explained(tmp_path):
+    """Where the data do not reduce the tools must differ, each for its stated reason:
+    ESAC6A's regulator limit reached during the fault (ours clamps V_A, AC8B's lag is anti-windup):
+    modes unchanged, the fault within the issue's tolerances but not exact (found 4.2e-3 rad);
+    EXPIC1's filter and rate feedback on (found 3.8e-2 rad); ESAC6A's lead-lags T_K = 2, T_C/T_B = 6
+    raise the transient gain from 20 to about 120 and take the inter-area mode's damping from 3.7 %
+    to 0.07 % (found 0.66 rad)."""
+    study = _only_difference_study()
+    limited = study.tds_differences("esac6a_limited", tmp_path)
+    assert 1e-3 < limited["angle"] < 0.01 and limited["voltage"] < 0.005, limited
+    assert study.tds_differences("expic1_features", tmp_path)["angle"] > 0.01
+    assert study.tds_differences("esac6a_features", tmp_path)["angle"] > 0.1
+    fa, za = study.inter_area(study.stored_modes()["esac6a_features"])
+    fo, zo = study.inter_area(study.our_modes("esac6a_features", tmp_path))
+    assert za > 3.0 and zo < 1.0 and fo > fa, (fa, za, fo, zo)
+
+
+@pytest.mark.slow
+def test_expic1_stored_ac8b_modes_are_andes_live(tmp_path):
+    """The stored AC8B modes are what ANDES gives now (skipped where ANDES is not installed)."""
+    pytest.importorskip("andes")
+    study = _only_difference_study()
+    live = study._modes.andes_modes(study.RAW, study.case_dyrs("expic1_reduced", tmp_path)[1])
+    ref = study.stored_modes()["expic1_reduced"]
+    assert len(live) == len(ref)
+    for (fl, zl), (fr, zr) in zip(live, ref):
+        assert fl == pytest.approx(fr, abs=2e-6) and zl == pytest.approx(zr, abs=2e-4)
