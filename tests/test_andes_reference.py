@@ -244,23 +244,26 @@ def _only_difference_study():
     return mod
 
 
-@pytest.mark.parametrize("name", ["expic1_reduced", "esac6a_reduced", "esac6a_limited"])
-def test_expic1_esac6a_reduced_modes_match_andes_ac8b(name, tmp_path):
+@pytest.mark.parametrize("name", ["expic1_reduced", "esac6a_reduced", "esac6a_limited", "ggov1_reduced"])
+def test_expic1_esac6a_ggov1_reduced_modes_match_andes(name, tmp_path):
     """kundur with EXPIC1 (its PI as k_P + k_I/s, filter and rate feedback off, no source) or ESAC6A
     (T_K = 0, T_C = T_B, V_H = 0) on all four machines against ANDES's AC8B with the equivalent
-    data (docs/studies/andes_only_difference.py derives the reduction): every mode in 0.1-2.5 Hz
-    within the stored CSV's rounding (6 decimals of a 0.1 Hz mode: 1e-3 %); found 1.9e-3 %,
-    4e-4 points (EXPIC1), 4e-4 %, 4e-5 points (ESAC6A)."""
+    data, or GGOV1 (droop on f_sr, proportional governor, Flag = 0) against ANDES's TGOV1 with
+    1/R = K_turb K_pgov/(1 + K_pgov R) (docs/studies/andes_only_difference.py derives the reductions):
+    every mode in 0.1-2.5 Hz within the stored CSV's rounding (6 decimals of a 0.1 Hz mode: 1e-3 %);
+    found 1.9e-3 %, 4e-4 points (EXPIC1), 4e-4 %, 4e-5 points (ESAC6A), 4e-5 %, 2e-6 (GGOV1)."""
     study = _only_difference_study()
     ref = study.stored_modes()[name]
     n, df, dz = study.mode_differences(ref, study.our_modes(name, tmp_path))
-    assert n == len(ref) >= 4 and df < 5e-3 and dz < 2e-3, (n, df, dz)
+    assert n == len(ref) >= 3 and df < 5e-3 and dz < 2e-3, (n, df, dz)
 
 
-@pytest.mark.parametrize("name, angle, volt", [("expic1_reduced", 2e-4, 2e-4), ("esac6a_reduced", 2e-4, 2e-4)])
-def test_expic1_esac6a_reduced_fault_matches_andes_ac8b(name, angle, volt, tmp_path):
-    """The fault at bus 8 with line 7-8 tripped (10 s): found 6.5e-5 rad / 7.3e-5 pu (EXPIC1) and
-    7.6e-5 rad / 7.4e-5 pu (ESAC6A) against ANDES's stored AC8B traces."""
+@pytest.mark.parametrize("name, angle, volt", [("expic1_reduced", 2e-4, 2e-4), ("esac6a_reduced", 2e-4, 2e-4),
+                                               ("ggov1_reduced", 2e-4, 2e-4)])
+def test_expic1_esac6a_ggov1_reduced_fault_matches_andes(name, angle, volt, tmp_path):
+    """The fault at bus 8 with line 7-8 tripped (10 s): found 6.5e-5 rad / 7.3e-5 pu (EXPIC1),
+    7.6e-5 rad / 7.4e-5 pu (ESAC6A) and 5.8e-5 rad / 7.4e-5 pu (GGOV1) against ANDES's stored
+    AC8B / TGOV1 traces."""
     r = _only_difference_study().tds_differences(name, tmp_path)
     assert r["angle"] < angle and r["voltage"] < volt, r
 
@@ -271,7 +274,8 @@ def test_expic1_esac6a_departures_are_the_ones_explained(tmp_path):
     modes unchanged, the fault within the issue's tolerances but not exact (found 4.2e-3 rad);
     EXPIC1's filter and rate feedback on (found 3.8e-2 rad); ESAC6A's lead-lags T_K = 2, T_C/T_B = 6
     raise the transient gain from 20 to about 120 and take the inter-area mode's damping from 3.7 %
-    to 0.07 % (found 0.66 rad)."""
+    to 0.07 % (found 0.66 rad); GGOV1's integral action and speed-times-fuel flow on (found
+    1.6e-2 rad, the inter-area mode's damping 3.46 % -> 3.10 %)."""
     study = _only_difference_study()
     limited = study.tds_differences("esac6a_limited", tmp_path)
     assert 1e-3 < limited["angle"] < 0.01 and limited["voltage"] < 0.005, limited
@@ -280,6 +284,10 @@ def test_expic1_esac6a_departures_are_the_ones_explained(tmp_path):
     fa, za = study.inter_area(study.stored_modes()["esac6a_features"])
     fo, zo = study.inter_area(study.our_modes("esac6a_features", tmp_path))
     assert za > 3.0 and zo < 1.0 and fo > fa, (fa, za, fo, zo)
+    assert study.tds_differences("ggov1_features", tmp_path)["angle"] > 5e-3
+    (_, za), (_, zo) = (study.inter_area(m) for m in (study.stored_modes()["ggov1_features"],
+                                                       study.our_modes("ggov1_features", tmp_path)))
+    assert za - zo > 0.2, (za, zo)
 
 
 @pytest.mark.slow

@@ -1,4 +1,4 @@
-"""EXPIC1 and ESAC6A, which ANDES 2.0 lacks, against the ANDES model they reduce to (issue 13 item 5).
+"""EXPIC1, ESAC6A and GGOV1, which ANDES 2.0 lacks, against the ANDES model each reduces to (issue 13 item 5).
 
 Usage::
 
@@ -6,13 +6,13 @@ Usage::
     python docs/studies/andes_only_difference.py --compare [CASE ...]  # ours against the stored CSVs
 
 Each case is ANDES's kundur (``../shared/data/andes/kundur.raw`` and the GENROU records of
-``kundur_full.dyr``) with one exciter on all four machines: ours has the model under test, ANDES
-the model it reduces to, so that this model is the only difference.  Compared: every mode in
-0.1-2.5 Hz (ANDES's ``ss.EIG`` against ours with ANDES's constant-torque swing equation, as in
-``andes_modes.py``), stored in ``docs/studies/andes_only_difference.csv``; and the fault of
-``andes_tds.py``'s kundur cases (bus 8 through 1e-4j pu, 1.0-1.1 s, line 7-8 tripped, 10 s at
-1/120 s, angles relative to G1), ANDES's traces stored in
-``docs/studies/andes_only_difference_tds_<case>.csv``.
+``kundur_full.dyr``) with one exciter or governor on all four machines: ours has the model under
+test, ANDES the model it reduces to (AC8B for the exciters, TGOV1 for GGOV1), so that this model
+is the only difference.  Compared: every mode in 0.1-2.5 Hz (ANDES's ``ss.EIG`` against ours with
+ANDES's constant-torque swing equation, as in ``andes_modes.py``), stored in
+``docs/studies/andes_only_difference.csv``; and the fault of ``andes_tds.py``'s kundur cases (bus 8
+through 1e-4j pu, 1.0-1.1 s, line 7-8 tripped, 10 s at 1/120 s, angles relative to G1), ANDES's
+traces stored in ``docs/studies/andes_only_difference_tds_<case>.csv``.
 
 **The reductions.**  ANDES's AC8B (PSS/E's ESAC8B) is
 :math:`V_i = V_{ref} + V_s - \\frac{V_t}{1+sT_R}`, a PID
@@ -37,11 +37,24 @@ A)^2 + K_D X_{ad}I_{fd}`, :math:`E_{fd} = V_E F_{EX}(K_C X_{ad}I_{fd}/V_E)` (IEE
   k_I = k_D = 0 and the same K_A, T_A, T_E, K_E, K_C, K_D, saturation.  Its V_R limits
   (:math:`V_t V_{Rmax}`) and AC8B's are not reached.
 
+* **GGOV1** (``modelgen/devices/ggov1.py``), with Rselect = -1 (droop on the governor output
+  f_sr), K_igov = K_dgov = 0, Flag = 0, no deadband, K_imw = 0, D_m = 0, T_eng = 0 and every limit
+  (error, valve, rates, load limit L_dref) out of reach: :math:`f_{sr} = K_{pgov}(P_{ref} - \\Delta\\omega
+  - R f_{sr}) + x_i` with x_i constant, so :math:`\\Delta f_{sr} = -\\frac{K_{pgov}}{1 + K_{pgov}R}\\Delta\\omega`;
+  the actuator :math:`\\frac{1}{1+sT_{act}}`, the fuel flow :math:`w_f = x_a`, the turbine
+  :math:`\\Delta P_m = K_{turb}\\frac{1+sT_c}{1+sT_b}\\Delta w_f`.  TGOV1 is
+  :math:`\\Delta P_m = -\\frac{1}{R_t}\\frac{1}{1+sT_1}\\frac{1+sT_2}{1+sT_3}\\Delta\\omega - D_t\\Delta\\omega`:
+  equal with :math:`1/R_t = K_{turb}K_{pgov}/(1 + K_{pgov}R)`, T_1 = T_act, T_2 = T_c, T_3 = T_b,
+  D_t = 0 (kundur's TGOV1 time constants; K_turb = 1.5, K_pgov = 10, R = 0.05 give R_t = 0.1).  The
+  load limiter, temperature and power transducer states are decoupled real modes (the low-value
+  gate passes f_srn).  Both take P_m as the torque (ANDES's swing form on our machines).
+
 The "features on" rows use the non-reducing data of ``tests/test_devices_exciters.py``'s setups
 (EXPIC1: the filter T_A2 = 0.2, T_A3 = 0.1 s and the rate feedback K_F = 0.05, T_F2 = 0.1 s;
-ESAC6A: T_K = 2, T_B = 0.15, T_C = 0.9 s) against the same AC8B, so they must depart.
-
-GGOV1 is not done here (see docs/validation.md section 7).
+ESAC6A: T_K = 2, T_B = 0.15, T_C = 0.9 s; GGOV1: K_igov = 2 and Flag = 1) against the same ANDES
+model, so they must depart; ``esac6a_limited`` is the reduced ESAC6A with its regulator limit
+(9 pu) reached during the fault: ours clamps V_A (windup, as documented in esac6a.py), AC8B's lag
+is anti-windup.
 """
 from __future__ import annotations
 
@@ -77,7 +90,17 @@ _ESAC6A_AC8B = {"TR": 0.02, "kP": 1.0, "kI": 0.0, "kD": 0.0, "Td": 0.01, "VPMAX"
                 "VRMAX": WIDE, "VRMIN": -WIDE, "VFEMAX": WIDE, "VEMIN": 0.0, "TA": 0.1, "KA": 20.0, "TE": 1.0,
                 "KC": 0.1, "KD": 0.5, "KE": 1.0, **SAT_AC}
 
-#: case -> (our model, its data, ANDES's AC8B data); ``reduces``: whether the data reduce exactly
+_GGOV1 = {"Rselect": -1, "Flag": 0, "R": 0.05, "Tpelec": 1.0, "maxerr": WIDE, "minerr": -WIDE, "Kpgov": 10.0,
+          "Kigov": 0.0, "Kdgov": 0.0, "Tdgov": 1.0, "Vmax": WIDE, "Vmin": -WIDE, "Tact": 0.49, "Kturb": 1.5,
+          "Wfnl": 0.2, "Tb": 7.0, "Tc": 2.1, "Teng": 0.0, "Tfload": 3.0, "Kpload": 2.0, "Kiload": 0.67,
+          "Ldref": WIDE, "Dm": 0.0, "Ropen": WIDE, "Rclose": -WIDE, "Kimw": 0.0, "Aset": WIDE, "Ka": 10.0,
+          "Ta": 0.1, "Trate": 0.0, "db": 0.0, "Tsa": 4.0, "Tsb": 5.0, "Rup": WIDE, "Rdown": -WIDE}
+#: TGOV1 with 1/R = K_turb K_pgov/(1 + K_pgov R) = 1.5 * 10/1.5 = 10, T1 = T_act, T2 = T_c, T3 = T_b, D_t = D_m
+_GGOV1_TGOV1 = {"R": 0.1, "T1": 0.49, "VMAX": WIDE, "VMIN": -WIDE, "T2": 2.1, "T3": 7.0, "Dt": 0.0}
+TGOV1_FIELDS = ("R", "T1", "VMAX", "VMIN", "T2", "T3", "Dt")
+
+#: case -> (our model, its data, ANDES's model, its DYR fields, its data); ``reduces``: whether the data
+#: reduce exactly
 CASES = {
     "expic1_reduced": dict(model="EXPIC1", ours=_EXPIC1, andes=_EXPIC1_AC8B, reduces=True),
     "expic1_features": dict(model="EXPIC1", ours={**_EXPIC1, "TA2": 0.2, "TA3": 0.1, "KF": 0.05, "TF2": 0.1},
@@ -88,6 +111,11 @@ CASES = {
                            andes={**_ESAC6A_AC8B, "VRMAX": 9.0, "VRMIN": -9.0}, reduces=False),
     "esac6a_features": dict(model="ESAC6A", ours={**_ESAC6A, "TK": 2.0, "TB": 0.15, "TC": 0.9},
                             andes=_ESAC6A_AC8B, reduces=False),
+    "ggov1_reduced": dict(model="GGOV1", ours=_GGOV1, andes_model="TGOV1", andes=_GGOV1_TGOV1, reduces=True),
+    # the PID's integral action on (K_igov = 2/s: the valve returns to where the droop on f_sr puts it
+    # more slowly) and the fuel flow times the speed (Flag = 1)
+    "ggov1_features": dict(model="GGOV1", ours={**_GGOV1, "Kigov": 2.0, "Flag": 1}, andes_model="TGOV1",
+                           andes=_GGOV1_TGOV1, reduces=False),
 }
 RAW = ac.DATA / "andes" / "kundur.raw"
 
@@ -124,7 +152,9 @@ def case_dyrs(name: str, directory: Path) -> tuple[Path, Path]:
     from cases.psse.dyr import MODELS
     c = CASES[name]
     ours = kundur_dyr(directory / f"{name}_ours.dyr", c["model"], MODELS[c["model"]].names, c["ours"])
-    theirs = kundur_dyr(directory / f"{name}_andes.dyr", "AC8B", AC8B_FIELDS, c["andes"])
+    model = c.get("andes_model", "AC8B")
+    theirs = kundur_dyr(directory / f"{name}_andes.dyr", model, {"AC8B": AC8B_FIELDS, "TGOV1": TGOV1_FIELDS}[model],
+                        c["andes"])
     return ours, theirs
 
 
@@ -133,7 +163,8 @@ def tds_csv(name: str) -> Path:
 
 
 def _register_tds(name: str) -> None:
-    _tds.CASES[name] = dict(raw="andes/kundur.raw", dyr="andes/kundur_full.dyr", models=("GENROU", "AC8B"),
+    _tds.CASES[name] = dict(raw="andes/kundur.raw", dyr="andes/kundur_full.dyr",
+                            models=("GENROU", CASES[name].get("andes_model", "AC8B")),
                             fault_bus=8, trip=(7, 8), reference=1)
 
 
@@ -191,7 +222,8 @@ def main(argv=None) -> int:
             stored[name] = ref
             _register_tds(name)
             t, delta, volts = _tds.andes_traces(_tds.andes_run(name, andes_dyr))
-            ac.write_traces(tds_csv(name), f"ANDES 2.0 TDS of andes/kundur.raw + GENROU x4 + AC8B x4 ({name}): "
+            ac.write_traces(tds_csv(name), f"ANDES 2.0 TDS of andes/kundur.raw + GENROU x4 + "
+                            f"{CASES[name].get('andes_model', 'AC8B')} x4 ({name}): "
                             f"fault at bus 8 1.0-1.1 s, branch 7-8 tripped; written by "
                             f"docs/studies/andes_only_difference.py", _tds.on_grid(name, t, delta, volts, subset=False))
         mine = our_modes(name, tmp)
@@ -209,8 +241,8 @@ def main(argv=None) -> int:
             print(f"   ANDES {fa:8.4f} Hz {za:7.3f} %   ours {fo:8.4f} Hz {zo:7.3f} %")  # noqa: T201
     if not args.compare:
         with CSV.open("w", newline="") as fh:
-            fh.write("# ANDES 2.0 eigenvalues (ss.EIG) in 0.1-2.5 Hz of kundur with AC8B x4 standing in for EXPIC1 / "
-                     "ESAC6A; written by docs/studies/andes_only_difference.py\n")
+            fh.write("# ANDES 2.0 eigenvalues (ss.EIG) in 0.1-2.5 Hz of kundur with AC8B x4 (TGOV1 x4) standing in "
+                     "for EXPIC1, ESAC6A (GGOV1); written by docs/studies/andes_only_difference.py\n")
             w = csv.DictWriter(fh, ["case", "freq_hz", "damping_pct"])
             w.writeheader()
             w.writerows({"case": k, "freq_hz": f"{f:.6f}", "damping_pct": f"{z:.4f}"}
