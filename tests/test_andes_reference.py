@@ -300,3 +300,33 @@ def test_expic1_stored_ac8b_modes_are_andes_live(tmp_path):
     assert len(live) == len(ref)
     for (fl, zl), (fr, zr) in zip(live, ref):
         assert fl == pytest.approx(fr, abs=2e-6) and zl == pytest.approx(zr, abs=2e-4)
+
+
+def test_hawaii40_renewables_become_negative_loads(tmp_path):
+    """The RAW edit behind the hawaii40 TDS row: each of the 9 REGCA1 generators is a load of minus
+    its PG, QG, and the 4 buses left without a machine (26, 27, 28, 33) are PQ."""
+    from cases.psse.raw import read_raw
+    c = tds.CASES["hawaii40"]
+    edited, original_raw = read_raw(tds.case_raw("hawaii40", tmp_path)), read_raw(tds.ac.DATA / c["raw"])
+    plants = [ld for ld in edited.loads if ld.ID.startswith("R")]
+    assert len(plants) == len(edited.loads) - len(original_raw.loads) == 9
+    assert sum(ld.PL for ld in plants) == pytest.approx(-282.362, abs=1e-9)   # the 9 plants' PG in the RAW
+    assert len(edited.generators) == len(original_raw.generators) - 9
+    text = tds.case_raw("hawaii40", tmp_path).read_text()
+    original = (tds.ac.DATA / c["raw"]).read_text()
+    for bus in (26, 27, 28, 33):
+        line = next(ln for ln in text.splitlines() if ln.split(",")[0].strip() == str(bus) and "69.0000" in ln)
+        assert line.split(",")[3].strip() == "1", line
+        assert next(ln for ln in original.splitlines()
+                    if ln.split(",")[0].strip() == str(bus) and "69.0000" in ln).split(",")[3].strip() == "2"
+
+
+@pytest.mark.slow
+def test_hawaii40_without_renewables_matches_andes(tmp_path):
+    """Hawaii 40 with its renewable plants as negative loads in both tools (GENROU, EXST1, IEEEST),
+    fault at bus 21 with line 2-21 tripped, 10 s, the 30 in-service machines keyed by bus and id:
+    found 2.1e-4 rad / 6.3e-5 pu in ANDES's swing form, 3.6e-3 rad in PSS/E's."""
+    r = _run("hawaii40", tmp_path, andes_form=True)
+    assert r["angle"] < 5e-4 and r["voltage"] < 2e-4, r
+    p = _run("hawaii40", tmp_path, andes_form=False)
+    assert r["angle"] < p["angle"] < 0.01 and p["voltage"] < 1e-3, p

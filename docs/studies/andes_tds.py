@@ -36,6 +36,7 @@ ieee14              GENROU x5, EXST1, ST2CUT, TGOV1 x3, IEEEG1 x2    9.5e-5, 1.9
 wecc                GENROU x29, EXST1 x17, ST2CUT x16, IEEEST        7.0e-5, 9.1e-5      3.2e-2, 3.5e-3
 wecc_ieeeg1_wide    the same + IEEEG1 x29, valve rates U_o, U_c x99  2.5e-4, 9.1e-5      1.6e-2, 1.7e-3
 ieee39              GENROU x10 (PSS/E's IEEE 39; fault bus 4, 4-14)  1.4e-4, 4.8e-5      2.0e-1, 3.2e-2
+hawaii40            GENROU x30, EXST1 x6, IEEEST (renewables: loads) 2.1e-4, 6.3e-5      3.6e-3, 6.3e-5
 ==================  ===============================================  ==================  ==================
 
 Left out: ieee14's ESST3A x4 and wecc's ESST3A x4, ESDC2A x8 (ANDES departs from PSS/E there:
@@ -50,6 +51,11 @@ isolated: their saturation through (2, 0.0016), (3, 1.45) is steep where the wid
 E_fd go).  The PSS/E form's 0.01-0.03 rad is the speed effect alone.  On ieee39 (no exciter,
 governor or damping constant: its IEEEST records have no exciter and are dropped) the swings ring
 for the whole 10 s and the speed effect's damping, up to 0.9 points on its modes, builds up to 0.2 rad.
+hawaii40 (fault at bus 21, line 2-21 tripped, reference machine 2 '1') is Hawaii 40 with its 9
+renewable plants replaced, in both tools, by negative loads at their solved P, Q (the RAW edited by
+:func:`renewables_as_loads`): a check of the synchronous part and the network only, the plants'
+own dynamics (REGCA1/REECA1/REPCA1) being modelled by neither here.  Its machines are keyed by
+bus and id (every machine bus has several).
 """
 from __future__ import annotations
 
@@ -102,11 +108,68 @@ CASES = {
     # PSS/E's IEEE 39 example: its IEEEST records have no exciter (filter_dyr drops them), so GENROU alone
     "ieee39": dict(raw="psse/IEEE_39_bus.RAW", dyr="psse/IEEE_39_bus.dyr", models=("GENROU",),
                    fault_bus=4, trip=(4, 14), reference=39),
+    # Hawaii 40 with its 9 REGCA1/REECA1/REPCA1 plants (not modelled here) replaced in the RAW, for both
+    # tools, by negative constant loads at their solved P, Q (raw_edit); every bus has several machines,
+    # keyed "<bus>_<id>"; IEEET1 left out (its data need V_R = 265 pu > V_Rmax at 2 machines), ESST1A
+    # (ANDES's initialization fails), ESST4B (ANDES holds V_E constant in its Jacobian), GGOV1 (no
+    # ANDES model; IEEEG1 with it, the valve-rate base); no governors, so ANDES's own stability
+    # criterion is off (andes_criteria): the system frequency drifts away from the 6 out-of-service
+    # machines' fixed angles, which that criterion also counts, and it stops the run at 2.5 s
+    "hawaii40": dict(raw="psse/Hawaii40_20231026.RAW", dyr="psse/Hawaii40_20231026.dyr",
+                     models=("GENROU", "EXST1", "IEEEST"), raw_edit="renewables_as_loads", andes_criteria=0, by_id=True,
+                     fault_bus=21, trip=(2, 21), reference="2_1"),
 }
 
 
 def csv_path(name: str) -> Path:
     return HERE / f"andes_tds_{name}.csv"
+
+
+def renewables_as_loads(src: Path, dyr: Path, dst: Path) -> Path:
+    """``dst``: the RAW ``src`` with each generator that has a REGCA1 record in ``dyr`` replaced by a
+    load of minus its PG, QG (the solved values: the power flow is unchanged) and the PV buses left
+    without an in-service generator made PQ."""
+    from cases.psse.dyr import read_dyr
+    plants = {(r.bus, str(r.id).strip()) for r in read_dyr(dyr).records if r.model == "REGCA1"}
+    lines, section, loads, kept, out = src.read_text().splitlines(), None, [], set(), []
+    for ln in lines:
+        if "BEGIN GENERATOR DATA" in ln or "END OF GENERATOR DATA" in ln:
+            section = "gen" if "BEGIN GENERATOR DATA" in ln else None
+        elif section == "gen":
+            f = [v.strip() for v in ln.split(",")]
+            bus, gid = int(f[0]), f[1].strip("'").strip()
+            if (bus, gid) in plants:
+                loads.append(f"{bus},'R{gid}',1,1,1,{-float(f[2])},{-float(f[3])},0,0,0,0,1,1,0")
+                continue
+            if int(f[14]) == 1:
+                kept.add(bus)
+        out.append(ln)
+    if len(loads) != len(plants):
+        raise ValueError(f"{src}: {len(loads)} of the {len(plants)} REGCA1 generators of {dyr} found")
+    res, section = [], "bus"
+    for ln in out:
+        if "END OF BUS DATA" in ln:
+            section = None
+        elif section == "bus" and "," in ln and not ln.lstrip().startswith("0 "):
+            f = ln.split(",")
+            if len(f) > 3 and f[3].strip() == "2" and int(f[0]) not in kept:
+                f[3] = "1"
+                ln = ",".join(f)
+        if "END OF LOAD DATA" in ln:
+            res.extend(loads)
+        res.append(ln)
+    dst.write_text("\n".join(res) + "\n")
+    return dst
+
+
+def case_raw(name: str, directory: Path | None = None) -> Path:
+    """The case's RAW (after its ``raw_edit``, written to ``directory``)."""
+    c = CASES[name]
+    if not c.get("raw_edit"):
+        return ac.DATA / c["raw"]
+    edit = {"renewables_as_loads": renewables_as_loads}[c["raw_edit"]]
+    directory = Path(directory or tempfile.mkdtemp())
+    return edit(ac.DATA / c["raw"], ac.DATA / c["dyr"], directory / f"{name}.raw")
 
 
 def case_dyr(name: str, directory: Path) -> Path:
@@ -131,7 +194,7 @@ def grid() -> np.ndarray:
 def andes_run(name: str, dyr: Path, *, t_end: float = T_END, numba: bool = False):
     """ANDES's system after the run: (ss, times, {machine bus: delta}, {bus: V})."""
     c = CASES[name]
-    ss = ac.andes_load(ac.DATA / c["raw"], dyr, numba=numba)
+    ss = ac.andes_load(case_raw(name, dyr.parent), dyr, numba=numba)
     a, b = c["trip"]
     line = [i for i, f, t in zip(ss.Line.idx.v, ss.Line.bus1.v, ss.Line.bus2.v) if {f, t} == {a, b}][0]
     ss.add("Fault", {"bus": c["fault_bus"], "tf": T_FAULT, "tc": T_CLEAR, "xf": 1e-4, "rf": 0.0})
@@ -139,21 +202,40 @@ def andes_run(name: str, dyr: Path, *, t_end: float = T_END, numba: bool = False
     ss.setup()
     ss.PFlow.run()
     ss.TDS.config.tf, ss.TDS.config.tstep, ss.TDS.config.no_tqdm = t_end, DT, 1
+    if "andes_criteria" in c:
+        ss.TDS.config.criteria = c["andes_criteria"]
     ss.TDS.run()
     return ss
 
 
-def andes_traces(ss) -> tuple[np.ndarray, dict, dict]:
+def andes_traces(ss, *, by_id: bool = False) -> tuple[np.ndarray, dict, dict]:
     t = np.asarray(ss.dae.ts.t)
     x, y = np.asarray(ss.dae.ts.x), np.asarray(ss.dae.ts.y)
     machines: dict = {}
+    ids: dict = {}
     for model in ("GENROU", "GENCLS"):
         mdl = getattr(ss, model)
         for k, bus in enumerate(mdl.bus.v):
             machines.setdefault(int(bus), []).append(x[:, mdl.delta.a[k]])
+            if by_id and mdl.u.v[k]:
+                ids.setdefault(int(bus), []).append((_machine_id(ss, mdl.gen.v[k]), x[:, mdl.delta.a[k]]))
     delta = {b: d[0] for b, d in machines.items() if len(d) == 1}
+    # ``by_id`` (hawaii40): also the machines at buses with several, as "<bus>_<id>", in service only
+    delta.update({f"{b}_{i}": d for b, lst in ids.items() if len(machines[b]) > 1 for i, d in lst})
     volts = {int(b): y[:, ss.Bus.v.a[k]] for k, b in enumerate(ss.Bus.idx.v)}
     return t, delta, volts
+
+
+def _machine_id(ss, gen) -> str:
+    for model in ("PV", "Slack"):
+        mdl = getattr(ss, model)
+        if gen in mdl.idx.v:
+            return str(mdl.subidx.v[mdl.idx.v.index(gen)]).strip()
+    raise KeyError(f"ANDES: static generator {gen} not found")
+
+
+def _key(text: str):
+    return int(text) if text.isdigit() else text
 
 
 def _spread(items: list, n: int) -> list:
@@ -166,7 +248,8 @@ def on_grid(name: str, t, delta: dict, volts: dict, *, subset: bool) -> dict:
     """Angles relative to the reference machine and voltages on the 0.05 s grid."""
     ref = CASES[name]["reference"]
     g = grid()
-    machines = sorted(b for b in delta if b != ref)
+    machines = sorted((b for b in delta if b != ref), key=lambda b: (isinstance(b, str), str(b) if isinstance(b, str)
+                                                                      else b))
     buses = sorted(volts)
     if subset:
         machines, buses = _spread(machines, MAX_STORED), _spread(buses, MAX_STORED)
@@ -186,7 +269,7 @@ def ours(name: str, dyr: Path, *, andes_form: bool, compiled: bool = True):
     from modelgen.device import Role
     c = CASES[name]
     with ac.andes_swing_form(andes_form):
-        op = operating_point(ac.our_case(ac.DATA / c["raw"], dyr))
+        op = operating_point(ac.our_case(case_raw(name, dyr.parent), dyr))
         tr = simulate(op, [Fault(c["fault_bus"], T_FAULT, T_CLEAR - T_FAULT, impedance=1e-4j, trip_branch=c["trip"])],
                       t_end=T_END, dt=DT, sample_rate=1 / DT, compiled=compiled)
     count: dict = {}
@@ -194,6 +277,10 @@ def ours(name: str, dyr: Path, *, andes_form: bool, compiled: bool = True):
         for b in grp.bus:
             count[int(b)] = count.get(int(b), 0) + 1
     delta = {b: tr.channel(f"G{b}.delta")[0] for b, n in count.items() if n == 1}
+    for m in tr.machines if c.get("by_id") else ():     # several machines at a bus: G<bus> (id 1), G<bus>_<id>
+        bus, _, mid = m[1:].partition("_")
+        if count.get(int(bus), 0) > 1:
+            delta[f"{bus}_{mid or '1'}"] = tr.channel(f"{m}.delta")[0]
     volts = {int(b): tr.channel(f"V{int(b)}.mag")[0] for b in op.case.buses["number"]}
     return tr, delta, volts
 
@@ -217,7 +304,7 @@ def ours_on(name: str, ref: dict, dyr: Path, *, andes_form: bool) -> dict:
     mine = {"t": ref["t"]}
     for k in ref:
         if k.startswith("G"):
-            mine[k] = np.interp(ref["t"], tr.t, delta[int(k[1:].split("-")[0])] - delta[rr])
+            mine[k] = np.interp(ref["t"], tr.t, delta[_key(k[1:].split("-")[0])] - delta[rr])
         elif k.startswith("V"):
             mine[k] = np.interp(ref["t"], tr.t, volts[int(k[1:])])
     return mine
@@ -249,7 +336,7 @@ def main(argv=None) -> int:
         if args.compare:
             ref = ac.read_traces(csv_path(name))
         else:
-            t, delta, volts = andes_traces(andes_run(name, dyr))
+            t, delta, volts = andes_traces(andes_run(name, dyr), by_id=CASES[name].get("by_id", False))
             full = on_grid(name, t, delta, volts, subset=False)
             report(name + " (all)", compare(name, full, dyr))
             ref = on_grid(name, t, delta, volts, subset=True)
