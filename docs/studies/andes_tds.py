@@ -110,9 +110,10 @@ CASES = {
                    fault_bus=4, trip=(4, 14), reference=39),
     # Hawaii 40 with its 9 REGCA1/REECA1/REPCA1 plants (not modelled here) replaced in the RAW, for both
     # tools, by negative constant loads at their solved P, Q (raw_edit); every bus has several machines,
-    # keyed "<bus>_<id>"; IEEET1 left out (its data need V_R = 265 pu > V_Rmax at 2 machines), ESST1A
-    # (ANDES's initialization fails), ESST4B (ANDES holds V_E constant in its Jacobian), GGOV1 (no
-    # ANDES model; IEEEG1 with it, the valve-rate base); no governors, so ANDES's own stability
+    # keyed "<bus>_<id>"; left out: IEEET1 (ours refuses the operating point: AVR2 needs V_R = 265 pu
+    # above V_Rmax = 100), ESST1A (ANDES's initialization fails on kundur), ESST4B (ANDES holds V_E
+    # constant in its Jacobian; not tried here), the governors (GGOV1: no ANDES model; IEEEG1: ANDES's
+    # valve rates on the machine base, see wecc) and the stabilizers behind them; so ANDES's own stability
     # criterion is off (andes_criteria): the system frequency drifts away from the 6 out-of-service
     # machines' fixed angles, which that criterion also counts, and it stops the run at 2.5 s
     "hawaii40": dict(raw="psse/Hawaii40_20231026.RAW", dyr="psse/Hawaii40_20231026.dyr",
