@@ -291,6 +291,10 @@ def test_demo_bad_case_fails_before_writing(capsys, tmp_path):
     rc, _, err = _cli(capsys, "demo", "nope", "--out", out)
     assert rc == 2 and "nope" in err
     assert not out.exists()
+    # a grid that is not the thesis's: refused before any work, with the commands that run the study on it
+    rc, _, err = _cli(capsys, "demo", "kundur2", "--out", out)
+    assert rc == 2 and "no machine at bus(es) 93, 110" in err and "factsdse design CASE --mode-hz" in err
+    assert not out.exists()
 
 
 @pytest.mark.slow

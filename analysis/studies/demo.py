@@ -74,6 +74,22 @@ def stage_modes(case, out: Path, summary: dict, say) -> dict:
     return results
 
 
+def _check_thesis_case(case) -> None:
+    """The demo is the thesis's study: its sweep raises G93 and G110 and its critical mode is found by
+    their mode shape.  Any other grid gets the commands that run the same study on it."""
+    from analysis.studies.thesis import SWEPT_MACHINES
+    from cases.errors import BadInputError
+    buses = {int(b) for b in case.machines["bus"]}
+    need = [m for m in SWEPT_MACHINES if int(m[1:]) not in buses]
+    if need:
+        raise BadInputError(
+            f"factsdse demo runs the thesis's study (ieee50-thesis, ieee50): case {case.name!r} has no machine "
+            f"at bus(es) {', '.join(m[1:] for m in need)} of the thesis's sweep ({', '.join(SWEPT_MACHINES)}). "
+            f"On another grid run the same steps: 'factsdse modes CASE' (its critical mode), 'factsdse signals "
+            f"CASE --mode-hz F', 'factsdse design CASE --mode-hz F --ops ...', 'factsdse simulate' and "
+            f"'factsdse estimate' (docs/design.md section 6 shows kundur); or --case activsg2000")
+
+
 def run_demo(case_name: str, out: Path, say=None, *, zeta: float | None = None,
              zeta_lost: float | None = None) -> dict:
     """The whole study on ``case_name`` into the folder ``out`` (module docstring).  ``zeta`` /
@@ -85,6 +101,7 @@ def run_demo(case_name: str, out: Path, say=None, *, zeta: float | None = None,
     say = say or Progress()
     out = Path(out)
     case = load_case(case_name)              # a bad case name leaves no report folder behind
+    _check_thesis_case(case)                 # so does a grid that is not the thesis's
     out.mkdir(parents=True, exist_ok=True)
     summary: dict = {"case": case.name, "schema": "factsdse-demo-1",
                      "design_options": {"zeta": DESIGN_ZETA if zeta is None else zeta, "zeta_lost": zeta_lost}}
