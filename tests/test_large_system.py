@@ -119,9 +119,9 @@ def test_overlay_refuses_missing_bus_by_name(tmp_path):
 @pytest.mark.parametrize("rating", [0.0, -300.0])
 def test_overlay_refuses_nonpositive_rating_by_name(rating):
     case = load_case("ieee50")
-    bad, _ = apply_overlay(case, {"svc": [_svc(bus=1, mva_base=rating)]}, "bad.toml")
-    with pytest.raises(CaseDataError, match=r"bad\.toml: svcs row 2 \(bus 1\), field mva_base: .* must be > 0"):
-        operating_point(bad)
+    # refused when the overlay is applied, before any case is built
+    with pytest.raises(CaseDataError, match=r"bad\.toml: SVC 1 \(bus 1\): mva_base = .*must be > 0 MVA"):
+        apply_overlay(case, {"svc": [_svc(bus=1, mva_base=rating)]}, "bad.toml")
 
 
 def test_shipped_overlay_reads():
