@@ -330,3 +330,76 @@ def test_hawaii40_without_renewables_matches_andes(tmp_path):
     assert r["angle"] < 5e-4 and r["voltage"] < 2e-4, r
     p = _run("hawaii40", tmp_path, andes_form=False)
     assert r["angle"] < p["angle"] < 0.01 and p["voltage"] < 1e-3, p
+
+
+def _activsg_study():
+    path = Path(__file__).resolve().parents[1] / "docs" / "studies" / "andes_activsg2000.py"
+    spec = importlib.util.spec_from_file_location("andes_activsg2000_study", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_ACTIVSG = pytest.mark.skipif(not (study.DATA / "psse" / "ACTIVSg2000.RAW").is_file(), reason=DATA_SKIP)
+
+
+@_ACTIVSG
+def test_activsg2000_case_edits(tmp_path):
+    """The RAW and DYR both tools read: GENSAL records become GENROU with X'q = Xq (CONs in
+    place), and the generators made loads are the 98 without a machine record plus all but the
+    largest machine at each bus with several; each becomes a load of minus its stored PG, QG."""
+    from cases.psse.dyr import read_dyr
+    from cases.psse.raw import read_raw
+    a = _activsg_study()
+    raw, dyr, n = a.prepare(tmp_path)
+    original = read_raw(a.RAW)
+    src = {(r.bus, str(r.id).strip()): r for r in read_dyr(a.DYR).records if r.model in ("GENROU", "GENSAL")}
+    out = {(r.bus, str(r.id).strip()): r for r in read_dyr(dyr).records}
+    assert {r.model for r in out.values()} == {"GENROU"}
+    gensal = [k for k, r in src.items() if r.model == "GENSAL" and k in out]
+    assert gensal
+    for k in gensal:
+        s, g = [float(v) for v in src[k].params], [float(v) for v in out[k].params]
+        assert g[:2] == s[:2] and g[2] == a.TQ10 and g[3:9] == s[2:8] and g[9] == s[6] and g[10:] == s[8:]
+    in_service = {(int(g.I), str(g.ID).strip()): g for g in original.generators if g.STAT == 1}
+    made_loads = set(in_service) - set(out)
+    assert n == len(made_loads) == 98 + len(a.shared_buses(set(src)))
+    edited = read_raw(raw)
+    new = edited.loads[len(original.loads):]
+    assert len(new) == n
+    assert sum(ld.PL for ld in new) == pytest.approx(-sum(in_service[k].PG for k in made_loads), abs=1e-6)
+    assert sum(ld.QL for ld in new) == pytest.approx(-sum(in_service[k].QG for k in made_loads), abs=1e-6)
+    buses_with_machine = {b for b, _ in out}
+    assert len({b for b, _ in in_service}) > len(buses_with_machine)
+
+
+@_ACTIVSG
+@pytest.mark.slow
+def test_activsg2000_modes_match_andes(tmp_path):
+    """ACTIVSg2000, machine records only (docs/studies/andes_activsg2000.py): every ANDES mode in
+    0.1-2.5 Hz (272) paired one to one with ours in ANDES's swing form; found max 4.0e-5 relative
+    in frequency and 4.3e-3 points of damping (the issue: 5e-3 and 0.5)."""
+    a = _activsg_study()
+    raw, dyr, _ = a.prepare(tmp_path)
+    ref = a.read_modes()
+    mine, andes_form = a.am.ours(raw, dyr)
+    d = a.mode_differences(ref, andes_form)
+    assert len(ref) == len(andes_form) == d["matched"] == d["within"] > 250, d
+    assert d["max_df"] < 2e-4 and d["max_dz"] < 2e-2, d
+    # PSS/E's swing equation: the speed effect's extra damping, beyond the issue's 0.5 points somewhere
+    p = a.mode_differences(ref, mine)
+    assert p["max_dz"] > 0.5 and p["within"] < d["within"], p
+
+
+@_ACTIVSG
+@pytest.mark.slow
+def test_activsg2000_stored_modes_are_andes_live(tmp_path):
+    """Where ANDES is installed: its EIG of the prepared case gives the stored CSV's modes."""
+    pytest.importorskip("andes")
+    a = _activsg_study()
+    raw, dyr, _ = a.prepare(tmp_path)
+    live, _ = a.andes_modes(raw, dyr)
+    stored = a.read_modes()
+    assert len(live) == len(stored)
+    for (fl, zl), (fs, zs) in zip(live, stored):
+        assert fl == pytest.approx(fs, abs=2e-6) and zl == pytest.approx(zs, abs=2e-4)
