@@ -53,37 +53,14 @@ def _svcs_study():
 
 
 def design(k: int = 30) -> dict:
-    """The coordinated SDCs and critical modes of ``activsg2000_svcs.py`` (JSON-ready)."""
-    import numpy as np
-
-    from analysis.control.closed_loop import signal_from_name
-    from analysis.steady.devices import facts_devices
-    from analysis.studies.large_system import (
-        bus_angle_residues,
-        coordinate_sdcs,
-        rank_angle_pairs,
-        rank_svcs,
-        sparse_modes,
-    )
+    """The coordinated SDCs and critical modes of ``activsg2000_svcs.py`` (JSON-ready), designed by
+    :func:`analysis.studies.large_study.design_sdcs` (the demo's design)."""
+    from analysis.studies.large_study import design_sdcs
     st = _svcs_study()
     t = time.perf_counter()
     raw, case, op, _ = st.build()
-    s = op.system
-    jz, ju = s.jacobian(op.z0, op.u0)
-    sm = sparse_modes(jz, s.mass, s.z_names, s.machine_ports(), ju=ju, k=k, label="ACTIVSg2000 + SVCs")
-    pos = st.critical_positions(sm, with_local=True)
-    inputs = [f"{lab}.Vsup" for lab, _ in facts_devices(op)]
     pmu = sorted(b.I for b in raw.buses if b.BASKV >= st.HV_KV)
-    rk = rank_svcs(op, sm, pos, inputs, pmu)
-    chosen = rk.order[:3]
-    R_ang = bus_angle_residues(op, sm, pos, pmu, [inputs[c] for c in chosen])
-    designs = []
-    for j, c in enumerate(chosen):
-        rel = np.abs(rk.residues[:, c]) / np.abs(rk.residues).max(axis=1)
-        i = int(np.argmax(rel))
-        best = rank_angle_pairs(R_ang[i, :, j], pmu, top=1)[0]
-        designs.append((inputs[c].partition(".")[0], i, signal_from_name(op.case, best.name, s), best.residue))
-    cd = coordinate_sdcs(op, sm, pos, designs, zeta_target=st.ZETA_TARGET, delay_s=0.1, k=k)
+    cd = design_sdcs(op, pmu, n_sdc=3, zeta=st.ZETA_TARGET, k=k, delay_s=0.1).coordinated
     return {"sdcs": [{"signal": d.signal, "K": float(d.K), "Tw": d.Tw, "T1": d.T1, "T2": d.T2, "stages": d.stages,
                       "svc": d.svc} for d in cd.sdcs],
             "targets": [{"label": f"{mo.freq_hz:.3f} Hz {mo.kind}", "open": [mo.eigenvalue.real, mo.eigenvalue.imag],

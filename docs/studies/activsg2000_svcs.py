@@ -44,6 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.studies.large_study import critical_positions
+
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT.parent / "shared" / "data" / "psse"
 OVERLAY = ROOT / "cases" / "psse" / "activsg2000_svcs.toml"
@@ -70,18 +72,6 @@ def build(overlay: bool = True):
     return raw, case, op, time.perf_counter() - t
 
 
-def critical_positions(sm, n: int = 2, with_local: bool = False):
-    """Pencil positions (``Mode.index``) of the ``n`` least-damped inter-area modes of 0.1-1 Hz
-    (``with_local``: and the least-damped other electromechanical mode of 0.1-1 Hz)."""
-    em = [(m.damping, m.index) for m in sm.result.modes if m.kind == "inter-area" and 0.1 <= m.freq_hz <= 1.0]
-    pos = [p for _, p in sorted(em)[:n]]
-    if with_local:
-        other = [(m.damping, m.index) for m in sm.result.electromechanical()
-                 if m.kind != "inter-area" and 0.1 <= m.freq_hz <= 1.0]
-        pos += [min(other)[1]] if other else []
-    return pos
-
-
 def rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
@@ -93,7 +83,7 @@ def choose_candidates(k: int) -> None:
     s = op.system
     jz, ju = s.jacobian(op.z0, op.u0)
     sm = sparse_modes(jz, s.mass, s.z_names, s.machine_ports(), ju=ju, k=k, label="ACTIVSg2000")
-    pos = critical_positions(sm)
+    pos = critical_positions(sm, with_local=False)
     hv = [b for b in raw.buses if b.BASKV >= HV_KV and b.AREA in AREAS]
     buses = [b.I for b in hv]
     obs = np.abs(sm.residues.observability(output_rows(op, [angle_combination({x: 1.0}) for x in buses]))[:, pos])
