@@ -346,38 +346,38 @@ _ACTIVSG = pytest.mark.skipif(not (study.DATA / "psse" / "ACTIVSg2000.RAW").is_f
 @_ACTIVSG
 def test_activsg2000_case_edits(tmp_path):
     """The RAW and DYR both tools read: GENSAL records become GENROU with X'q = Xq (CONs in
-    place), and the generators made loads are the 98 without a machine record plus all but the
-    largest machine at each bus with several; each becomes a load of minus its stored PG, QG."""
+    place); one machine per bus, ID '1'; the generators made loads are the 98 without a machine
+    record plus all but the largest machine at each bus with several, each a load of minus its
+    stored PG, QG (so the total injection is unchanged)."""
     from cases.psse.dyr import read_dyr
     from cases.psse.raw import read_raw
     a = _activsg_study()
     raw, dyr, n = a.prepare(tmp_path)
-    original = read_raw(a.RAW)
+    original, edited = read_raw(a.RAW), read_raw(raw)
     src = {(r.bus, str(r.id).strip()): r for r in read_dyr(a.DYR).records if r.model in ("GENROU", "GENSAL")}
     out = {(r.bus, str(r.id).strip()): r for r in read_dyr(dyr).records}
-    assert {r.model for r in out.values()} == {"GENROU"}
+    assert {r.model for r in out.values()} == {"GENROU"} and {i for _, i in out} == {"1"}
     gensal = [k for k, r in src.items() if r.model == "GENSAL" and k in out]
-    assert gensal
+    assert len(gensal) > 10
     for k in gensal:
         s, g = [float(v) for v in src[k].params], [float(v) for v in out[k].params]
         assert g[:2] == s[:2] and g[2] == a.TQ10 and g[3:9] == s[2:8] and g[9] == s[6] and g[10:] == s[8:]
-    in_service = {(int(g.I), str(g.ID).strip()): g for g in original.generators if g.STAT == 1}
-    made_loads = set(in_service) - set(out)
-    assert n == len(made_loads) == 98 + len(a.shared_buses(set(src)))
-    edited = read_raw(raw)
+    on = [g for g in original.generators if g.STAT == 1]
+    kept = [g for g in edited.generators if g.STAT == 1]
+    assert sorted((int(g.I), g.ID.strip()) for g in kept) == sorted(out)
+    in_service = {(int(g.I), str(g.ID).strip()) for g in on}
+    assert n == len(on) - len(kept) == 98 + len(a.shared_buses(set(src) & in_service))
     new = edited.loads[len(original.loads):]
     assert len(new) == n
-    assert sum(ld.PL for ld in new) == pytest.approx(-sum(in_service[k].PG for k in made_loads), abs=1e-6)
-    assert sum(ld.QL for ld in new) == pytest.approx(-sum(in_service[k].QG for k in made_loads), abs=1e-6)
-    buses_with_machine = {b for b, _ in out}
-    assert len({b for b, _ in in_service}) > len(buses_with_machine)
+    assert sum(g.PG for g in kept) - sum(ld.PL for ld in new) == pytest.approx(sum(g.PG for g in on), abs=1e-6)
+    assert sum(g.QG for g in kept) - sum(ld.QL for ld in new) == pytest.approx(sum(g.QG for g in on), abs=1e-6)
 
 
 @_ACTIVSG
 @pytest.mark.slow
 def test_activsg2000_modes_match_andes(tmp_path):
     """ACTIVSg2000, machine records only (docs/studies/andes_activsg2000.py): every ANDES mode in
-    0.1-2.5 Hz (272) paired one to one with ours in ANDES's swing form; found max 4.0e-5 relative
+    0.1-2.5 Hz paired one to one with ours in ANDES's swing form; found max 4.0e-5 relative
     in frequency and 4.3e-3 points of damping (the issue: 5e-3 and 0.5)."""
     a = _activsg_study()
     raw, dyr, _ = a.prepare(tmp_path)
@@ -403,3 +403,22 @@ def test_activsg2000_stored_modes_are_andes_live(tmp_path):
     assert len(live) == len(stored)
     for (fl, zl), (fs, zs) in zip(live, stored):
         assert fl == pytest.approx(fs, abs=2e-6) and zl == pytest.approx(zs, abs=2e-4)
+
+
+@_ACTIVSG
+@pytest.mark.slow
+def test_activsg2000_fault_with_line_trip_matches_andes(tmp_path):
+    """ACTIVSg2000, machine records only: fault at bus 6161 from 1.0 to 1.1 s, branch 6161-7018
+    tripped, 5 s (ANDES 2.0 took 122 s), angles relative to machine 7098 (the slack) and bus
+    voltages of 16 machines and 16 buses against ANDES's stored traces (the issue: 0.01 rad,
+    0.005 pu).  Without exciters the case's equilibrium is unstable (real eigenvalues up to 6.8 1/s,
+    in both tools), and G3105 runs away in both (1273 rad in ANDES, ours 11 rad, 0.9 %, apart);
+    the 15 others: found 6.1e-4 rad; voltages 1.25e-3 pu."""
+    a = _activsg_study()
+    _, dyr, _ = a.prepare(tmp_path)
+    r = a.tds_differences(dyr, andes_form=True)
+    assert r["slipping"] == ["G3105-G7098"], r
+    assert r["in_step"]["angle"] < 2e-3 and r["voltage"] < 3e-3, r
+    ref, mine = a.tds_traces(dyr)
+    k = "G3105-G7098"
+    assert abs(mine[k][-1] - ref[k][-1]) < 0.02 * abs(ref[k][-1]) and ref[k][-1] > 1000, (mine[k][-1], ref[k][-1])

@@ -68,17 +68,19 @@ def _record(bus: int, ident: str, model: str, values) -> str:
 
 def machine_dyr(dst: Path, exclude: set = frozenset()) -> tuple[Path, set]:
     """``dst``: the GENROU records of :data:`DYR` and its GENSAL records as GENROU with X'_q = X_q,
-    but not those of the machines (bus, id) in ``exclude``; returns it and the set of (bus, id)
-    written.
+    of the generators in service (ANDES would keep the others' angles in its traces), but not
+    those of the machines (bus, id) in ``exclude``; returns it and the set of (bus, id) written.
 
     GENSAL's CONs: T'd0 T''d0 T''q0 H D Xd Xq X'd X''d Xl S(1.0) S(1.2); GENROU's: T'd0 T''d0 T'q0
     T''q0 H D Xd Xq X'd X'q X''d Xl S(1.0) S(1.2).
     """
     from cases.psse.dyr import read_dyr
+    from cases.psse.raw import read_raw
+    in_service = {(int(g.I), str(g.ID).strip()) for g in read_raw(RAW).generators if g.STAT == 1}
     out, machines = [], set()
     lines = DYR.read_text().splitlines()
     for r in read_dyr(DYR).records:
-        if (int(r.bus), str(r.id).strip()) in exclude:
+        if (int(r.bus), str(r.id).strip()) in exclude or (int(r.bus), str(r.id).strip()) not in in_service:
             continue
         if r.model == "GENROU":
             out.append("\n".join(lines[r.line - 1:r.last_line]))
@@ -144,11 +146,56 @@ def shared_buses(machines: set) -> set:
     return {key for lst in at.values() if len(lst) > 1 for _, key in sorted(lst)[:-1]}
 
 
+def machine_ids_to_one(raw: Path, dyr: Path, machines: set) -> dict:
+    """Give each in-service machine of ``machines`` (one per bus left) the ID '1' in ``raw`` and
+    ``dyr`` (rewritten in place; an out-of-service generator holding
+    '1' there becomes 'Z1'), so that every machine is ``G<bus>`` in both tools
+    (``andes_tds.ours``).  An ID names a machine, so neither tool's results change.  Returns the
+    renaming {(bus, old id): new id}."""
+    from cases.psse.dyr import read_dyr
+    from cases.psse.raw import read_raw
+    gens = {(int(g.I), str(g.ID).strip()): g for g in read_raw(RAW).generators}
+    rename: dict = {}
+    for b in sorted({b for b, _ in machines}):
+        kept = [k for k, g in gens.items() if k[0] == b and g.STAT == 1 and k in machines]
+        if len(kept) > 1:
+            raise ValueError(f"{RAW}: bus {b} keeps {len(kept)} machines, expected at most one")
+        if kept and kept[0][1] != "1":
+            rename[kept[0]] = "1"
+            if (b, "1") in gens and gens[(b, "1")].STAT != 1:
+                rename[(b, "1")] = "Z1"
+    text = raw.read_text().splitlines()
+    section = None
+    for i, ln in enumerate(text):
+        if "BEGIN GENERATOR DATA" in ln or "END OF GENERATOR DATA" in ln:
+            section = "gen" if "BEGIN GENERATOR DATA" in ln else None
+        elif section == "gen":
+            f = ln.split(",")
+            key = (int(f[0]), f[1].strip().strip("'").strip())
+            if key in rename:
+                f[1] = f"'{rename[key]}'"
+                text[i] = ",".join(f)
+    raw.write_text("\n".join(text) + "\n")
+    lines = dyr.read_text().splitlines()
+    for r in read_dyr(dyr).records:
+        key = (int(r.bus), str(r.id).strip())
+        if key in rename:
+            head = lines[r.line - 1].split()
+            if int(head[0]) != key[0] or head[2].strip("'") != key[1]:
+                raise ValueError(f"{dyr}:{r.line}: expected '<bus> <model> <id>' of machine {key}")
+            head[2] = rename[key]
+            lines[r.line - 1] = " ".join(head)
+    dyr.write_text("\n".join(lines) + "\n")
+    return rename
+
+
 def prepare(directory: Path) -> tuple[Path, Path, int]:
     """(RAW, DYR, generators made loads) of the compared case, written under ``directory``."""
     _, machines = machine_dyr(directory / "ACTIVSg2000_machines.dyr")
-    dyr, machines = machine_dyr(directory / "ACTIVSg2000_machines.dyr", shared_buses(machines))
+    shared = shared_buses(machines)
+    dyr, machines = machine_dyr(directory / "ACTIVSg2000_machines.dyr", shared)
     raw, n = unmodelled_as_loads(directory / "ACTIVSg2000_machines.raw", machines)
+    machine_ids_to_one(raw, dyr, machines)
     tds.CASES[NAME] = dict(raw=str(raw), dyr=str(dyr), models=("GENROU",), fault_bus=FAULT_BUS, trip=TRIP,
                            reference=REFERENCE, andes_criteria=0)
     return raw, dyr, n
@@ -212,6 +259,26 @@ def read_modes(path: Path = MODES_CSV) -> list[tuple[float, float]]:
                 for r in csv.DictReader(line for line in fh if not line.startswith("#"))]
 
 
+def tds_traces(dyr: Path, *, andes_form: bool = True) -> tuple[dict, dict]:
+    """(the stored ANDES traces, ours on the same columns and times, run to the stored end time);
+    :func:`prepare` must have registered the case."""
+    ref = ac.read_traces(tds.csv_path(NAME))
+    tds.T_END = float(ref["t"][-1])        # andes_tds's grid and our run follow its end time
+    return ref, tds.ours_on(NAME, ref, dyr, andes_form=andes_form)
+
+
+def tds_differences(dyr: Path, *, andes_form: bool = True) -> dict:
+    """``andes_tds.differences`` of ours from the stored ANDES traces, over all stored columns and
+    (``in_step``) over the machines whose ANDES angle swings less than π (those that keep
+    synchronism)."""
+    ref, mine = tds_traces(dyr, andes_form=andes_form)
+    out = tds.differences(ref, mine)
+    keep = {k: v for k, v in ref.items() if not k.startswith("G") or np.ptp(v) < np.pi}
+    out["in_step"] = tds.differences(keep, mine)
+    out["slipping"] = sorted(set(ref) - set(keep))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--compare", action="store_true", help="ours against the stored CSVs (no ANDES run)")
@@ -243,12 +310,9 @@ def main(argv=None) -> int:
             print(f"modes ({label}): ANDES {d['n_ref']}, ours {d['n_ours']}, matched {d['matched']}, within "  # noqa: T201
                   f"0.5 %/0.5 points {d['within']}; max df {d['max_df'] * 100:.2e} %, max dzeta {d['max_dz']:.2e}")
     if not args.skip_tds:
-        tds.T_END = args.t_end                 # andes_tds's grid and our run follow its end time
+        tds.T_END = args.t_end                 # andes_tds's grid follows its end time
         csv_path = tds.csv_path(NAME)
-        if args.compare:
-            ref = ac.read_traces(csv_path)
-            tds.T_END = float(ref["t"][-1])
-        else:
+        if not args.compare:
             t0 = time.perf_counter()
             ss = tds.andes_run(NAME, dyr, t_end=args.t_end, numba=True)
             print(f"ANDES TDS to {float(ss.dae.t):.3f} s: {time.perf_counter() - t0:.1f} s")  # noqa: T201
@@ -262,7 +326,10 @@ def main(argv=None) -> int:
                             f"X'q = Xq), unmodelled generators as loads: fault at bus {FAULT_BUS} {tds.T_FAULT}-"
                             f"{tds.T_CLEAR} s, branch {TRIP[0]}-{TRIP[1]} tripped; written by "
                             f"docs/studies/andes_activsg2000.py", ref)
-        tds.report(NAME, tds.compare(NAME, ref, dyr))
+        res = {("andes_form" if form else "psse_form"): tds_differences(dyr, andes_form=form) for form in (True, False)}
+        tds.report(NAME, res)
+        tds.report(NAME + " in step", {k: v["in_step"] for k, v in res.items()})
+        print(f"machines out of step in ANDES's traces: {res['andes_form']['slipping']}")  # noqa: T201
     return 0
 
 
