@@ -17,7 +17,23 @@ The case (both tools read the same two files, written by :func:`prepare`):
   into a load of minus its PG, QG (the solved values, so the power flow is unchanged), and the PV
   buses left without an in-service generator made PQ (:func:`unmodelled_as_loads`).  Our converter
   does the same with ``on_unsupported="skip"``; ANDES would keep them as PV sources.
+- only in-service machines, one per bus: at the 12 buses with several, all but the one of largest
+  PG become loads too (:func:`shared_buses`: ANDES 2.0 has no rule for sharing a bus's Q; its
+  power flow gave E_fd from -6.8 to 24 pu there and the modes differed by up to 0.9 %), and the
+  machine left is ID '1' (:func:`machine_ids_to_one`).  137 generators become loads in all.
 - PV set points: the generators' VS, in both tools (``andes_common.our_case``).
+
+Found (``python docs/studies/andes_activsg2000.py``; ANDES 2.0, numba on):
+
+- modes: ANDES's EIG takes 5 s on the 1770 states.  All 272 modes in 0.1-2.5 Hz pair one to one,
+  max 4.0e-5 relative in frequency, 4.3e-3 points of damping (ours in ANDES's swing form).  In
+  PSS/E's form: up to 1.1 % and 2.0 points, 221 of 272 within 0.5 % / 0.5 points.
+- without exciters the operating point is unstable: 15 real eigenvalues > 0 (up to 6.8 1/s) in
+  ours, on the most under-excited machines.  ANDES initializes 12 of them at the mirrored root
+  (:func:`mirrored_machines`).
+- TDS to 5 s (ANDES: 122 s): G3105 loses synchronism in both tools (1273 rad in ANDES, ours 11 rad,
+  0.9 %, apart).  The 15 other stored machines agree within 6.1e-4 rad, the 16 buses within
+  1.25e-3 pu.
 
 Modes: ANDES's ``EIG`` (dense, timed), and ours from :func:`andes_modes.ours` (our dense A, our
 machines' swing equation turned to ANDES's constant-torque form).  Every mode in 0.1-2.5 Hz is
