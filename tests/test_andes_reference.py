@@ -409,16 +409,16 @@ def test_activsg2000_stored_modes_are_andes_live(tmp_path):
 @pytest.mark.slow
 def test_activsg2000_fault_with_line_trip_matches_andes(tmp_path):
     """ACTIVSg2000, machine records only: fault at bus 6161 from 1.0 to 1.1 s, branch 6161-7018
-    tripped, 5 s (ANDES 2.0 took 122 s), angles relative to machine 7098 (the slack) and bus
+    tripped, 10 s (ANDES 2.0 took 1324 s), angles relative to machine 7098 (the slack) and bus
     voltages of 16 machines and 16 buses against ANDES's stored traces (the issue: 0.01 rad,
     0.005 pu).  Without exciters the case's equilibrium is unstable (real eigenvalues up to 6.8 1/s,
-    in both tools), and G3105 runs away in both (1273 rad in ANDES, ours 11 rad, 0.9 %, apart);
-    the 15 others: found 6.1e-4 rad; voltages 1.25e-3 pu."""
+    in both tools), and G3105 runs away in both (7555 rad in ANDES by 10 s, ours 239 rad, 3.2 %,
+    apart); the 15 others: found 2.1e-3 rad; voltages 1.26e-3 pu."""
     a = _activsg_study()
     _, dyr, _ = a.prepare(tmp_path)
     r = a.tds_differences(dyr, andes_form=True)
     assert r["slipping"] == ["G3105-G7098"], r
-    assert r["in_step"]["angle"] < 2e-3 and r["voltage"] < 3e-3, r
+    assert r["in_step"]["angle"] < 5e-3 and r["voltage"] < 3e-3, r
     ref, mine = a.tds_traces(dyr)
     k = "G3105-G7098"
-    assert abs(mine[k][-1] - ref[k][-1]) < 0.02 * abs(ref[k][-1]) and ref[k][-1] > 1000, (mine[k][-1], ref[k][-1])
+    assert abs(mine[k][-1] - ref[k][-1]) < 0.05 * abs(ref[k][-1]) and ref[k][-1] > 5000, (mine[k][-1], ref[k][-1])

@@ -31,9 +31,10 @@ Found (``python docs/studies/andes_activsg2000.py``; ANDES 2.0, numba on):
 - without exciters the operating point is unstable: 15 real eigenvalues > 0 (up to 6.8 1/s) in
   ours, on the most under-excited machines.  ANDES initializes 12 of them at the mirrored root
   (:func:`mirrored_machines`).
-- TDS to 5 s (ANDES: 122 s): G3105 loses synchronism in both tools (1273 rad in ANDES, ours 11 rad,
-  0.9 %, apart).  The 15 other stored machines agree within 6.1e-4 rad, the 16 buses within
-  1.25e-3 pu.
+- TDS to 10 s (ANDES: 1324 s on the loaded machine; 5 s took 122 s alone): G3105 loses synchronism
+  in both tools (7555 rad in ANDES by 10 s, ours 239 rad, 3.2 %, apart; at 5 s 11 of 1273 rad).
+  The 15 other stored machines agree within 2.1e-3 rad (6.1e-4 at 5 s), the 16 buses within
+  1.26e-3 pu.
 
 Modes: ANDES's ``EIG`` (dense, timed), and ours from :func:`andes_modes.ours` (our dense A, our
 machines' swing equation turned to ANDES's constant-torque form).  Every mode in 0.1-2.5 Hz is
@@ -72,7 +73,7 @@ TQ10 = 1.0
 #: the reference machine's bus (the largest single machine at a bus, checked in :func:`prepare`)
 REFERENCE = 7098
 FAULT_BUS, TRIP = 6161, (6161, 7018)
-T_END = 5.0
+T_END = 10.0
 NAME = "activsg2000"
 #: farthest pairing of two modes, |Δf|/f + |Δζ|/100 (:func:`match`)
 MATCH_CUTOFF = 0.02
