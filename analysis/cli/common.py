@@ -37,6 +37,9 @@ def add_case_args(sp, op: bool = True, case_default: str | None = DEFAULT_CASE,
                          "devices with their P, I, Z parts (constant power down to 0.7 pu)")
     sp.add_argument("--overlay", help="with --raw: TOML overlay adding what PSS/E lacks (SVCs, a sweep; "
                                       "cases/psse/overlay.py)")
+    sp.add_argument("--substitute", metavar="OLD=NEW[,...]",
+                    help="with --dyr: read every DYR record of model OLD as model NEW, from the documented pairs "
+                         "GENSAL=GENROU and GGOV1=TGOV1 (cases/psse/substitute.py; each record noted)")
     sp.add_argument("--json", action="store_true", help="print one JSON object")
     sp.add_argument("-v", "--verbose", action="store_true")
     if op:
@@ -80,9 +83,13 @@ def _psse_case(args):
     if getattr(args, "data", None):
         raise BadInputError("give either --data or --raw, not both")
     targets = {k: DyrTarget(v["table"], v["model"], v["columns"]) for k, v in REGISTRY.dyr_targets().items()}
+    from cases.psse.substitute import parse_substitutions
+    subs = parse_substitutions(getattr(args, "substitute", None))
+    if subs and not args.dyr:
+        raise BadInputError("--substitute needs --dyr (it renames DYR models)")
     conv = convert_psse(read_raw(args.raw), read_dyr(args.dyr) if args.dyr else None,
                         on_unsupported=args.on_unsupported, targets=targets,
-                        loads=getattr(args, "loads", "bus"))
+                        loads=getattr(args, "loads", "bus"), substitute=subs)
     (log.warning if conv.unsupported else log.info)("%s: %s", args.raw, conv.summary())
     if conv.notes:
         log.info("%s: %d conversion note(s) (substitutions, dropped stabilizers, PV buses without a "

@@ -395,7 +395,8 @@ def _zip_table(rows: dict | None, path, lines) -> Table:
 
 def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "error",
                  targets: Mapping[str, DyrTarget] | None = None, name: str | None = None,
-                 pv_setpoint: str = "stored", loads: str = "bus") -> Conversion:
+                 pv_setpoint: str = "stored", loads: str = "bus",
+                 substitute: Mapping[str, str] | None = None) -> Conversion:
     """The :class:`Conversion` of a RAW (and DYR) into a case (see the module docstring).
 
     Parameters
@@ -418,6 +419,9 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
         impedance in the dynamics, as ANDES converts PQ loads), its admittance part into the bus
         shunt; ``"zip"``: one ``loads`` row per load with its P, I and Z parts kept apart
         (:mod:`modelgen.devices.zip_load`: constant power down to PQBRAK 0.7 pu).
+    substitute : mapping, optional
+        DYR model -> the model its records are read as (:mod:`cases.psse.substitute`: the
+        documented pairs only, e.g. ``{"GENSAL": "GENROU"}``); every substituted record is noted.
     """
     if loads not in ("bus", "zip"):
         raise ValueError(f"loads = {loads!r}, must be 'bus' or 'zip'")
@@ -426,7 +430,12 @@ def convert_psse(raw, dyr: DyrData | None = None, *, on_unsupported: str = "erro
     if on_unsupported not in ("error", "skip"):
         raise ValueError(f"on_unsupported = {on_unsupported!r}, must be 'error' or 'skip'")
     skip = on_unsupported == "skip"
+    sub_notes: list[str] = []
+    if dyr is not None and substitute:
+        from cases.psse.substitute import substitute as _substitute
+        dyr, sub_notes = _substitute(dyr, substitute)
     net = _Net(raw)
+    net.report.notes.extend(sub_notes)
     problems: Counter = Counter()
     _unsupported_raw(net, problems)
     dropped_buses = [b.I for b in raw.buses if b.IDE == 4]
