@@ -117,36 +117,7 @@ def unmodelled_as_loads(dst: Path, machines: set) -> tuple[Path, int]:
     """``dst``: :data:`RAW` with each in-service generator not in ``machines`` replaced by a load of
     minus its PG, QG, and the PV buses left without an in-service generator made PQ; returns it and
     the number of generators replaced.  The slack's generator must have a machine."""
-    lines, section, loads, kept, out = RAW.read_text().splitlines(), None, [], set(), []
-    for ln in lines:
-        if "BEGIN GENERATOR DATA" in ln or "END OF GENERATOR DATA" in ln:
-            section = "gen" if "BEGIN GENERATOR DATA" in ln else None
-        elif section == "gen":
-            f = [v.strip() for v in ln.split(",")]
-            bus, gid, stat = int(f[0]), f[1].strip("'").strip(), int(f[14])
-            if stat == 1 and (bus, gid) not in machines:
-                loads.append(f"{bus},'G{gid}',1,1,1,{-float(f[2])},{-float(f[3])},0,0,0,0,1,1,0")
-                continue
-            if stat == 1:
-                kept.add(bus)
-        out.append(ln)
-    res, section = [], "bus"
-    for ln in out:
-        if "END OF BUS DATA" in ln:
-            section = None
-        elif section == "bus" and "," in ln and not ln.lstrip().startswith("0 "):
-            f = ln.split(",")
-            if len(f) > 3 and int(f[0]) not in kept and f[3].strip() in ("2", "3"):
-                if f[3].strip() == "3":
-                    raise ValueError(f"{RAW}: the slack bus {f[0].strip()} has no in-service machine with a "
-                                     f"GENROU/GENSAL record")
-                f[3] = "1"
-                ln = ",".join(f)
-        if "END OF LOAD DATA" in ln:
-            res.extend(loads)
-        res.append(ln)
-    dst.write_text("\n".join(res) + "\n")
-    return dst, len(loads)
+    return ac.generators_as_loads(RAW, dst, lambda bus, gid, stat: stat == 1 and (bus, gid) not in machines, "G")
 
 
 def shared_buses(machines: set) -> set:

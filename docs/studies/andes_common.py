@@ -44,6 +44,42 @@ def filter_dyr(src: Path, dst: Path, models) -> Path:
     return dst
 
 
+def generators_as_loads(src: Path, dst: Path, replace, prefix: str) -> tuple[Path, int]:
+    """``dst``: the RAW ``src`` with each generator for which ``replace(bus, id, status)`` is true
+    replaced by a load (ID ``prefix`` + its ID) of minus its PG, QG (the solved values: the power flow
+    is unchanged), and the PV buses left without an in-service generator made PQ; returns it and the
+    number of generators replaced.  A slack bus left without one is refused (``ValueError``)."""
+    section, loads, kept, out = None, [], set(), []
+    for ln in src.read_text().splitlines():
+        if "BEGIN GENERATOR DATA" in ln or "END OF GENERATOR DATA" in ln:
+            section = "gen" if "BEGIN GENERATOR DATA" in ln else None
+        elif section == "gen":
+            f = [v.strip() for v in ln.split(",")]
+            bus, gid, stat = int(f[0]), f[1].strip("'").strip(), int(f[14])
+            if replace(bus, gid, stat):
+                loads.append(f"{bus},'{prefix}{gid}',1,1,1,{-float(f[2])},{-float(f[3])},0,0,0,0,1,1,0")
+                continue
+            if stat == 1:
+                kept.add(bus)
+        out.append(ln)
+    res, section = [], "bus"
+    for ln in out:
+        if "END OF BUS DATA" in ln:
+            section = None
+        elif section == "bus" and "," in ln and not ln.lstrip().startswith("0 "):
+            f = ln.split(",")
+            if len(f) > 3 and int(f[0]) not in kept and f[3].strip() in ("2", "3"):
+                if f[3].strip() == "3":
+                    raise ValueError(f"{src}: the slack bus {f[0].strip()} is left without an in-service generator")
+                f[3] = "1"
+                ln = ",".join(f)
+        if "END OF LOAD DATA" in ln:
+            res.extend(loads)
+        res.append(ln)
+    dst.write_text("\n".join(res) + "\n")
+    return dst, len(loads)
+
+
 def our_case(raw: Path, dyr: Path):
     """Our :class:`~cases.model.Case` of RAW + DYR, PV buses at the generators' VS (ANDES's choice)."""
     from cases.psse.convert import DyrTarget, from_psse

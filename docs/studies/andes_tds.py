@@ -132,34 +132,9 @@ def renewables_as_loads(src: Path, dyr: Path, dst: Path) -> Path:
     without an in-service generator made PQ."""
     from cases.psse.dyr import read_dyr
     plants = {(r.bus, str(r.id).strip()) for r in read_dyr(dyr).records if r.model == "REGCA1"}
-    lines, section, loads, kept, out = src.read_text().splitlines(), None, [], set(), []
-    for ln in lines:
-        if "BEGIN GENERATOR DATA" in ln or "END OF GENERATOR DATA" in ln:
-            section = "gen" if "BEGIN GENERATOR DATA" in ln else None
-        elif section == "gen":
-            f = [v.strip() for v in ln.split(",")]
-            bus, gid = int(f[0]), f[1].strip("'").strip()
-            if (bus, gid) in plants:
-                loads.append(f"{bus},'R{gid}',1,1,1,{-float(f[2])},{-float(f[3])},0,0,0,0,1,1,0")
-                continue
-            if int(f[14]) == 1:
-                kept.add(bus)
-        out.append(ln)
-    if len(loads) != len(plants):
-        raise ValueError(f"{src}: {len(loads)} of the {len(plants)} REGCA1 generators of {dyr} found")
-    res, section = [], "bus"
-    for ln in out:
-        if "END OF BUS DATA" in ln:
-            section = None
-        elif section == "bus" and "," in ln and not ln.lstrip().startswith("0 "):
-            f = ln.split(",")
-            if len(f) > 3 and f[3].strip() == "2" and int(f[0]) not in kept:
-                f[3] = "1"
-                ln = ",".join(f)
-        if "END OF LOAD DATA" in ln:
-            res.extend(loads)
-        res.append(ln)
-    dst.write_text("\n".join(res) + "\n")
+    dst, n = ac.generators_as_loads(src, dst, lambda bus, gid, stat: (bus, gid) in plants, "R")
+    if n != len(plants):
+        raise ValueError(f"{src}: {n} of the {len(plants)} REGCA1 generators of {dyr} found")
     return dst
 
 
