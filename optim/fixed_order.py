@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import threading
 import time
 import warnings
@@ -88,7 +89,7 @@ from .norms import hinf_norm
 from .plant import Plant, with_output_filter  # noqa: F401  (re-exported)
 from .region_search import region_search
 
-__all__ = ["FixedOrderReport", "fixed_order_synthesis", "with_output_filter"]
+__all__ = ["FixedOrderReport", "fixed_order_synthesis", "projected_region_steps", "with_output_filter"]
 
 _log = logging.getLogger(__name__)
 
@@ -391,6 +392,28 @@ def _check(plants, K, region):
     return margins, zetas, reals
 
 
+def projected_region_steps(history, delta: float) -> float:
+    """Steps stage 1 still needs to reach region measure ``-delta`` at the mean decrease of its
+    last two steps (``history``: the measure before the first step and after each step);
+    0 once reached, ``inf`` when the last two steps did not decrease it, 0 with fewer than two
+    steps taken (no rate yet).
+
+    Parameters
+    ----------
+    history : sequence of float
+        Region measures, first the start's.
+    delta : float
+        Region margin (> 0).
+    """
+    h = [float(x) for x in history]
+    if h and h[-1] <= -delta:
+        return 0.0
+    if len(h) < 3:
+        return 0.0
+    rate = (h[-3] - h[-1]) / 2.0
+    return math.inf if rate <= 0 else (h[-1] + delta) / rate
+
+
 def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: Controller,
                           region: PoleRegion, *, delta: float = 1e-3, max_iter: int = 30,
                           rel_tol: float = 1e-3, strictly_proper: bool = False,
@@ -433,7 +456,9 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         Run the derivative-free eigenvalue search (HIFOO-like, not an LMI
         method) before stage 1; off by default.
     max_iter_region : int, optional
-        Max steps of stage 1 (default ``max(100, max_iter)``).
+        Max steps of stage 1 (default ``max(100, max_iter)``).  Stage 1 also stops early when,
+        at the mean decrease of its last two steps, it would need more steps than that
+        (:func:`projected_region_steps`).
     kappa, mu : float
         Per-step bounds ``mu I <= Q_i <= kappa I`` of the bounded-real
         certificates in their current coordinates (stage 2).
@@ -537,6 +562,11 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         if stall >= 5:
             raise SynthesisError(f"fixed_order_synthesis: pole-region LMI stalled at region "
                                  f"measure {m:.4g} after {it1} steps")
+        need = projected_region_steps(slack, delta)
+        if m > -delta and it1 + need > max_iter_region:
+            raise SynthesisError(f"fixed_order_synthesis: pole-region LMI too slow: region measure "
+                                 f"{m:.4g} after {it1} steps, about {need:.0f} more at the last two "
+                                 f"steps' rate, past max_iter_region = {max_iter_region}")
 
     # ---- stage 2: performance (BRL certificates Q_i by ICO, region kept) ----------
     gammas: list[float] = []

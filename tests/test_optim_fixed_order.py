@@ -1,5 +1,7 @@
 """Multi-plant fixed-order design: one controller damps all plants (checked by eigenvalues)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -146,3 +148,14 @@ def test_unreachable_region_names_the_failed_family():
     with pytest.raises(SynthesisError, match="pole-region LMI"):
         fixed_order_synthesis([p], 1, 2, K0, PoleRegion(zeta_min=0.10), performance=False,
                               max_iter_region=15)
+
+
+def test_projected_region_steps_closed_form():
+    from optim.fixed_order import projected_region_steps
+    # measures 0.5, 0.3, 0.1: mean decrease 0.2 per step, 0.1 + 1e-3 left -> 0.505 steps
+    assert projected_region_steps([0.5, 0.3, 0.1], 1e-3) == pytest.approx(0.101 / 0.2)
+    # ieee50-thesis's stage 1 (design log): 0.233, 0.217, 0.197 -> 0.018 per step, 11 more
+    assert projected_region_steps([0.23336, 0.21679, 0.19745], 1e-3) == pytest.approx(0.19845 / 0.017955)
+    assert projected_region_steps([0.2, 0.2, 0.2], 1e-3) == math.inf        # no decrease
+    assert projected_region_steps([0.2, 0.1], 1e-3) == 0.0                  # no rate yet
+    assert projected_region_steps([0.2, 0.1, -0.01], 1e-3) == 0.0           # reached

@@ -84,6 +84,11 @@ class DesignSpec:
         largest.
     ``max_iter``: 10
         H-inf (performance) steps of the LMI sequence.
+    ``max_iter_region``: 12
+        Pole-region steps of the LMI sequence.  ieee50's designs reach the region in 2 steps;
+        where the region stage needs more than 12 at its current rate (ieee50-thesis: the
+        reduced plants miss a loop gain, docs/design.md section 6), the LMI stops early and the
+        full-model refinement takes over, instead of running 10-18 steps into a solver error.
     ``sdc_zeta``: 0.18, ``remote_zeta``: 0.20
         Targets of the residue-angle lead-lags on the local and on the remote signal (the
         design's start; ``remote_zeta=None``: no remote start).
@@ -98,6 +103,7 @@ class DesignSpec:
     rolloff_hz: float | None = 3.0
     residue_fraction: float = 0.05
     max_iter: int = 10
+    max_iter_region: int = 12
     sdc_zeta: float = 0.18
     remote_zeta: float | None = 0.20
     loop: LoopSpec = field(default_factory=lambda: replace(LOOP, pade_order=4))
