@@ -349,9 +349,24 @@ def rank_angle_pairs(angle_residues_row, buses, top: int = 10) -> list[AnglePair
     return out
 
 
-def _controller_blocks(sdc: LeadLagSDC, delay_s: float, pade_order: int):
-    """(A, B, C, D) of the SDC with a Pade delay on its input (measured signal -> V_sup)."""
-    K = sdc.controller()
+def _loop_controller(ctrl, k: int):
+    """``(K, driven input, signal label)`` of one loop's controller: a LeadLagSDC or a SISO
+    state-space controller (:class:`optim.controller.Controller` or :class:`optim.plant.Plant`)
+    whose one output is named ``<SVC>.Vsup`` and whose one input is the measured signal."""
+    if isinstance(ctrl, LeadLagSDC):
+        return ctrl.controller(), f"{ctrl.svc}.Vsup", ctrl.signal
+    if not all(hasattr(ctrl, a) for a in ("A", "B", "C", "D", "input_names", "output_names")):
+        raise BadInputError(f"closed_loop_pencil: loop {k}: {type(ctrl).__name__} is neither a LeadLagSDC nor a "
+                            "state-space controller (Controller or Plant)")
+    D = np.asarray(ctrl.D)
+    if D.shape != (1, 1):
+        raise BadInputError(f"closed_loop_pencil: loop {k}: controller has {D.shape[0]} output(s) and "
+                            f"{D.shape[1]} input(s); one measured signal -> one V_sup expected")
+    return ctrl, str(ctrl.output_names[0]), str(ctrl.input_names[0])
+
+
+def _controller_blocks(K, delay_s: float, pade_order: int):
+    """(A, B, C, D) of the controller ``K`` with a Pade delay on its input (measured signal -> V_sup)."""
     A, B, C, D = (np.asarray(v, float) for v in (K.A, K.B, K.C, K.D))
     if delay_s > 0:
         p = pade(delay_s, pade_order)
@@ -368,7 +383,10 @@ def closed_loop_pencil(op: OperatingPoint, jz, ju, loops, *, delay_s: float = 0.
 
     Each loop ``(sdc, h_row)``: ``sdc`` a :class:`~analysis.control.conventional_sdc.LeadLagSDC`
     (its ``svc`` names the driven device; :math:`u = H(s)\\,y`, the sign of
-    :mod:`analysis.control.conventional_sdc`) and ``h_row`` the output row (n_z,) of its signal.
+    :mod:`analysis.control.conventional_sdc`) or any SISO state-space controller
+    (:class:`optim.controller.Controller`, :class:`optim.plant.Plant`: its output named
+    ``<SVC>.Vsup``, its input the signal, the same sign), and ``h_row`` the output row (n_z,) of
+    its signal.
     The controller states :math:`\\xi` (with the Pade delay's) are appended as differential
     unknowns of mass 1:
 
@@ -381,7 +399,7 @@ def closed_loop_pencil(op: OperatingPoint, jz, ju, loops, *, delay_s: float = 0.
     op : OperatingPoint
     jz, ju : sparse matrices
         The system's Jacobians at ``op``.
-    loops : sequence of (LeadLagSDC, ndarray)
+    loops : sequence of (LeadLagSDC or Controller or Plant, ndarray)
     delay_s : float
         Transport delay of each measured signal (s); 0 for none.
     pade_order : int
@@ -397,17 +415,17 @@ def closed_loop_pencil(op: OperatingPoint, jz, ju, loops, *, delay_s: float = 0.
     top_right, bottom_left, diag_blocks = [], [], []
     J = sp.csr_matrix(jz, dtype=float).copy()
     for k, (sdc, h) in enumerate(loops):
-        name = f"{sdc.svc}.Vsup"
+        K, name, signal = _loop_controller(sdc, k)
         if name not in s.u_index:
             raise BadInputError(f"closed_loop_pencil: loop {k}: {name!r} is not an input of the system")
-        A, B, C, D = _controller_blocks(sdc, delay_s, pade_order)
+        A, B, C, D = _controller_blocks(K, delay_s, pade_order)
         b = sp.csc_matrix(ju)[:, [s.u_index[name]]]
         hr = sp.csr_matrix(np.asarray(h, float).reshape(1, n))
         J = J + float(D[0, 0]) * (b @ hr)
         top_right.append(b @ sp.csr_matrix(C))
         bottom_left.append(sp.csr_matrix(B) @ hr)
         diag_blocks.append(sp.csr_matrix(A))
-        extra_names += [f"SDC{k}.{sdc.signal}.x{j}" for j in range(A.shape[0])]
+        extra_names += [f"SDC{k}.{signal}.x{j}" for j in range(A.shape[0])]
         masses.append(np.ones(A.shape[0]))
     if not loops:
         return sp.csc_matrix(J), np.asarray(s.mass, float), list(s.z_names)
