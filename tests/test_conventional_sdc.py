@@ -87,3 +87,34 @@ def test_unreachable_target_raises_or_keeps_the_best_stable_design():
     res = modal_analysis(closed_loop_linear(op, sdc.controller(), delay_s=0.0))
     assert res.eigenvalues.real.max() <= 1e-6
     assert rep["open_loop_damping"] < 0 < rep["closed_loop_damping"] < 0.4
+
+
+def _em(res):
+    return np.array([m.eigenvalue for m in res.electromechanical()]), \
+        np.array([m.damping for m in res.electromechanical()])
+
+
+@pytest.mark.slow
+def test_a_missed_target_does_not_end_at_another_modes_stability_edge():
+    """ieee50-thesis at 2x1800 MW: the 18 % target on I44-40 is out of reach.  Stability alone
+    lets the tuner stop where a 1.17 Hz local mode has zero damping, which is unstable at
+    2x1700 MW (the bus-7 fault's point; case D chattered at its limits there).  With ``harm``
+    every other electromechanical mode keeps its open-loop damping less 0.5 points, checked here
+    against the open loop's own modal analysis, and 2x1700 MW stays stable."""
+    from analysis.smallsignal.linearize import linearize
+    case = load_case("ieee50-thesis")
+    op18, op17 = operating_point(case, 1800), operating_point(case, 1700)
+    old, _ = tune_conventional_sdc(op18, 0.18, signal="I44-40", accept_best=True)
+    lam17 = modal_analysis(closed_loop_linear(op17, old.controller(), delay_s=0.0)).eigenvalues
+    assert lam17.real.max() > 1e-3                       # the edge design: unstable one step down
+    sdc, rep = tune_conventional_sdc(op18, 0.18, signal="I44-40", accept_best=True, harm=0.005)
+    assert not rep["target_reached"] and sdc.K < old.K
+    lam_o, z_o = _em(modal_analysis(linearize(op18)))
+    closed = modal_analysis(closed_loop_linear(op18, sdc.controller(), delay_s=0.0))
+    crit = min(closed.modes, key=lambda m: abs(m.eigenvalue - rep["closed_loop"]))
+    for lam, z in zip(*_em(closed)):
+        if abs(lam - crit.eigenvalue) > 1e-9:
+            assert z >= z_o[np.argmin(np.abs(lam_o - lam))] - 0.005 - 1e-9
+    assert rep["closed_loop_damping"] > rep["open_loop_damping"] + 0.05
+    lam17 = modal_analysis(closed_loop_linear(op17, sdc.controller(), delay_s=0.0)).eigenvalues
+    assert lam17.real.max() < 1e-6

@@ -133,7 +133,8 @@ def _mode_near(res, lam0: complex):
 def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: str | None = None,
                           Tw: float = CONVENTIONAL_TW, max_iter: int = 8, tol: float = 2e-3,
                           compensation: str = "auto", svc: str | None = None,
-                          accept_best: bool = False, mode_hz: float | None = None) -> tuple[LeadLagSDC, dict]:
+                          accept_best: bool = False, mode_hz: float | None = None,
+                          harm: float | None = None) -> tuple[LeadLagSDC, dict]:
     """Residue-angle design on ``signal`` (default: the best local candidate), gain corrected on
     the full closed loop until the critical mode's damping is within ``tol`` of the target.
     ``svc``: label of the SVC driven (default: the case's only one).
@@ -153,6 +154,12 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     ``mode_hz``: the critical mode is the oscillatory mode nearest this frequency instead of the
     least-damped inter-area mode of the thesis's band (an imported grid's critical mode may lie
     elsewhere; :func:`analysis.smallsignal.signals.find_critical_mode`).
+
+    ``harm``: a gain is accepted only when, besides a stable closed loop, every other
+    electromechanical mode keeps its open-loop damping (nearest open-loop eigenvalue) less at most
+    ``harm`` (points of 1; e.g. 0.005): without it a design that misses its target ends at the
+    gain where some other mode reaches zero damping, which the next operating point turns
+    unstable.  None: stability alone (the default).
     """
     input_name = svc_input(op, svc)
     rk = rank_signals(op, mode_hz, input_name=input_name)
@@ -168,7 +175,7 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     errors, fallbacks = [], []
     for kind in kinds:
         try:
-            return _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind)
+            return _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind, harm)
         except _TargetMissed as exc:
             errors.append(f"{kind}: {exc}")
             fallbacks.append(exc.best)
@@ -191,18 +198,39 @@ class _TargetMissed(NumericalFailure):
         self.best = best
 
 
-def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind):
+def _worst_harm(res, open_em, mode) -> float:
+    """Largest damping loss of a closed-loop electromechanical mode other than ``mode`` against
+    the nearest open-loop electromechanical eigenvalue (``open_em``: (eigenvalues, dampings))."""
+    lam_o, z_o = open_em
+    worst = 0.0
+    for m in res.electromechanical():
+        if m is mode or abs(m.eigenvalue - mode.eigenvalue) < 1e-9:
+            continue
+        j = int(np.argmin(np.abs(lam_o - m.eigenvalue)))
+        worst = max(worst, z_o[j] - m.damping)
+    return worst
+
+
+def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind, harm=None):
     lam0 = rk.mode.eigenvalue
     sdc = residue_angle_design(cand.residue, lam0, zeta_target, Tw, cand.name, compensation=kind,
                                svc=rk.input_name.partition(".")[0])
     hist = []
     K_est = sdc.K
+    open_em = None
+    if harm is not None:        # the reference: the same loop at zero gain (the open loop)
+        sdc.K = 0.0
+        em0 = modal_analysis(closed_loop_linear(op, sdc.controller(), delay_s=0.0)).electromechanical()
+        open_em = (np.array([m.eigenvalue for m in em0]), np.array([m.damping for m in em0]))
+        sdc.K = K_est
 
     def evaluate(K, lam_prev):
         sdc.K = K
         res = modal_analysis(closed_loop_linear(op, sdc.controller(), delay_s=0.0))
         mode = _mode_near(res, lam_prev)
         stable = res.eigenvalues.real.max() <= 1e-6
+        if stable and open_em is not None:
+            stable = _worst_harm(res, open_em, mode) <= harm
         hist.append((K, mode.damping, mode.freq_hz, stable))
         return mode, res, stable
 

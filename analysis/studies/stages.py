@@ -156,8 +156,11 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     sig = summary.get("signals", {})
     remote = sig.get("best_remote", "I63-66")
     local = sig.get("best_local_at_svc_bus", "I44-45")
+    from analysis.control.design import REFINE_HARM
     op18 = operating_point(case, 1800)
-    sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local, accept_best=True)
+    # harm: a target out of reach must not end at the gain where another mode reaches zero
+    # damping (ieee50-thesis: a 1.17 Hz local mode, unstable at 2x1700 MW; docs/validation.md)
+    sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local, accept_best=True, harm=REFINE_HARM)
     conv_path = out / "conventional_sdc.json"
     save_controller(sdc.controller(), conv_path, remote_inputs=[], extra={"design": "residue-angle lead-lag"})
     # cases A and D need no TISO: they run even when its design fails below
@@ -165,6 +168,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     summary["conventional_sdc"] = {"signal": local, "K": sdc.K, "Tw": sdc.Tw, "T1": sdc.T1, "T2": sdc.T2,
                                    "stages": sdc.stages, "op_mw": 1800, "target": rep["target"],
                                    "target_reached": rep["target_reached"],
+                                   "harm": REFINE_HARM, "min_em_damping": rep["min_em_damping"],
                                    "open_loop": {"damping": rep["open_loop_damping"]},
                                    "closed_loop": {"damping": rep["closed_loop_damping"],
                                                    "freq_hz": rep["closed_loop_freq_hz"]},
