@@ -18,6 +18,7 @@ from cases.catalog import load_case
 from cases.errors import BadInputError
 from optim.controller import Controller
 from optim.plant import frequency_response
+from tests.conftest import needs_data
 
 SIGNAL = "th93-th137"
 
@@ -128,3 +129,35 @@ def test_robust_sdc_on_ieee50_verified_by_the_dense_closed_loop(ieee50):
         assert np.isclose(band.real.max(), r_.robust_max_real, atol=1e-8) and r_.robust_max_real < 0
         # the controller moved the critical mode (the check is not of the open loop)
         assert np.min(np.abs(r_.robust_band - r_.open_loop.eigenvalue)) > 1e-3
+
+
+def test_demo_robust_is_refused_for_a_small_case(capsys, tmp_path):
+    from analysis.cli.main import main
+    rc = main(["demo", "kundur2", "--robust", "--out", str(tmp_path / "r")])
+    assert rc == 2
+    assert "--robust belongs to the large-system study (--case activsg2000), not to 'kundur2'" \
+        in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+@needs_data("psse", "ACTIVSg2000.RAW")
+@pytest.mark.slow
+def test_activsg2000_robust_sdc_over_two_load_levels():
+    """ACTIVSg2000 (a few minutes): the report section of the robust SDC of the first coordinated SVC
+    over the base case and 0.95 x load.  The LMI reaches its region on the modal plants; on the full
+    sparse closed loop the critical mode is at the target within 0.5 points at both load levels, at
+    least as damped as with the lead-lag, the modal plant's prediction within 0.5 points of it, and
+    no band eigenvalue is in the right half plane."""
+    from analysis.studies.large_study import HV_KV, _robust_section, build_activsg2000, design_sdcs
+    raw, case, op = build_activsg2000()
+    design = design_sdcs(op, [b.I for b in raw.buses if b.BASKV >= HV_KV])
+    summary: dict = {}
+    lines = _robust_section(case, op, design, 30, summary, None)
+    rs = summary["robust_sdc"]
+    assert rs["method"] == "lmi" and rs["svc"] == design.coordinated.sdcs[0].svc
+    assert any("Robust SDC of" in ln for ln in lines) and len(rs["ops"]) == 2
+    for r in rs["ops"]:
+        assert r["robust"] >= rs["zeta_min"] - 0.005
+        assert r["robust"] >= r["lead_lag"] > r["open"]
+        assert abs(r["robust_modal_plant"] - r["robust"]) < 0.005
+        assert r["robust_max_real"] < 0 and r["modal_error"] < 0.1 and r["mac"]["robust"] > 0.5

@@ -26,6 +26,9 @@ def cmd_demo(args) -> int:
         raise BadInputError(f"give the case once: positional {args.case!r} and --case {args.case_name!r}")
     if case.lower() in LARGE_CASES:
         return _cmd_large(args)
+    if args.robust:
+        raise BadInputError(f"--robust belongs to the large-system study (--case {'/'.join(LARGE_CASES)}), "
+                            f"not to {case!r}")
     if args.t_end is not None or args.n1_screen:
         raise BadInputError(f"--t-end and --n1-screen belong to the large-system study (--case "
                             f"{'/'.join(LARGE_CASES)}), not to {case!r}")
@@ -43,7 +46,7 @@ def cmd_demo(args) -> int:
 def _cmd_large(args) -> int:
     from analysis.studies.large_study import ZETA_TARGET, run_large_demo
     summary = run_large_demo(Path(args.out), t_end=args.t_end, n1_screen=args.n1_screen,
-                             zeta=ZETA_TARGET, say=Progress())
+                             zeta=ZETA_TARGET, robust=args.robust, say=Progress())
     print(f"\nreport written to {args.out}/index.md, numbers in {args.out}/summary.json")
     for line in summary["report_lines"]:
         print(line)
@@ -109,6 +112,9 @@ def register(sub):
     sp.add_argument("--n1-screen", action="store_true",
                     help="large-system study: also run the N-1 screen of the closed loop over every 500 kV line trip "
                          "through Dask (analysis.studies.n1_screen; about 10 min on 2 cores)")
+    sp.add_argument("--robust", action="store_true",
+                    help="large-system study: also redesign the first SDC as a robust fixed-order LMI controller "
+                         "over the base case and 0.95 x load (analysis.studies.large_robust; a few minutes)")
     sp.add_argument("--zeta", type=bounded_float(0.0, 0.9), default=DESIGN_ZETA,
                     help=f"TISO LMI design: damping sought with both signals (default {DESIGN_ZETA:g}, "
                          "as 'factsdse design --zeta')")

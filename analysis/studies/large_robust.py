@@ -188,7 +188,7 @@ def modal_plant(sm, b, h, critical_position: int, *, keep_hz, fraction: float = 
     fit_hz, n_fit : (float, float), int
         Log grid of the remainder fit.
     check_hz, n_check : (float, float), int
-        Linear grid of the reported error (shifted half a step off any fit point).
+        Linear grid (cell midpoints) of the reported error, apart from the fit's log grid.
     input_name, output_name : str
         Signal names of the plant.
 
@@ -329,7 +329,7 @@ def design_robust_sdc(design, ops, *, load_factors=None, zeta: float | None = No
     if zeta is None:
         zeta = float(np.ceil(200 * cd.closed_modes[cd.targets[0]].damping) / 200)
     name = f"{sdc0.svc}.Vsup"
-    secs = {"reduction": 0.0, "synthesis": 0.0, "verification": 0.0}
+    secs = {"reduction": 0.0, "synthesis": 0.0, "verification": 0.0, "comparison": 0.0}
     per_op = []
     for q, op in enumerate(ops):
         t = time.perf_counter()
@@ -384,13 +384,13 @@ def design_robust_sdc(design, ops, *, load_factors=None, zeta: float | None = No
                       f"robust SDC of {sdc0.svc} ({method}) over {len(ops)} operating points, zeta_min {zeta}")
     say(f"synthesis ({method}): order {K.order} + washout, {secs['synthesis']:.1f} s")
 
-    t = time.perf_counter()
     results = []
     for q, (d, fct) in enumerate(zip(per_op, factors)):
         op, s = d["op"], d["op"].system
         mp = d["modal"]
         red = closed_loop(plants[q], K)[1]
         red_crit = red[np.argmin(np.abs(red - mp.critical))]
+        t = time.perf_counter()           # the comparison: open loop and the three lead-lags
         open_sm = d["open_sm"] or sparse_modes(d["jz"], s.mass, s.z_names, s.machine_ports(), ju=d["ju"], k=k,
                                                label=f"{op.label} open loop")
         o_pos, o_mac = _match_mac(open_sm, base, crit_pos)
@@ -400,6 +400,8 @@ def design_robust_sdc(design, ops, *, load_factors=None, zeta: float | None = No
             J, mass, names = closed_loop_pencil(op, d["jz"], d["ju"], list(zip(cd.sdcs, d["rows"])),
                                                 delay_s=delay_s, pade_order=pade_order)
             ll = sparse_modes(J, mass, names, s.machine_ports(), k=k, label=f"{op.label}: lead-lags")
+        secs["comparison"] += time.perf_counter() - t
+        t = time.perf_counter()           # the verification of the robust SDC
         J, mass, names = closed_loop_pencil(op, d["jz"], d["ju"], [(full, d["rows"][0])]
                                             + list(zip(others, d["rows"][1:])), delay_s=delay_s,
                                             pade_order=pade_order)
@@ -411,6 +413,7 @@ def design_robust_sdc(design, ops, *, load_factors=None, zeta: float | None = No
                      min(m.damping for m in rb.result.modes), min(m.damping for m in ll.result.modes),
                      float(-red_crit.real / abs(red_crit)), {"open": o_mac, "lead_lag": l_mac, "robust": r_mac},
                      rb.pencil.eigenvalues.copy())
+        secs["verification"] += time.perf_counter() - t
         results.append(r)
         say(f"{op.label}: critical mode {100 * r.open_loop.damping:.2f} % open, {100 * r.lead_lag.damping:.2f} % "
             f"lead-lags, {100 * r.robust.damping:.2f} % robust ({100 * r.reduced_damping:.2f} % on the modal "
@@ -418,7 +421,6 @@ def design_robust_sdc(design, ops, *, load_factors=None, zeta: float | None = No
         if r.robust_max_real > 1e-6:
             raise NumericalFailure(f"robust SDC: the full closed loop at {op.label} has a band eigenvalue with "
                                    f"Re = {r.robust_max_real:.3g} 1/s > 0")
-    secs["verification"] = time.perf_counter() - t
     secs["total"] = secs["reduction"] + secs["synthesis"] + secs["verification"]
     return RobustDesign(full, K, sdc0.svc, sdc0.signal, method, zeta, results, secs, synth)
 
@@ -440,5 +442,6 @@ def robust_table(rd: RobustDesign) -> list[str]:
                  f"{r.robust_max_real:.3g} | {100 * r.lead_lag_min_damping:.2f} / {100 * r.robust_min_damping:.2f} % |")
     sc = rd.seconds
     L += ["", f"Design time: reduction {sc['reduction']:.1f} s, synthesis {sc['synthesis']:.1f} s, verification "
-              f"{sc['verification']:.1f} s (total {sc['total']:.1f} s)."]
+              f"{sc['verification']:.1f} s (total {sc['total']:.1f} s; the open-loop and lead-lag comparison "
+              f"{sc['comparison']:.1f} s more)."]
     return L

@@ -619,9 +619,29 @@ def run_n1(raw, case, design, out, *, data_dir: Path | None = None, min_kv: floa
                       for r in done[:10]]}
 
 
+def _robust_section(case, op, design: LargeDesign, k: int, summary: dict, say) -> list[str]:
+    """The robust SDC over the base case and the scaled load level: report lines, ``summary["robust_sdc"]``."""
+    from analysis.steady.operating_point import operating_point
+    from analysis.studies.large_robust import LOAD_FACTOR, design_robust_sdc, robust_table, scaled_load_case
+    op2 = operating_point(scaled_load_case(case, LOAD_FACTOR), system_kwargs={"on_limit_violation": "widen"})
+    rd = design_robust_sdc(design, [op, op2], load_factors=[1.0, LOAD_FACTOR], k=k, say=say)
+    summary["robust_sdc"] = {
+        "svc": rd.svc, "signal": rd.signal, "method": rd.method, "zeta_min": rd.zeta, "order": rd.core.order,
+        "seconds": rd.seconds, "controller": {"A": rd.controller.A, "B": rd.controller.B, "C": rd.controller.C,
+                                              "D": rd.controller.D},
+        "ops": [{"label": r.label, "load_factor": r.load_factor, "open": r.open_loop.damping,
+                 "open_freq_hz": r.open_loop.freq_hz, "lead_lag": r.lead_lag.damping, "robust": r.robust.damping,
+                 "robust_freq_hz": r.robust.freq_hz, "robust_modal_plant": r.reduced_damping,
+                 "robust_max_real": r.robust_max_real, "kept_modes": int(r.modal.eigenvalues.size),
+                 "modal_error": r.modal.relative_error,
+                 "modal_error_at_critical": r.modal.error_at(r.modal.critical.imag / (2 * math.pi)),
+                 "mac": r.mac} for r in rd.ops]}
+    return ["", f"## Robust SDC over two load levels (base and x{LOAD_FACTOR:g})", "", *robust_table(rd)]
+
+
 def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops: int = 2, k: int = 30,
                    zeta: float = ZETA_TARGET, n1_screen: bool = False, data_dir: Path | None = None,
-                   fast_estimator: bool = False, say=None) -> dict:
+                   fast_estimator: bool = False, robust: bool = False, say=None) -> dict:
     """The whole ACTIVSg2000 study into the folder ``out`` (module docstring).
 
     Parameters
@@ -644,6 +664,11 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
         See :func:`build_activsg2000`.
     fast_estimator : bool
         The generated-C estimator (compiled once per subset) instead of the NumPy one.
+    robust : bool
+        Also redesign the first SDC as a robust fixed-order LMI controller over the base case and
+        the load level :data:`analysis.studies.large_robust.LOAD_FACTOR`
+        (:func:`analysis.studies.large_robust.design_robust_sdc`; a report section, ``robust_sdc``
+        in the summary; the fault study keeps the lead-lags).
     say : callable, optional
         Progress messages.
 
@@ -684,6 +709,7 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
     summary["worst_other_drop_points"] = cd.worst_other_drop
     summary["estimator_subset"] = model_info
     summary["design_seconds"] = design.seconds
+    robust_lines = _robust_section(case, op, design, k, summary, say) if robust else []
     results = run_fault_study(op, design, pmus, t_end=t_end, kinds=kinds, fast_estimator=fast_estimator, say=say)
     t_last = _t_last(SCENARIO)
     first = results[kinds[0]]
@@ -701,6 +727,7 @@ def run_large_demo(out, *, t_end: float | None = None, kinds: str = "ABC", hops:
         summary["n1_screen"] = run_n1(raw, case, design, out, data_dir=data_dir, say=say)
     lines = [f"# factsdse report: {case.name} ({case.buses.rows} buses, {case.svcs.rows} candidate SVCs)", ""]
     lines += _tables(op, raw, design, pmus, model_info, rows, float(first.t[-1]))
+    lines += robust_lines
     stems = ("speeds_A", "speeds_B", "speeds_C", "voltage_most_affected", "signals", "vsup")
     lines += ["", *(f"![{s}]({s}.png)" for s in stems if (out / f"{s}.png").exists())]
     summary["wall_s"] = time.perf_counter() - t0
