@@ -14,23 +14,36 @@ from cases.catalog import load_case
 from optim.plant import frequency_response
 
 
-def test_state_space_realisation_matches_the_transfer_function():
-    sdc = LeadLagSDC("y", -0.7, 10.0, 0.9, 0.2, 2, "SVC44")
+@pytest.mark.parametrize("rolloff_hz", [None, 3.0])
+def test_state_space_realisation_matches_the_transfer_function(rolloff_hz):
+    sdc = LeadLagSDC("y", -0.7, 10.0, 0.9, 0.2, 2, "SVC44", rolloff_hz=rolloff_hz)
     K = sdc.controller()
+    assert K.order == 3 + (rolloff_hz is not None)
     for f in (0.05, 0.3, 1.0, 4.0):
         s = 2j * math.pi * f
+        # closed form, written out here: K sTw/(1+sTw) ((1+sT1)/(1+sT2))^2 / (1 + s/wc)
+        h = -0.7 * (10 * s / (1 + 10 * s)) * ((1 + 0.9 * s) / (1 + 0.2 * s)) ** 2
+        if rolloff_hz:
+            h /= 1 + s / (2 * math.pi * rolloff_hz)
         got = frequency_response(K.as_plant(), [f])[0, 0, 0]
-        assert abs(got - sdc.response(s)) < 1e-12 * max(1, abs(got))
+        assert abs(got - h) < 1e-12 * max(1, abs(h))
+        assert abs(sdc.response(s) - h) < 1e-12 * max(1, abs(h))
+    if rolloff_hz:      # strictly proper, falling 20 dB/decade far above the corner
+        assert K.D[0, 0] == 0.0
+        g = [abs(frequency_response(K.as_plant(), [f])[0, 0, 0]) for f in (300.0, 3000.0)]
+        assert g[0] / g[1] == pytest.approx(10.0, rel=1e-3)
 
 
+@pytest.mark.parametrize("rolloff_hz", [None, 0.6])
 @pytest.mark.parametrize("residue_deg", [-150.0, -60.0, 10.0, 120.0])
-def test_residue_angle_points_the_first_order_shift_straight_left(residue_deg):
+def test_residue_angle_points_the_first_order_shift_straight_left(residue_deg, rolloff_hz):
     """Closed form: with u = H y the eigenvalue moves by R H(lambda); the compensation must make
-    that shift real and negative, with the magnitude that reaches the target damping."""
+    that shift real and negative, with the magnitude that reaches the target damping (the
+    roll-off's lag at the mode, 26.6 deg at 0.3 Hz for a 0.6 Hz corner, compensated too)."""
     lam = complex(-0.2, 2 * math.pi * 0.3)
     R = 0.05 * cmath.exp(1j * math.radians(residue_deg))
     zeta = 0.15
-    sdc = residue_angle_design(R, lam, zeta)
+    sdc = residue_angle_design(R, lam, zeta, rolloff_hz=rolloff_hz)
     shift = R * sdc.response(1j * lam.imag)
     assert abs(shift.imag) < 1e-9 * abs(shift)
     sigma_target = -zeta * lam.imag / math.sqrt(1 - zeta ** 2)

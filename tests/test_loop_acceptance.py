@@ -66,3 +66,38 @@ def test_designed_controller_without_limits_and_with_the_remote_lost(designed):
     assert free["vsup_rms_after"] <= LIMITS["B"] and free["vsup_at_limit_after"] == 0
     lost = _row(designed, "fault-bus33", "C", remote_lost_at=6.0)
     assert lost["vsup_rms_after"] <= LIMITS["C"] and lost["vsup_at_limit_after"] < 0.01
+
+
+def _reversals_per_s(run, t_from: float) -> float:
+    """Frame-to-frame direction reversals of V_sup per second after ``t_from`` (a 1 Hz swing
+    gives about 2; a frame-rate chatter up to 50)."""
+    import numpy as np
+    t, v = run.t, np.asarray(run.signals["Vsup"])
+    m = t > t_from
+    d = np.diff(v[m])
+    d = d[np.abs(d) > 1e-6]
+    return float(np.count_nonzero(np.sign(d[1:]) != np.sign(d[:-1])) / (t[m][-1] - t[m][0]))
+
+
+@pytest.mark.slow
+def test_conventional_sdc_does_not_chatter_on_the_thesis_case(tmp_path):
+    """Case D on ieee50-thesis, bus-7 fault at 2x1700 MW.  The lead-lag tuned for stability alone
+    (no harm bound, no roll-off) leaves a 1.17 Hz mode unstable there and chatters at the frame
+    rate; the demo's design (:func:`analysis.studies.stages.conventional_design`) does not."""
+    from analysis.control.closed_loop import save_controller
+    from analysis.control.conventional_sdc import tune_conventional_sdc
+    from analysis.steady.operating_point import operating_point
+    from analysis.studies.case_studies import run_task
+    from analysis.studies.stages import conventional_design
+    from cases.catalog import load_case
+    op = operating_point(load_case("ieee50-thesis"), 1800)
+    rates, rows = {}, {}
+    for name, (sdc, _) in (("old", tune_conventional_sdc(op, 0.18, signal="I44-40", accept_best=True)),
+                           ("new", conventional_design(op, "I44-40"))):
+        path = tmp_path / f"{name}.json"
+        save_controller(sdc.controller(), path, remote_inputs=[])
+        rows[name], run = run_task({"scenario": "fault-bus7", "kind": "D", "conventional": str(path),
+                                    "case": "ieee50-thesis", "noise": 0.001, "seed": 0}, keep_run=True)
+        rates[name] = _reversals_per_s(run, 6.0)
+    assert rates["old"] > 20 and rows["old"]["vsup_at_limit_after"] > 0.2
+    assert rates["new"] < 6 and rows["new"]["vsup_at_limit_after"] < 0.05

@@ -11,7 +11,9 @@ critical eigenvalue moves, to first order, by
     \\Delta\\lambda = R_i\\,H(\\lambda_i)
 
 (:math:`R_i` from eq. 2.25).  The compensation angle :math:`\\varphi = 180^\\circ - \\arg R_i -
-\\arg W(j\\omega_i)` (W the washout) makes :math:`\\Delta\\lambda` point straight left; the sign of K
+\\arg W(j\\omega_i)` (W the washout, times the optional fixed roll-off
+:math:`1/(1 + s/\\omega_c)` that makes the controller strictly proper) makes
+:math:`\\Delta\\lambda` point straight left; the sign of K
 is chosen so that :math:`\\varphi \\in [0, 180^\\circ)` is a phase *lead*, split into
 :math:`m = \\lceil\\varphi/60^\\circ\\rceil` equal stages with
 
@@ -41,6 +43,7 @@ from analysis.steady.devices import svc_input
 from analysis.steady.operating_point import OperatingPoint
 from cases.errors import BadInputError, NumericalFailure
 from optim.controller import Controller
+from optim.plant import lowpass, series
 
 __all__ = ["LeadLagSDC", "residue_angle_design", "tune_conventional_sdc"]
 
@@ -51,7 +54,9 @@ log = logging.getLogger(__name__)
 class LeadLagSDC:
     """Parameters of :math:`H(s)` (times in s, gain in pu V_sup per pu of the signal); ``svc`` is
     the label of the SVC it drives (its output is ``<svc>.Vsup``; :meth:`controller` needs it),
-    ``limits`` the V_sup limits (default :data:`analysis.control.spec.LOOP`'s)."""
+    ``limits`` the V_sup limits (default :data:`analysis.control.spec.LOOP`'s); ``rolloff_hz``
+    an optional fixed first-order low-pass :math:`1/(1 + s/\\omega_c)` after the lead-lags (None:
+    none, the thesis's structure; the loop that runs wants one, docs/validation.md section 2)."""
 
     signal: str
     K: float
@@ -61,9 +66,12 @@ class LeadLagSDC:
     stages: int
     svc: str | None = None
     limits: tuple[float, float] = LOOP.vsup_limits
+    rolloff_hz: float | None = None
 
     def response(self, s: complex) -> complex:
-        return self.K * (s * self.Tw / (1 + s * self.Tw)) * ((1 + s * self.T1) / (1 + s * self.T2)) ** self.stages
+        """:math:`H(s)` at the complex frequency ``s`` (1/s)."""
+        h = self.K * (s * self.Tw / (1 + s * self.Tw)) * ((1 + s * self.T1) / (1 + s * self.T2)) ** self.stages
+        return h if self.rolloff_hz is None else h / (1 + s / (2 * math.pi * self.rolloff_hz))
 
     def controller(self) -> Controller:
         """State space (washout then ``stages`` lead-lags), ``optim`` sign convention u = H y."""
@@ -85,14 +93,19 @@ class LeadLagSDC:
             c_out = r * c_in
             c_out[k] += 1 - r
             c_in, d_in = c_out, r * d_in
-        return Controller(A, B, self.K * c_in.reshape(1, n), [[self.K * d_in]], [self.signal],
-                          [f"{self.svc}.Vsup"], notes=f"conventional lead-lag SDC: {self}")
+        K = Controller(A, B, self.K * c_in.reshape(1, n), [[self.K * d_in]], [self.signal],
+                       [f"{self.svc}.Vsup"], notes=f"conventional lead-lag SDC: {self}")
+        if self.rolloff_hz is None:
+            return K
+        c = Controller.from_plant(series(K.as_plant(), lowpass(self.rolloff_hz)))
+        return Controller(c.A, c.B, c.C, c.D, K.input_names, K.output_names, K.notes)
 
 
 def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw: float = CONVENTIONAL_TW,
                          signal: str = "y", max_stage_deg: float = 60.0, compensation: str = "lead",
-                         svc: str | None = None) -> LeadLagSDC:
-    """Lead-lag stages and first gain from the residue (module docstring).
+                         svc: str | None = None, rolloff_hz: float | None = None) -> LeadLagSDC:
+    """Lead-lag stages and first gain from the residue (module docstring); ``rolloff_hz``: the
+    fixed low-pass of :class:`LeadLagSDC`, whose phase lag the stages compensate too.
 
     ``compensation="lead"`` picks the sign of K that needs a phase lead in [0, 180) deg;
     ``"lag"`` the other sign, a phase lag in (-180, 0] deg (same stage formulas with
@@ -106,6 +119,10 @@ def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw:
     if w <= 0:
         raise BadInputError(f"eigenvalue {lam} is not oscillatory (need Im > 0)")
     wash = 1j * w * Tw / (1 + 1j * w * Tw)
+    if rolloff_hz is not None:
+        if not (math.isfinite(rolloff_hz) and rolloff_hz > 0):
+            raise BadInputError(f"rolloff_hz = {rolloff_hz}, must be a finite number > 0 Hz (or None)")
+        wash = wash / (1 + 1j * w / (2 * math.pi * rolloff_hz))
     phi = math.pi - np.angle(residue) - np.angle(wash)
     phi = (phi + math.pi) % (2 * math.pi) - math.pi        # (-180, 180]
     sign = 1.0
@@ -118,7 +135,7 @@ def residue_angle_design(residue: complex, lam: complex, zeta_target: float, Tw:
     alpha = (1 - s_) / (1 + s_)
     T1 = 1 / (w * math.sqrt(alpha))
     T2 = alpha * T1
-    sdc = LeadLagSDC(signal, 1.0, Tw, T1, T2, m, svc)
+    sdc = LeadLagSDC(signal, 1.0, Tw, T1, T2, m, svc, rolloff_hz=rolloff_hz)
     sigma_t = -zeta_target * w / math.sqrt(1 - zeta_target ** 2)
     shift = sigma_t - lam.real
     gain = abs(shift) / abs(residue * sdc.response(1j * w)) if shift < 0 else 0.0
@@ -134,7 +151,7 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
                           Tw: float = CONVENTIONAL_TW, max_iter: int = 8, tol: float = 2e-3,
                           compensation: str = "auto", svc: str | None = None,
                           accept_best: bool = False, mode_hz: float | None = None,
-                          harm: float | None = None) -> tuple[LeadLagSDC, dict]:
+                          harm: float | None = None, rolloff_hz: float | None = None) -> tuple[LeadLagSDC, dict]:
     """Residue-angle design on ``signal`` (default: the best local candidate), gain corrected on
     the full closed loop until the critical mode's damping is within ``tol`` of the target.
     ``svc``: label of the SVC driven (default: the case's only one).
@@ -160,6 +177,9 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     ``harm`` (points of 1; e.g. 0.005): without it a design that misses its target ends at the
     gain where some other mode reaches zero damping, which the next operating point turns
     unstable.  None: stability alone (the default).
+
+    ``rolloff_hz``: a fixed first-order low-pass after the lead-lags (:class:`LeadLagSDC`),
+    compensated in the stages and present in every closed loop of the tuning.
     """
     input_name = svc_input(op, svc)
     rk = rank_signals(op, mode_hz, input_name=input_name)
@@ -175,7 +195,7 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     errors, fallbacks = [], []
     for kind in kinds:
         try:
-            return _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind, harm)
+            return _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind, harm, rolloff_hz)
         except _TargetMissed as exc:
             errors.append(f"{kind}: {exc}")
             fallbacks.append(exc.best)
@@ -211,10 +231,10 @@ def _worst_harm(res, open_em, mode) -> float:
     return worst
 
 
-def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind, harm=None):
+def _tune(op, rk, cand, zeta_target, Tw, max_iter, tol, kind, harm=None, rolloff_hz=None):
     lam0 = rk.mode.eigenvalue
     sdc = residue_angle_design(cand.residue, lam0, zeta_target, Tw, cand.name, compensation=kind,
-                               svc=rk.input_name.partition(".")[0])
+                               svc=rk.input_name.partition(".")[0], rolloff_hz=rolloff_hz)
     hist = []
     K_est = sdc.K
     open_em = None

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.control.spec import LOOP
+from analysis.control.spec import DESIGN, LOOP
 from analysis.studies.thesis import (
     ANGLE_SIGNAL,
     CASE_STUDY_SCENARIOS,
@@ -145,9 +145,30 @@ def _followed_mode(op, controller, remote_lost, res, open_mode):
                                 input_delay_s=input_delay_of(meta))
 
 
+def conventional_design(op, signal: str):
+    """The demo's conventional SDC (Table 4.1, case D): the residue-angle lead-lag on ``signal``
+    at ``op`` for 18 % (:func:`analysis.control.conventional_sdc.tune_conventional_sdc`), with two
+    guards for the loop that runs (docs/validation.md section 2).  ``harm``: a target out of
+    reach must not end at the gain where another mode reaches zero damping (ieee50-thesis: a
+    1.17 Hz local mode, unstable at 2x1700 MW).  ``rolloff_hz``: the TISO's fixed 3 Hz low-pass;
+    without it the lead's high-frequency gain makes the sampled loop chatter in bursts after a
+    large fault.  Returns ``(sdc, report)``.
+
+    Parameters
+    ----------
+    op : OperatingPoint
+        The design point (the demo: 2x1800 MW).
+    signal : str
+        The local signal.
+    """
+    from analysis.control.conventional_sdc import tune_conventional_sdc
+    from analysis.control.design import REFINE_HARM
+    return tune_conventional_sdc(op, zeta_target=0.18, signal=signal, accept_best=True, harm=REFINE_HARM,
+                                 rolloff_hz=DESIGN.rolloff_hz)
+
+
 def stage_design(case, out: Path, summary: dict, say, results) -> None:
     from analysis.control.closed_loop import closed_loop_linear, load_controller, save_controller
-    from analysis.control.conventional_sdc import tune_conventional_sdc
     from analysis.smallsignal.linearize import linearize
     from analysis.smallsignal.modal import modal_analysis
     from analysis.steady.operating_point import operating_point
@@ -158,9 +179,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
     local = sig.get("best_local_at_svc_bus", "I44-45")
     from analysis.control.design import REFINE_HARM
     op18 = operating_point(case, 1800)
-    # harm: a target out of reach must not end at the gain where another mode reaches zero
-    # damping (ieee50-thesis: a 1.17 Hz local mode, unstable at 2x1700 MW; docs/validation.md)
-    sdc, rep = tune_conventional_sdc(op18, zeta_target=0.18, signal=local, accept_best=True, harm=REFINE_HARM)
+    sdc, rep = conventional_design(op18, local)
     conv_path = out / "conventional_sdc.json"
     save_controller(sdc.controller(), conv_path, remote_inputs=[], extra={"design": "residue-angle lead-lag"})
     # cases A and D need no TISO: they run even when its design fails below
@@ -169,6 +188,7 @@ def stage_design(case, out: Path, summary: dict, say, results) -> None:
                                    "stages": sdc.stages, "op_mw": 1800, "target": rep["target"],
                                    "target_reached": rep["target_reached"],
                                    "harm": REFINE_HARM, "min_em_damping": rep["min_em_damping"],
+                                   "rolloff_hz": sdc.rolloff_hz,
                                    "open_loop": {"damping": rep["open_loop_damping"]},
                                    "closed_loop": {"damping": rep["closed_loop_damping"],
                                                    "freq_hz": rep["closed_loop_freq_hz"]},
