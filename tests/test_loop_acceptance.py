@@ -101,3 +101,23 @@ def test_conventional_sdc_does_not_chatter_on_the_thesis_case(tmp_path):
         rates[name] = _reversals_per_s(run, 6.0)
     assert rates["old"] > 20 and rows["old"]["vsup_at_limit_after"] > 0.2
     assert rates["new"] < 6 and rows["new"]["vsup_at_limit_after"] < 0.05
+
+
+@pytest.mark.slow
+def test_demo_conventional_sdc_is_quiet_on_ieee50(tmp_path):
+    """Case D with the demo's conventional SDC on ieee50 meets the case-B bound from 10 s after
+    the bus-7 and bus-142 faults (a lag design, which the tuner's "auto" picks there once the
+    roll-off is in, latched V_sup at +0.1 pu for good)."""
+    from analysis.control.closed_loop import save_controller
+    from analysis.steady.operating_point import operating_point
+    from analysis.studies.case_studies import run_task
+    from analysis.studies.stages import conventional_design
+    from cases.catalog import load_case
+    sdc, rep = conventional_design(operating_point(load_case("ieee50"), 1800), "I44-40")
+    assert sdc.T1 > sdc.T2 and rep["closed_loop_damping"] > rep["open_loop_damping"] + 0.005
+    path = tmp_path / "conv.json"
+    save_controller(sdc.controller(), path, remote_inputs=[])
+    for scenario in ("fault-bus7", "fault-bus142"):
+        row = run_task({"scenario": scenario, "kind": "D", "conventional": str(path), "noise": 0.001, "seed": 0})
+        assert row["vsup_rms_after"] <= LIMITS["B"] and row["vsup_at_limit_after"] < 0.01, scenario
+        assert row["vsup_rms_pre"] <= LIMITS["B"] and row["vsup_at_limit_pre"] < 0.01, scenario

@@ -152,7 +152,10 @@ def conventional_design(op, signal: str):
     reach must not end at the gain where another mode reaches zero damping (ieee50-thesis: a
     1.17 Hz local mode, unstable at 2x1700 MW).  ``rolloff_hz``: the TISO's fixed 3 Hz low-pass;
     without it the lead's high-frequency gain makes the sampled loop chatter in bursts after a
-    large fault.  Returns ``(sdc, report)``.
+    large fault.  ``compensation="lead"``: a lag design (which ``"auto"`` falls back to when the
+    lead misses the target) has its largest gain below the mode; on a current magnitude, which
+    rectifies, it latched V_sup at its limit after every fault on ieee50 (100 % of the frames
+    from 10 s after the fault).  Returns ``(sdc, report)``.
 
     Parameters
     ----------
@@ -164,7 +167,7 @@ def conventional_design(op, signal: str):
     from analysis.control.conventional_sdc import tune_conventional_sdc
     from analysis.control.design import REFINE_HARM
     return tune_conventional_sdc(op, zeta_target=0.18, signal=signal, accept_best=True, harm=REFINE_HARM,
-                                 rolloff_hz=DESIGN.rolloff_hz)
+                                 rolloff_hz=DESIGN.rolloff_hz, compensation="lead")
 
 
 def stage_design(case, out: Path, summary: dict, say, results) -> None:
