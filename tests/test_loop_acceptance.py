@@ -107,7 +107,8 @@ def test_conventional_sdc_does_not_chatter_on_the_thesis_case(tmp_path):
 def test_demo_conventional_sdc_is_quiet_on_ieee50(tmp_path):
     """Case D with the demo's conventional SDC on ieee50 meets the case-B bound from 10 s after
     the bus-7 and bus-142 faults (a lag design, which the tuner's "auto" picks there once the
-    roll-off is in, latched V_sup at +0.1 pu for good)."""
+    roll-off is in, latched V_sup at +0.1 pu for good), and with its limits removed after the
+    bus-33 fault the swing stays within 2x the limited one and V_sup is quiet again."""
     from analysis.control.closed_loop import save_controller
     from analysis.steady.operating_point import operating_point
     from analysis.studies.case_studies import run_task
@@ -121,3 +122,8 @@ def test_demo_conventional_sdc_is_quiet_on_ieee50(tmp_path):
         row = run_task({"scenario": scenario, "kind": "D", "conventional": str(path), "noise": 0.001, "seed": 0})
         assert row["vsup_rms_after"] <= LIMITS["B"] and row["vsup_at_limit_after"] < 0.01, scenario
         assert row["vsup_rms_pre"] <= LIMITS["B"] and row["vsup_at_limit_pre"] < 0.01, scenario
+    # limits removed (bus 33, as for the TISO above): no hidden instability behind the limiter
+    task = {"scenario": "fault-bus33", "kind": "D", "conventional": str(path), "noise": 0.001, "seed": 0}
+    limited, free = run_task(task), run_task({**task, "vsup_limits": [-10.0, 10.0]})
+    assert free["peak_deg"] <= 2 * limited["peak_deg"]
+    assert free["vsup_rms_after"] <= LIMITS["B"] and free["vsup_at_limit_after"] == 0
