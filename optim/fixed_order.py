@@ -421,7 +421,8 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
                           target_margin: float = 0.005, warm_start: bool = False,
                           max_iter_region: int | None = None, kappa: float = 100.0,
                           mu: float = 0.01, rho: float = 1e-4, max_cond: float = 1e4,
-                          kappa_region: float = 10.0) -> tuple[Controller, FixedOrderReport]:
+                          kappa_region: float = 10.0,
+                          stop_when_slow: bool = False) -> tuple[Controller, FixedOrderReport]:
     """One fixed-order controller for all ``plants``: pole region + min H-inf.
 
     Parameters
@@ -456,9 +457,13 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         Run the derivative-free eigenvalue search (HIFOO-like, not an LMI
         method) before stage 1; off by default.
     max_iter_region : int, optional
-        Max steps of stage 1 (default ``max(100, max_iter)``).  Stage 1 also stops early when,
-        at the mean decrease of its last two steps, it would need more steps than that
-        (:func:`projected_region_steps`).
+        Max steps of stage 1 (default ``max(100, max_iter)``).
+    stop_when_slow : bool
+        Also stop stage 1 (SynthesisError) as soon as, at the mean decrease of its last two
+        steps, it would need more than ``max_iter_region`` steps in all
+        (:func:`projected_region_steps`).  For a caller with a fallback: the rate is a forecast,
+        and a stage that stalls and then speeds up (a test case here: 56 steps, near-flat from
+        step 25 to 40) is stopped too.  Off by default.
     kappa, mu : float
         Per-step bounds ``mu I <= Q_i <= kappa I`` of the bounded-real
         certificates in their current coordinates (stage 2).
@@ -562,7 +567,7 @@ def fixed_order_synthesis(plants: Sequence[Plant], n_u: int, n_y: int, initial: 
         if stall >= 5:
             raise SynthesisError(f"fixed_order_synthesis: pole-region LMI stalled at region "
                                  f"measure {m:.4g} after {it1} steps")
-        need = projected_region_steps(slack, delta)
+        need = projected_region_steps(slack, delta) if stop_when_slow else 0.0
         if m > -delta and it1 + need > max_iter_region:
             raise SynthesisError(f"fixed_order_synthesis: pole-region LMI too slow: region measure "
                                  f"{m:.4g} after {it1} steps, about {need:.0f} more at the last two "

@@ -159,3 +159,13 @@ def test_projected_region_steps_closed_form():
     assert projected_region_steps([0.2, 0.2, 0.2], 1e-3) == math.inf        # no decrease
     assert projected_region_steps([0.2, 0.1], 1e-3) == 0.0                  # no rate yet
     assert projected_region_steps([0.2, 0.1, -0.01], 1e-3) == 0.0           # reached
+
+
+@pytest.mark.slow
+def test_stop_when_slow_stops_a_slow_region_stage_early():
+    """The design set's region stage needs 56 steps (test above); at its first steps' rate it
+    would need hundreds, so with ``stop_when_slow`` it stops after two, naming the forecast."""
+    from optim.lmi import SynthesisError
+    plants, wo, design, K0 = _design_set()
+    with pytest.raises(SynthesisError, match=r"too slow: .* after 2 steps"):
+        fixed_order_synthesis(design, 1, 2, K0, _REGION, max_iter=6, max_iter_region=100, stop_when_slow=True)

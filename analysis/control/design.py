@@ -421,7 +421,7 @@ def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
     try:
         K, rep = fixed_order_synthesis(design, 1, 2, K0, regions, performance=performance,
                                        max_iter=max_iter, max_iter_region=max_iter_region,
-                                       warm_start=warm_start)
+                                       warm_start=warm_start, stop_when_slow=refine)
     except (SynthesisError, ArithmeticError) as exc:
         if not refine:
             raise

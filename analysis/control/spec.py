@@ -88,7 +88,9 @@ class DesignSpec:
         Pole-region steps of the LMI sequence.  ieee50's designs reach the region in 2 steps;
         where the region stage needs more than 12 at its current rate (ieee50-thesis: the
         reduced plants miss a loop gain, docs/design.md section 6), the LMI stops early and the
-        full-model refinement takes over, instead of running 10-18 steps into a solver error.
+        full-model refinement takes over, instead of running 10-18 steps into a solver error
+        (``fixed_order_synthesis(..., stop_when_slow=True)``; with ``refine=False`` there is no
+        fallback and the stage runs to the cap).
     ``sdc_zeta``: 0.18, ``remote_zeta``: 0.20
         Targets of the residue-angle lead-lags on the local and on the remote signal (the
         design's start; ``remote_zeta=None``: no remote start).
