@@ -20,6 +20,9 @@ Shared fixtures (session scope: each is built once per run).  The name says what
 ``kundur2_op``         operating point of ``kundur2``
 ``ieee50_op1700``      operating point of ``ieee50`` at the sweep point 2x1700 MW (thesis base)
 ``ieee50_op1800``      operating point of ``ieee50`` at 2x1800 MW (thesis chapter 4)
+``ieee50_sparse``      ``(op, sm)``: the stored ``ieee50`` operating point and the sparse
+                       0.1-2 Hz analysis of its pencil
+                       (:func:`analysis.studies.large_system.sparse_modes`, k 20, tol 1e-13)
 =====================  =================================================================
 
 A :class:`~cases.model.Case` is immutable.  The arrays of the shared power flows and
@@ -129,3 +132,13 @@ def ieee50_op1700(ieee50_case):
 def ieee50_op1800(ieee50_case):
     from analysis.steady.operating_point import operating_point
     return _frozen_op(operating_point(ieee50_case, 1800))
+
+
+@pytest.fixture(scope="session")
+def ieee50_sparse(ieee50_case):
+    from analysis.steady.operating_point import operating_point
+    from analysis.studies.large_system import sparse_modes
+    op = operating_point(ieee50_case)
+    s = op.system
+    jz, ju = s.jacobian(op.z0, op.u0)
+    return op, sparse_modes(jz, s.mass, s.z_names, s.machine_ports(), ju=ju, k=20, tol=1e-13)

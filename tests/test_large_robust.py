@@ -13,7 +13,7 @@ from analysis.smallsignal.linearize import linearize
 from analysis.smallsignal.signals import rank_signals
 from analysis.steady.operating_point import operating_point
 from analysis.studies.large_robust import modal_plant, scaled_load_case, sparse_transfer
-from analysis.studies.large_system import closed_loop_pencil, coordinate_sdcs, output_rows, sparse_modes
+from analysis.studies.large_system import closed_loop_pencil, coordinate_sdcs, output_rows
 from cases.catalog import load_case
 from cases.errors import BadInputError
 from optim.controller import Controller
@@ -24,15 +24,13 @@ SIGNAL = "th93-th137"
 
 
 @pytest.fixture(scope="module")
-def ieee50():
-    op = operating_point(load_case("ieee50"))
+def ieee50(ieee50_sparse):
+    op, sm = ieee50_sparse
     s = op.system
-    jz, ju = s.jacobian(op.z0, op.u0)
-    sm = sparse_modes(jz, s.mass, s.z_names, s.machine_ports(), ju=ju, k=20, tol=1e-13)
     rk = rank_signals(op)
     sig = signal_from_name(op.case, SIGNAL, s)
     h = output_rows(op, [sig])[0]
-    b = ju[:, [s.u_index[rk.input_name]]].toarray()[:, 0]
+    b = sm.ju[:, [s.u_index[rk.input_name]]].toarray()[:, 0]
     j = int(np.argmin(np.abs(sm.pencil.eigenvalues - rk.mode.eigenvalue)))
     return op, sm, rk, sig, h, b, j
 

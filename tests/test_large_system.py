@@ -25,12 +25,8 @@ OVERLAY = ROOT / "cases" / "psse" / "activsg2000_svcs.toml"
 
 
 @pytest.fixture(scope="module")
-def ieee50():
-    op = operating_point(load_case("ieee50"))
-    s = op.system
-    jz, ju = s.jacobian(op.z0, op.u0)
-    sm = sparse_modes(jz, s.mass, s.z_names, s.machine_ports(), ju=ju, k=20, tol=1e-13)
-    return op, sm
+def ieee50(ieee50_sparse):
+    return ieee50_sparse
 
 
 def test_sparse_residues_equal_dense(ieee50):
