@@ -131,3 +131,16 @@ def test_a_missed_target_does_not_end_at_another_modes_stability_edge():
     assert rep["closed_loop_damping"] > rep["open_loop_damping"] + 0.05
     lam17 = modal_analysis(closed_loop_linear(op17, sdc.controller(), delay_s=0.0)).eigenvalues
     assert lam17.real.max() < 1e-6
+
+
+@pytest.mark.parametrize("harm", [-0.01, 1.5, float("nan")])
+def test_bad_harm_is_refused_by_name(ieee50_op1800, harm):
+    from cases.errors import BadInputError
+    with pytest.raises(BadInputError, match="harm"):
+        tune_conventional_sdc(ieee50_op1800, 0.18, signal="I44-40", harm=harm)
+
+
+def test_bad_rolloff_is_refused_by_name():
+    from cases.errors import BadInputError
+    with pytest.raises(BadInputError, match="rolloff_hz"):
+        residue_angle_design(0.05j, complex(-0.2, 2.0), 0.15, rolloff_hz=0.0)

@@ -181,6 +181,8 @@ def tune_conventional_sdc(op: OperatingPoint, zeta_target: float = 0.2, signal: 
     ``rolloff_hz``: a fixed first-order low-pass after the lead-lags (:class:`LeadLagSDC`),
     compensated in the stages and present in every closed loop of the tuning.
     """
+    if harm is not None and not (math.isfinite(harm) and 0 <= harm < 1):
+        raise BadInputError(f"harm = {harm!r}, must be a damping loss in [0, 1) (points of 1, e.g. 0.005) or None")
     input_name = svc_input(op, svc)
     rk = rank_signals(op, mode_hz, input_name=input_name)
     if signal is not None and signal not in {c.name for c in rk.candidates}:
