@@ -49,6 +49,7 @@ import scipy.optimize as so
 
 from .controller import Controller
 from .plant import Plant
+from .threads import one_blas_thread
 
 __all__ = ["ModeTargets", "EffortWeight", "RefineResult", "refine_controller", "penalty", "effort",
            "pad_controller"]
@@ -352,6 +353,7 @@ def penalty(plants, K: Controller, targets, *, zero_tol: float = 1e-6, stab_weig
     return prob(_theta(K))
 
 
+@one_blas_thread
 def refine_controller(plants: list[Plant], K0: Controller, targets: list[ModeTargets], *,
                       max_iter: int = 400, ridge: float = 1e-6, zero_tol: float = 1e-6,
                       stab_weight: float = 100.0, max_seconds: float = 120.0,

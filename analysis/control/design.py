@@ -69,6 +69,7 @@ from optim.plant import (
 )
 from optim.reduction import additive_split, balanced_reduction
 from optim.refine import EffortWeight, ModeTargets, pad_controller, refine_controller
+from optim.threads import one_blas_thread
 
 __all__ = ["DesignResult", "design_plants", "initial_tiso", "design_tiso", "verify_controller"]
 
@@ -346,6 +347,7 @@ def _unstable(ver: list[dict]) -> list[dict]:
     return [v for v in ver if v["max_real"] > 1e-6]
 
 
+@one_blas_thread
 def design_tiso(case, ops_mw, zeta=DESIGN.zeta, *, remote=None, local=None,
                 Tw=DESIGN.Tw, delay_s=DESIGN.loop.delay_s, pade_order=DESIGN.loop.pade_order,
                 sdc_zeta=DESIGN.sdc_zeta, out=None, max_iter=DESIGN.max_iter,
@@ -727,6 +729,7 @@ def reduce_controller(K: Controller, design: list[Plant], regions: list[PoleRegi
     return K, info
 
 
+@one_blas_thread
 def residue_tiso(case, ops_mw, *, remote=None, local=None, Tw=RESIDUE_DESIGN.Tw,
                  delay_s=RESIDUE_DESIGN.loop.delay_s, pade_order=RESIDUE_DESIGN.loop.pade_order,
                  sdc_zeta=RESIDUE_DESIGN.sdc_zeta, remote_zeta=RESIDUE_DESIGN.remote_zeta, out=None,
