@@ -25,8 +25,8 @@ whose modes must reach ``ZETA`` (each plant enters the penalty once more with th
 question of issue 11 item 4, whether this SVC can lift the 0.9-1.0 Hz inter-area modes).
 ``--no-limits`` also runs case B with the V_sup limits at +/-10 pu.
 
-About 1-2 min per variant with one BLAS thread (OPENBLAS_NUM_THREADS=1); the refinement is a local
-method, so other thread counts can land on other optima (docs/validation.md section 2).
+About 1-2 min per variant.  The refinement is a local method, so it runs with one BLAS thread
+(``optim.threads``), as in ``factsdse design`` (docs/validation.md section 2).
 """
 from __future__ import annotations
 
