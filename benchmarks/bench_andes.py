@@ -51,7 +51,7 @@ def ours_once(op, *, instrument: bool = False) -> tuple[float, dict, dict]:
 def andes_once(dyr: Path, numba: bool) -> tuple[float, float]:
     """(wall s of TDS.run, wall s of load + setup + power flow) of one ANDES run."""
     import andes
-    andes.config_logger(stream_level=40)
+    andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())  # no mkdtemp per call
     t0 = time.perf_counter()
     ss = andes.load(str(RAW), addfile=str(dyr), setup=False, no_output=True, default_config=True,
                     config_option=["Runtime.numba=1"] if numba else [])

@@ -26,6 +26,7 @@ import json
 import logging
 import resource
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
@@ -104,7 +105,7 @@ def andes_once(scenario, dyr: Path, t_end: float) -> dict:
     import importlib.util
 
     import andes
-    andes.config_logger(stream_level=40)
+    andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())  # no mkdtemp per call
     logging.getLogger("andes").propagate = False      # its DEBUG records would reach our root handler
     numba = importlib.util.find_spec("numba") is not None
     out: dict = {"numba": numba, "dyr": str(dyr)}

@@ -80,7 +80,7 @@ def andes_check(raw_path: Path, lines: list) -> list[tuple[str, bool, int]]:
     import tempfile
 
     import andes
-    andes.config_logger(stream_level=40)
+    andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())  # no mkdtemp per call
     logging.getLogger("andes").propagate = False         # its DEBUG records are not ours to print
     text = raw_path.read_text().splitlines(keepends=True)
     out = []

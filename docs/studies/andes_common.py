@@ -119,8 +119,11 @@ def andes_swing_form(active: bool = True):
 
 def andes_load(raw: Path, dyr: Path, *, numba: bool = False):
     """An ANDES system of RAW + DYR, not yet set up (default configuration, no output files)."""
+    import tempfile
+
     import andes
-    andes.config_logger(stream_level=40)
+    # no log file: ANDES's default log_path is a new tempfile.mkdtemp() per call, left behind
+    andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())
     opts = ["Runtime.numba=1"] if numba else []
     return andes.load(str(raw), addfile=str(dyr), setup=False, no_output=True, default_config=True,
                       config_option=opts)

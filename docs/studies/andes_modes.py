@@ -62,7 +62,7 @@ def _band(lam: np.ndarray) -> list[tuple[float, float]]:
 
 def andes_modes(raw: Path, dyr: Path) -> list[tuple[float, float]]:
     import andes
-    andes.config_logger(stream_level=40)
+    andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())  # no mkdtemp per call
     ss = andes.run(str(raw), addfile=str(dyr), no_output=True, default_config=True)
     ss.EIG.run()
     return _band(np.asarray(ss.EIG.mu))

@@ -56,7 +56,7 @@ CASES = {
 def andes_power_flow(raw: Path) -> dict[int, tuple[float, float]]:
     """ANDES's solution of ``raw``: bus number -> (|V| pu, angle rad relative to the slack)."""
     import andes
-    andes.config_logger(stream_level=40)
+    andes.config_logger(stream_level=40, file=False, log_path=tempfile.gettempdir())  # no mkdtemp per call
     with tempfile.TemporaryDirectory():
         ss = andes.load(str(raw), setup=False, no_output=True, default_config=True)
         ss.setup()
