@@ -52,3 +52,29 @@ def test_the_nonconvex_design_steps_are_pinned(func):
     # functools.wraps leaves the undecorated function at __wrapped__: the decorator is on
     assert getattr(func, "__wrapped__", None) is not None
     assert "case" in inspect.signature(func).parameters or "plants" in inspect.signature(func).parameters
+
+
+def test_a_command_runs_with_one_blas_thread_unless_the_user_chose(monkeypatch):
+    from analysis.cli import main as cli
+    from analysis.cli.common import THREAD_VARIABLES, one_blas_thread_unless_set
+    seen = []
+    def record(args):
+        seen.append((_blas_threads(), {v: os.environ.get(v) for v in THREAD_VARIABLES}))
+        return 0
+
+    monkeypatch.setattr(cli, "run_command", record)
+    for v in THREAD_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        assert cli.main(["pf", "ieee14"]) == 0
+        assert _blas_threads() == before                      # restored after the command
+    assert seen[0][0] == [1] and set(seen[0][1].values()) == {"1"}   # workers started inside inherit "1"
+    assert not any(v in os.environ for v in THREAD_VARIABLES)         # environment restored
+    # the user's choice is kept: nothing limited, nothing set
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        with one_blas_thread_unless_set() as applied:
+            assert applied is False and _blas_threads() == before
+    assert os.environ.get("OMP_NUM_THREADS") is None

@@ -1,7 +1,9 @@
 """What every command shares: the case and ``--op`` arguments, loading the case, the operating point."""
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 from pathlib import Path
 
 from analysis.cli.args import positive_float
@@ -9,7 +11,8 @@ from cases.errors import BadInputError
 from cases.files import read_user_text
 from modelgen.device import LIMIT_POLICIES
 
-__all__ = ["DEFAULT_CASE", "add_case_args", "load_case_arg", "check_op", "op_from_args", "limit_kwargs"]
+__all__ = ["DEFAULT_CASE", "add_case_args", "load_case_arg", "check_op", "op_from_args", "limit_kwargs",
+           "THREAD_VARIABLES", "one_blas_thread_unless_set"]
 
 log = logging.getLogger("factsdse")
 
@@ -132,3 +135,37 @@ def op_from_args(args, case, **kw):
                            **limit_kwargs(args, **kw))
 
 
+#: The environment variables by which a user chooses the BLAS/OpenMP thread count.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def one_blas_thread_unless_set():
+    """One BLAS thread for this process and the processes it starts, unless the user chose.
+
+    Every ``factsdse`` command runs inside it: the designs' nonconvex steps then reach the same
+    optimum whatever the machine's thread count (:mod:`optim.threads`), and nothing
+    oversubscribes the cores. A multi-threaded OpenBLAS under contention made a 290 x 290
+    Cholesky 200 times slower (docs/estimation.md), and two Dask workers with two BLAS threads
+    each oversubscribe a 2-core machine.
+
+    When none of :data:`THREAD_VARIABLES` is set, sets each to ``"1"`` (read by worker processes
+    when they load their BLAS) and limits this process's BLAS pools to one thread; both are undone
+    on exit.  When any is set, changes nothing.
+
+    Yields
+    ------
+    bool
+        True when the limit was applied, False when the user's setting was kept.
+    """
+    if any(v in os.environ for v in THREAD_VARIABLES):
+        yield False
+        return
+    os.environ.update({v: "1" for v in THREAD_VARIABLES})
+    try:
+        from threadpoolctl import threadpool_limits
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield True
+    finally:
+        for v in THREAD_VARIABLES:
+            os.environ.pop(v, None)

@@ -12,6 +12,7 @@ import sys
 import time
 
 from analysis.cli import demo, design, estimate, modes, pf, pmu_serve, simulate
+from analysis.cli.common import one_blas_thread_unless_set
 from cases.errors import BadInputError, NumericalFailure, user_path_error
 
 __all__ = ["main", "build_parser", "run_command", "configure_logging", "COMMANDS"]
@@ -83,7 +84,10 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(verbose=getattr(args, "verbose", False), quiet=getattr(args, "json", False))
-    return run_command(args)
+    # one BLAS thread unless OMP/OPENBLAS/MKL_NUM_THREADS is set: reproducible designs, and no
+    # oversubscription by the Dask workers (analysis.cli.common.one_blas_thread_unless_set)
+    with one_blas_thread_unless_set():
+        return run_command(args)
 
 
 def run_command(args) -> int:
