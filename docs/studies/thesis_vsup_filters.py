@@ -155,15 +155,18 @@ def run_variant(name: str, scenario: str, out_dir: Path, zeta: float = DESIGN_ZE
     save_controller(total, path, remote_inputs=[remote], delay_s=DESIGN.loop.delay_s,
                     pade_order=DESIGN.loop.pade_order, svc=sdc.svc,
                     extra={"sample_s": DESIGN.loop.ts, "compute_delay_frames": DESIGN.loop.compute_frames})
-    for limits in ((None, "limited +/-0.1 pu"),) + (((-10.0, 10.0), "limits at +/-10 pu"),) * no_limits:
+    sc = load_scenario(scenario)
+    t_after = max(a.t for e in sc.events for a in e.actions()) + 10.0     # the "after" window of run_task
+    runs = [(None, "limited +/-0.1 pu")]
+    if no_limits:
+        runs.append(((-10.0, 10.0), "limits at +/-10 pu"))
+    for limits in runs:
         task = {"scenario": scenario, "kind": "B", "case": CASE, "controller": str(path), "noise": 0.001,
                 "seed": 0, "fast_estimator": True}
         if limits[0] is not None:
             task["vsup_limits"] = limits[0]
         row, run = run_task(task, keep_run=True)
         t = np.asarray(run.t)
-        sc = load_scenario(scenario)
-        t_after = max(a.t for e in sc.events for a in e.actions()) + 10.0
         peaks, _ = _window_spectrum(t, np.asarray(run.signals["Vsup"]), t_after)
         inputs = ", ".join(f"{k}: {_window_spectrum(t, np.asarray(run.signals[k + '.used']), t_after)[1]:.3f} pu"
                            for k in (remote, local))
@@ -187,11 +190,11 @@ def main(argv=None) -> int:
     if a.band2:
         try:
             band2 = tuple(float(v) for v in a.band2.split(","))
-            ModeTargets(band2[2], band2[:2]) if len(band2) == 3 else None
+            if len(band2) != 3:
+                raise ValueError("give LO,HI,ZETA")
+            ModeTargets(band2[2], band2[:2])          # refuses a band that is none, a zeta outside (0, 1)
         except ValueError as exc:
             ap.error(f"--band2 {a.band2!r}: {exc}")
-        if len(band2) != 3:
-            ap.error(f"--band2 {a.band2!r}: give LO,HI,ZETA")
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.variant or VARIANTS:
             run_variant(name, a.scenario, Path(tmp), a.zeta, a.zeta_lost, a.band_top, band2, a.no_limits)
