@@ -9,7 +9,8 @@ section 2).  This study bisects the clearing time at which case A (no SDC: PSSs 
 voltage regulator only) stops being first-swing stable, per operating point.  A clearing time is
 "stable" when the simulation to ``--t-end`` succeeds and G93's angle to the reference machine
 stays below 180 degrees; a run whose Newton iteration fails is counted unstable and its message is
-printed.  Each simulation takes 5-15 s.
+printed; bad input (an unknown case, bus or operating point) ends the run with status 2.  Each
+simulation takes 5-15 s.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from analysis.dynamics.events import scenario_from_dict  # noqa: E402
 from analysis.dynamics.simulate import simulate  # noqa: E402
 from analysis.steady.operating_point import operating_point  # noqa: E402
 from cases.catalog import load_case  # noqa: E402
-from cases.errors import FactsdseError  # noqa: E402
+from cases.errors import BadInputError, NumericalFailure  # noqa: E402
 
 MONITOR = "G93.delta_rel"
 LIMIT_DEG = 180.0
@@ -39,7 +40,7 @@ def first_swing(op, case_name: str, op_mw: int, bus: int, clear_s: float, t_end:
                                                          "clear_after_s": clear_s}]})
     try:
         tr = simulate(op, sc.events, t_end=t_end)
-    except (FactsdseError, ArithmeticError, RuntimeError) as exc:
+    except (NumericalFailure, ArithmeticError, RuntimeError) as exc:      # a divergence, not bad input
         return False, math.nan, str(exc).splitlines()[0][:140]
     d, _ = tr.channel(MONITOR)
     peak = float(np.degrees(np.max(np.abs(d))))
@@ -62,6 +63,14 @@ def main(argv=None) -> int:
         ops = [int(v) for v in a.ops.split(",")]
     except ValueError:
         ap.error(f"--ops {a.ops!r}: give integers, e.g. 1700,1800")
+    try:
+        return _bisect(a, ops)
+    except BadInputError as exc:                 # a case, bus or operating point that is not there
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _bisect(a, ops) -> int:
     case = load_case(a.case)
     print(f"{a.case}: bolted fault at bus {a.bus}, case A (no SDC); stable = the run succeeds and "
           f"|{MONITOR}| < {LIMIT_DEG:g} deg over {a.t_end:g} s")
